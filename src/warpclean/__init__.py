@@ -1,0 +1,15 @@
+"""warpclean: physics-based cleanup of captured human motion.
+
+Data flows one way: io (load_clip) -> analysis (analyze) -> env -> train (clean) -> review.
+"""
+
+from ._kernels_path import ensure_kernels_importable
+
+ensure_kernels_importable()
+
+from . import quat  # noqa: E402
+from .character import HUMANOID, Character  # noqa: E402
+from .clip import CharacterMotion, Clip  # noqa: E402
+from .errors import InputError  # noqa: E402
+
+__all__ = ["quat", "HUMANOID", "Character", "CharacterMotion", "Clip", "InputError"]

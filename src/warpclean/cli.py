@@ -1,0 +1,36 @@
+"""`warpclean` command line: one subcommand per module in warpclean.commands, each thin over the library."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+
+from .errors import InputError
+
+# Subcommand modules, in the order --help lists them. Each defines `register(subparsers)` that adds its parser and
+# sets `func(args) -> int`.
+COMMANDS = ["demo", "import_", "export", "analyze"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="warpclean", description="Physics-based cleanup of captured motion.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name in COMMANDS:
+        importlib.import_module(f"warpclean.commands.{name}").register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    os.environ.setdefault("WARP_CACHE_PATH", os.path.expanduser("~/.cache/warpclean/warp"))
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except InputError as err:
+        print(f"warpclean {args.command}: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"warpclean {args.command}: interrupted", file=sys.stderr)
+        return 130

@@ -1,0 +1,100 @@
+"""The in-memory clip: what every stage of warpclean passes on (io -> analysis -> env -> train -> review).
+
+Conventions: Z up, metres, quaternions x y z w (Newton's order; USD's w x y z is reordered at the boundary).
+Suffixes name the frame: `_w` world, `_b` the parent body's frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .character import HUMANOID, Character
+from .errors import InputError
+
+MIN_FPS, MAX_FPS = 1.0, 1000.0  # fps must lie in (1, 1000]
+
+
+@dataclass
+class CharacterMotion:
+    """One character's motion over the clip's frames.
+
+    root_pos_w: [T, 3] pelvis origin in world, m. root_rot_w: [T, 4] pelvis orientation in world (x y z w).
+    joint_rot_b: [T, B, 4] each body's rotation relative to its parent (x y z w); entry 0 (the root) is identity
+    and ignored: the root's rotation is root_rot_w.
+    """
+
+    name: str
+    root_pos_w: np.ndarray
+    root_rot_w: np.ndarray
+    joint_rot_b: np.ndarray
+    character: Character = HUMANOID
+
+    @property
+    def frames(self) -> int:
+        return int(self.root_pos_w.shape[0])
+
+    def copy(self) -> "CharacterMotion":
+        return CharacterMotion(self.name, self.root_pos_w.copy(), self.root_rot_w.copy(), self.joint_rot_b.copy(),
+                               self.character)
+
+
+@dataclass
+class Clip:
+    """A motion clip: fps, one or more characters, optional props, and where it came from."""
+
+    fps: float
+    characters: list[CharacterMotion]
+    name: str = "clip"
+    source: str | None = None  # the file the clip was read from, for messages
+    props: list = field(default_factory=list)
+    meta: dict = field(default_factory=dict)  # free-form provenance (importer, corruptions applied, ...)
+
+    @property
+    def frames(self) -> int:
+        return self.characters[0].frames if self.characters else 0
+
+    @property
+    def duration(self) -> float:
+        return self.frames / self.fps
+
+    def copy(self) -> "Clip":
+        return Clip(self.fps, [c.copy() for c in self.characters], self.name, self.source, list(self.props),
+                    dict(self.meta))
+
+    def validate(self) -> "Clip":
+        """Raise InputError (naming `source`) on zero frames, absurd fps, bad shapes or non-finite values."""
+        src = self.source
+        if not np.isfinite(self.fps) or not (MIN_FPS < self.fps <= MAX_FPS):
+            raise InputError(src, f"fps {self.fps} is outside ({MIN_FPS:g}, {MAX_FPS:g}]")
+        if not self.characters:
+            raise InputError(src, "clip has no characters")
+        names = [c.name for c in self.characters]
+        if len(set(names)) != len(names):
+            raise InputError(src, f"character names are not unique: {names}")
+        for c in self.characters:
+            t, nb = c.frames, c.character.body_count
+            if t == 0:
+                raise InputError(src, f"character {c.name!r} has zero frames")
+            if t != self.frames:
+                raise InputError(src, f"character {c.name!r} has {t} frames, the clip {self.frames}")
+            for arr, shape, label in ((c.root_pos_w, (t, 3), "root positions"), (c.root_rot_w, (t, 4), "root rotations"),
+                                      (c.joint_rot_b, (t, nb, 4), "joint rotations")):
+                if arr.shape != shape:
+                    raise InputError(src, f"character {c.name!r}: {label} have shape {arr.shape}, expected {shape}")
+                bad = ~np.isfinite(arr).all(axis=tuple(range(1, arr.ndim)))
+                if bad.any():
+                    raise InputError(src, f"character {c.name!r}: non-finite {label} at frame {int(np.argmax(bad))}")
+            for arr, label in ((c.root_rot_w, "root rotations"), (c.joint_rot_b, "joint rotations")):
+                n = np.linalg.norm(arr, axis=-1)
+                if (np.abs(n - 1.0) > 1e-3).any():
+                    f = int(np.argwhere(np.abs(n - 1.0) > 1e-3)[0][0])
+                    raise InputError(src, f"character {c.name!r}: {label} are not unit quaternions (frame {f})")
+        return self
+
+
+def identity_rotations(frames: int, bodies: int) -> np.ndarray:
+    q = np.zeros((frames, bodies, 4))
+    q[..., 3] = 1.0
+    return q
