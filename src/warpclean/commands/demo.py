@@ -1,0 +1,30 @@
+"""`warpclean demo`: write the bundled demo clip (our own keyframes, artifacts on purpose)."""
+
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser("demo", help="write the demo clip (a keyframed step-and-reach with artifacts put in)",
+                       description="Author the demo clip: a step-and-reach keyframed by warpclean itself, with the "
+                                   "right hand driven into the chest, a floating root and a sliding stance foot.")
+    p.add_argument("-o", "--output", required=True, help="output clip (.usda)")
+    p.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
+    p.add_argument("--clean", action="store_true", help="author the motion without the artifacts")
+    p.add_argument("--force", action="store_true", help="overwrite an existing output")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..atomic import check_output_path
+    from ..demo import DemoConfig, make_demo_clip
+    from ..io.usd_clip import save_clip
+
+    check_output_path(args.output, args.force)
+    cfg = DemoConfig(fps=args.fps)
+    if args.clean:
+        cfg = DemoConfig(fps=args.fps, float_height=0.0, slide_distance=0.0, arm_into_chest=False)
+    clip = make_demo_clip(cfg)
+    save_clip(clip, args.output, force=args.force)
+    print(f"wrote {args.output}: {clip.frames} frames at {clip.fps:g} fps ({clip.duration:.1f} s), "
+          f"artifacts: {', '.join(k for k, v in clip.meta['artifacts'].items() if v.get('frames'))}")
+    return 0
