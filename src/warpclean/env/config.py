@@ -1,0 +1,98 @@
+"""Typed configuration of the tracking env. Every default says why it is what it is.
+
+Units: seconds, metres, radians, Hz. A TOML file given with `--config` overrides these field by field
+(see `warpclean.train.config.load_config`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass
+class SimCfg:
+    control_hz: float = 30.0
+    """Policy rate. DeepMimic's 30 Hz: fast enough for walking and kicks, and the reference is resampled to it."""
+    substeps: int = 8
+    """Physics steps per control step: 8 x 30 Hz = 240 Hz, MimicKit's Newton setting (the issue asks >= 240 Hz).
+    Even, so that a CUDA graph of the substep loop (which swaps the two states) leaves state_0 in place."""
+    friction: float = 1.0
+    """Ground and body friction coefficient (the reference MJCF uses 1.0)."""
+    solver: str = "newton"
+    """MuJoCo constraint solver; Newton's default, as MimicKit uses it."""
+    integrator: str = "implicitfast"
+    """Stable with stiff PD drives at 240 Hz."""
+    cone: str = "pyramidal"
+    iterations: int = 20
+    """Solver iterations. MimicKit uses 100; 20 converge for a humanoid in contact at 240 Hz and cost a fifth."""
+    ls_iterations: int = 10
+    impratio: float = 1.0
+    nconmax_per_world: int | None = 64
+    """Contacts per world: feet boxes (4 each) plus self- and inter-character contacts; mujoco-warp's estimate
+    overflowed on the CPU device (STACK-NOTES)."""
+    njmax_per_world: int | None = 256
+    use_mujoco_cpu: bool = False
+    """MuJoCo C instead of mujoco-warp (CPU only, simulates world 0 only when worlds are separate: tests only)."""
+    cuda_graph: bool = True
+    """Capture the substep loop in a CUDA graph on GPU."""
+
+    @property
+    def physics_dt(self) -> float:
+        return 1.0 / (self.control_hz * self.substeps)
+
+
+@dataclass
+class ActionCfg:
+    residual_scale: float = 0.25
+    """rad per unit of policy output for the residual rotation (about 14 deg at one standard deviation)."""
+    pd_base: str = "hybrid"
+    """"hybrid": SLERP(q_t, q_ref_{t+1}, alpha) (+) residual, the paper's base; "next": q_ref_{t+1} (+) residual."""
+
+
+@dataclass
+class ObsCfg:
+    future_offsets: tuple[int, int, int] = (1, 2, 3)
+    """Reference frames ahead (in control steps) whose joint positions/velocities the policy sees."""
+
+
+@dataclass
+class RewardCfg:
+    """reward = sum of w_i * exp(-k_i * error_i) (DeepMimic's form), with the position error relaxed by kappa*rho."""
+
+    w_pose: float = 0.5
+    """Joint orientation term (DeepMimic's pose term: 0.65 with exp(-2 sum theta^2))."""
+    k_pose: float = 2.0
+    w_vel: float = 0.1
+    """Angular velocity term (DeepMimic: 0.1, exp(-0.1 sum |dw|^2))."""
+    k_vel: float = 0.1
+    w_pos: float = 0.25
+    """Relaxed world-space joint position term: the paper's adaptive term, replacing DeepMimic's end-effector one."""
+    k_pos: float = 10.0
+    w_root: float = 0.15
+    """Root height and orientation, what keeps the character from folding or floating (DeepMimic's COM term: 0.1)."""
+    k_root: float = 5.0
+    w_energy: float = 0.05
+    """Energy regularisation (the paper's third term): exp(-k * mechanical power per kg)."""
+    k_energy: float = 0.1
+
+
+@dataclass
+class TerminationCfg:
+    kappa: float = 3.0
+    """Slack per metre of reference penetration: relaxed d = max(d - kappa*rho, 0) (the paper's 3.0)."""
+    threshold: float = 0.5
+    """Episode ends when any joint's relaxed world-space error exceeds this, m (the paper's 0.5)."""
+    rsi_max_penetration: float = 0.02
+    """Reference state initialisation skips frames where the reference interpenetrates deeper than this, m:
+    starting bodies inside each other makes contacts explode."""
+
+
+@dataclass
+class TrackingEnvCfg:
+    sim: SimCfg = field(default_factory=SimCfg)
+    action: ActionCfg = field(default_factory=ActionCfg)
+    obs: ObsCfg = field(default_factory=ObsCfg)
+    reward: RewardCfg = field(default_factory=RewardCfg)
+    termination: TerminationCfg = field(default_factory=TerminationCfg)
+    num_envs: int = 4096
+    """Worlds in parallel. 4096 is where a single H100 is saturated by this humanoid (STACK-NOTES)."""
