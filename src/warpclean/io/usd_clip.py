@@ -1,0 +1,388 @@
+"""The USD clip format: a Clip <-> a stage of UsdSkel `SkelAnimation`s bound to the referenced character asset.
+
+Layout written by `save_clip` (and read back by `load_clip`)::
+
+    #usda 1.0  (upAxis "Z", metersPerUnit 1, timeCodesPerSecond = framesPerSecond = fps,
+                startTimeCode 0, endTimeCode T-1, defaultPrim "Clip",
+                customLayerData {dictionary warpclean = {formatVersion, name, source, meta (JSON string)}})
+    def Xform "Clip"
+        def "<character>" (references = @<asset>@)      # the asset's /Humanoid: SkelRoot, Skeleton, bodies, joints
+            over "Skeleton" (apiSchemas = ["SkelBindingAPI"])  rel skel:animationSource = <Animation>
+            def SkelAnimation "Animation"
+                joints = HUMANOID.joint_paths
+                translations.timeSamples   pelvis: root position (m); others: body offsets
+                rotations.timeSamples      pelvis: root rotation in world; others: joint rotation in the parent
+                scales = 1
+                double3 warpclean:rootPosition.timeSamples    the root position in float64 (see below)
+        (/Clip/Props is reserved for props, a later issue; nothing is written there yet)
+
+Frame i is time code i. Quaternions are x y z w in memory everywhere in warpclean; USD's quatf is w x y z in its
+API and text (`Gf.Quatf(real, imaginary)`), but its memory layout, which `Vt.QuatfArray.FromNumpy` and
+`numpy.asarray` see, is imaginary then real, i.e. x y z w: the reorder at the boundary is that layout (a test checks
+`GetReal()` against our w).
+
+Choices written down here:
+- The asset path is written relative to the output file's folder when the two share a folder below the filesystem
+  root (so a clip and a copied asset can move together, and a clip in a checkout finds the checkout's asset), and
+  absolute otherwise (a clip in /tmp pointing into a checkout would break on any move of either).
+- `translations` is float3, so a root far from the origin loses precision (at 20 m a float32 step is 2 µm).
+  `warpclean:rootPosition` keeps the float64 root position. `load_clip` uses it only where it rounds to the float32
+  root translation stored beside it, so an edit by another tool (which will not know our attribute) wins.
+- Reading accepts stages from other tools as long as the skeleton is ours: every Skeleton bound (directly or
+  inherited) to a SkelAnimation is a character, named after the skeleton's parent prim; the animation's joint order
+  may differ from ours; `metersPerUnit` and a rigid (optionally uniformly scaled) transform above the skeleton are
+  applied to the root. Non-root translations must equal our body offsets (within 0.1 mm); scales are ignored.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdSkel, Vt
+
+from .. import quat
+from ..atomic import atomic_path, check_output_path
+from ..character import HUMANOID, Character
+from ..clip import MAX_FPS, MIN_FPS, CharacterMotion, Clip
+from ..errors import InputError
+from ..paths import humanoid_asset
+
+FORMAT_VERSION = 1
+CLIP_PRIM = "/Clip"
+PROPS_PRIM = "/Clip/Props"
+ROOT_POSITION_ATTR = "warpclean:rootPosition"
+USD_SUFFIXES = (".usda", ".usdc", ".usd")
+OFFSET_TOLERANCE_M = 1e-4  # non-root joint translations must equal our body offsets this closely
+
+
+# ----------------------------------------------------------------------------------------------------------- write
+
+
+def save_clip(clip: Clip, path: str | os.PathLike, force: bool = False,
+              asset: str | os.PathLike | None = None) -> Path:
+    """Write `clip` as a USD clip stage at `path` (.usda text, .usdc/.usd binary), atomically.
+
+    asset: the character asset each character references (default: warpclean's `assets/usd/humanoid.usda`).
+    Refuses an existing `path` unless `force`. Returns the path written.
+    """
+    path = check_output_path(path, force)
+    if path.suffix.lower() not in USD_SUFFIXES:
+        raise InputError(path, f"output must end in one of {', '.join(USD_SUFFIXES)}")
+    clip.validate()
+    if clip.props:
+        raise InputError(path, "props are not supported by the clip format yet (/Clip/Props is reserved)")
+    for motion in clip.characters:
+        if not Sdf.Path.IsValidIdentifier(motion.name) or motion.name == "Props":
+            raise InputError(path, f"character name {motion.name!r} is not a usable USD prim name "
+                                   "(letters, digits and _, not starting with a digit; 'Props' is reserved)")
+    asset = Path(asset) if asset is not None else humanoid_asset()
+    if not asset.is_file():
+        raise InputError(asset, "character asset not found")
+    ref = asset_reference(asset, path.parent)
+
+    layer = _author_layer(clip, ref)
+    with atomic_path(path) as tmp:
+        if not layer.Export(str(tmp)):
+            raise OSError(f"{path}: USD could not write the layer")
+    return path
+
+
+def asset_reference(asset: Path, folder: Path) -> str:
+    """The asset path to author: relative to `folder` when both lie under a common folder other than '/'."""
+    asset, folder = Path(os.path.abspath(asset)), Path(os.path.abspath(folder))
+    try:
+        common = Path(os.path.commonpath([asset, folder]))
+    except ValueError:  # different drives
+        return asset.as_posix()
+    if common == Path(common.anchor):
+        return asset.as_posix()
+    return Path(os.path.relpath(asset, folder)).as_posix()
+
+
+def _author_layer(clip: Clip, ref: str) -> Sdf.Layer:
+    """Build the clip layer in memory: structure through the schema API, samples through Sdf in a ChangeBlock."""
+    layer = Sdf.Layer.CreateAnonymous(".usda")
+    stage = Usd.Stage.Open(layer)
+    t = clip.frames
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    stage.SetTimeCodesPerSecond(clip.fps)
+    stage.SetFramesPerSecond(clip.fps)
+    stage.SetStartTimeCode(0)
+    stage.SetEndTimeCode(t - 1)
+    root = UsdGeom.Xform.Define(stage, CLIP_PRIM)
+    stage.SetDefaultPrim(root.GetPrim())
+    info = {"formatVersion": FORMAT_VERSION, "name": clip.name, "meta": json.dumps(clip.meta, default=_json_default)}
+    if clip.source is not None:
+        info["source"] = str(clip.source)
+    layer.customLayerData = {"warpclean": info}
+
+    samples = []  # (attribute path, per-frame values)
+    for motion in clip.characters:
+        ch = motion.character
+        base = f"{CLIP_PRIM}/{motion.name}"
+        stage.DefinePrim(base)  # typeless: the referenced asset makes it a SkelRoot
+        anim = UsdSkel.Animation.Define(stage, f"{base}/Animation")
+        anim.CreateJointsAttr(ch.joint_paths)
+        anim.CreateScalesAttr(Vt.Vec3hArray.FromNumpy(np.ones((ch.body_count, 3), np.float16)))
+        tr_attr, rot_attr = anim.CreateTranslationsAttr(), anim.CreateRotationsAttr()
+        root_attr = anim.GetPrim().CreateAttribute(ROOT_POSITION_ATTR, Sdf.ValueTypeNames.Double3, custom=True)
+        skel = stage.OverridePrim(f"{base}/Skeleton")
+        UsdSkel.BindingAPI.Apply(skel).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
+
+        tr = np.empty((t, ch.body_count, 3), np.float32)
+        tr[:] = ch.offsets
+        tr[:, 0] = motion.root_pos_w
+        rot = np.array(motion.joint_rot_b, np.float32)  # x y z w = Gf.Quatf's memory layout
+        rot[:, 0] = motion.root_rot_w
+        samples += [(tr_attr.GetPath(), [Vt.Vec3fArray.FromNumpy(tr[i]) for i in range(t)]),
+                    (rot_attr.GetPath(), [Vt.QuatfArray.FromNumpy(rot[i]) for i in range(t)]),
+                    (root_attr.GetPath(), [Gf.Vec3d(*map(float, p)) for p in motion.root_pos_w])]
+    with Sdf.ChangeBlock():
+        for attr_path, values in samples:
+            for i, v in enumerate(values):
+                layer.SetTimeSample(attr_path, float(i), v)
+    del stage
+    # The reference last, with no stage open: the relative path only resolves beside the final file.
+    for motion in clip.characters:
+        spec = layer.GetPrimAtPath(f"{CLIP_PRIM}/{motion.name}")
+        spec.referenceList.Prepend(Sdf.Reference(ref))
+    return layer
+
+
+def _json_default(obj):
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    raise TypeError(f"clip meta value {obj!r} is not JSON serialisable")
+
+
+# ------------------------------------------------------------------------------------------------------------ read
+
+
+def load_clip(path: str | os.PathLike, character: Character = HUMANOID) -> Clip:
+    """Read a clip stage (written by `save_clip` or another tool, with our skeleton) into a validated Clip.
+
+    fps comes from timeCodesPerSecond; frames are the time codes start..end (every one must have samples).
+    `source` is `path`; the source recorded at save time goes to `meta["source"]` unless meta already has one.
+    Raises InputError naming the file for a missing, unreadable or malformed file, no characters, a foreign
+    skeleton, missing samples, zero frames, NaN and fps outside (1, 1000].
+    """
+    path = Path(path)
+    if not path.exists():
+        raise InputError(path, "file not found")
+    if not path.is_file():
+        raise InputError(path, "not a file")
+    try:
+        stage = Usd.Stage.Open(str(path))
+    except Tf.ErrorException as e:
+        raise InputError(path, f"not a readable USD layer ({_first_line(e)})") from None
+    if stage is None:
+        raise InputError(path, "not a readable USD layer")
+
+    fps = float(stage.GetTimeCodesPerSecond())
+    if not np.isfinite(fps) or not (MIN_FPS < fps <= MAX_FPS):
+        raise InputError(path, f"fps {fps:g} (timeCodesPerSecond) is outside ({MIN_FPS:g}, {MAX_FPS:g}]")
+    bound = _bound_skeletons(stage, path)
+    if not bound:
+        errors = [str(e) for e in stage.GetCompositionErrors()]
+        hint = f" ({errors[0]})" if errors else ""
+        raise InputError(path, f"no characters: no Skeleton bound to a SkelAnimation{hint}")
+    times = _frame_times(stage, [anim for _, _, anim in bound], path)
+    mpu = float(UsdGeom.GetStageMetersPerUnit(stage))
+
+    motions = [_read_motion(path, name, skel, anim, times, mpu, character) for name, skel, anim in bound]
+    info = dict(stage.GetRootLayer().customLayerData.get("warpclean", {}))
+    meta = _read_meta(info, path)
+    if info.get("source") and "source" not in meta:
+        meta["source"] = info["source"]
+    clip = Clip(fps, motions, name=str(info.get("name", path.stem)), source=str(path), meta=meta)
+    clip.validate()
+    for m in motions:  # after validation (which refuses non-unit ones): tidy the float32 rounding
+        m.root_rot_w[:] = quat.normalize(m.root_rot_w)
+        m.joint_rot_b[:] = quat.normalize(m.joint_rot_b)
+    return clip
+
+
+def _first_line(e: Exception) -> str:
+    """USD's own words from a Tf error ("Error in 'f' at line n in file x : 'message'"), first message only."""
+    for line in str(e).splitlines():
+        m = re.search(r" : '(.*)'\s*$", line)
+        if m:
+            return m.group(1)[:200]
+    return " ".join(str(e).split())[:200]
+
+
+def _bound_skeletons(stage: Usd.Stage, path: Path) -> list[tuple[str, Usd.Prim, UsdSkel.Animation]]:
+    """(character name, Skeleton prim, its SkelAnimation) for every bound skeleton outside /Clip/Props."""
+    found, names = [], set()
+    for prim in stage.Traverse():
+        if prim.GetPath().HasPrefix(PROPS_PRIM) or not prim.IsA(UsdSkel.Skeleton):
+            continue
+        src = UsdSkel.BindingAPI(prim).GetInheritedAnimationSource()
+        if not src or not src.IsA(UsdSkel.Animation):
+            continue
+        parent = prim.GetParent()
+        name = parent.GetName() if parent and not parent.IsPseudoRoot() else prim.GetName()
+        if name in names:
+            name = str(prim.GetPath()).strip("/").replace("/", "_")
+        names.add(name)
+        found.append((name, prim, UsdSkel.Animation(src)))
+    return found
+
+
+def _frame_times(stage: Usd.Stage, anims: list[UsdSkel.Animation], path: Path) -> np.ndarray:
+    """The time codes of the frames: the stage's start..end, else the span of the animations' samples."""
+    if stage.HasAuthoredTimeCodeRange():
+        start, end = stage.GetStartTimeCode(), stage.GetEndTimeCode()
+    else:
+        sampled = [s for a in anims for attr in (a.GetRotationsAttr(), a.GetTranslationsAttr())
+                   for s in attr.GetTimeSamples()]
+        if not sampled:
+            raise InputError(path, "zero frames: the animation has no time samples")
+        start, end = min(sampled), max(sampled)
+    if not (np.isfinite(start) and np.isfinite(end)) or end < start:
+        raise InputError(path, f"zero frames: time code range {start:g}..{end:g} is empty")
+    return start + np.arange(int(np.floor(end - start + 1e-9)) + 1, dtype=np.float64)
+
+
+def _read_motion(path: Path, name: str, skel: Usd.Prim, anim: UsdSkel.Animation, times: np.ndarray, mpu: float,
+                 character: Character) -> CharacterMotion:
+    nb = character.body_count
+    ours = character.joint_paths
+    skel_joints = list(UsdSkel.Skeleton(skel).GetJointsAttr().Get() or [])
+    if skel_joints != ours:
+        raise InputError(path, f"skeleton does not match warpclean's humanoid: {skel.GetPath()} "
+                               f"{_joint_difference(skel_joints, ours)}")
+    anim_joints = list(anim.GetJointsAttr().Get() or [])
+    missing = [j for j in ours if j not in anim_joints]
+    if missing:
+        raise InputError(path, f"skeleton does not match warpclean's humanoid: animation {anim.GetPath()} "
+                               f"lacks joints {missing[:4]}{' ...' if len(missing) > 4 else ''}")
+    order = np.array([anim_joints.index(j) for j in ours])
+
+    where = f"animation {anim.GetPath()}"
+    tr = _read_samples(path, where, anim.GetTranslationsAttr(), times, len(anim_joints), 3)[:, order]
+    rot = _read_samples(path, where, anim.GetRotationsAttr(), times, len(anim_joints), 4)[:, order]
+    for arr, label in ((tr, "translations"), (rot, "rotations")):
+        bad = ~np.isfinite(arr).all(axis=(1, 2))
+        if bad.any():
+            raise InputError(path, f"{where}: non-finite {label} at time code {times[np.argmax(bad)]:g}")
+    root_pos = tr[:, 0].astype(np.float64)
+    root_pos = _precise_root(anim, times, root_pos)
+
+    # The skeleton's own placement in the stage (identity in our clips), and the stage's unit.
+    xf_rot, xf_pos, scale = _skeleton_placement(path, skel, times)
+    k = scale * mpu
+    err = np.abs(tr[:, 1:].astype(np.float64) * k - character.offsets[1:]).max()
+    if err > OFFSET_TOLERANCE_M:
+        j = int(np.argmax(np.abs(tr[:, 1:].astype(np.float64) * k - character.offsets[1:]).max(axis=(0, 2)))) + 1
+        raise InputError(path, f"skeleton does not match warpclean's humanoid: joint {ours[j]!r} translation "
+                               f"differs from its body offset by {err:.4g} m")
+    root_rot = rot[:, 0].astype(np.float64)
+    if xf_rot is not None:
+        root_pos = quat.rotate(xf_rot, root_pos) * k + xf_pos * mpu
+        root_rot = quat.mul(xf_rot, root_rot)
+    elif mpu != 1.0:
+        root_pos = root_pos * mpu
+    joint_rot = rot.astype(np.float64)
+    joint_rot[:, 0] = quat.identity()
+    return CharacterMotion(name, root_pos, quat.continuous(root_rot), quat.continuous(joint_rot), character)
+
+
+def _joint_difference(got: list[str], ours: list[str]) -> str:
+    if len(got) != len(ours):
+        return f"has {len(got)} joints, expected {len(ours)} ({', '.join(ours[:3])}, ...)"
+    i = next(i for i, (a, b) in enumerate(zip(got, ours)) if a != b)
+    return f"joint {i} is {got[i]!r}, expected {ours[i]!r}"
+
+
+def _read_samples(path: Path, where: str, attr: Usd.Attribute, times: np.ndarray, n: int, width: int) -> np.ndarray:
+    """Values of `attr` at every time code as a float32 array [T, n, width]; a default-only attribute is constant."""
+    label = attr.GetName()
+    out = np.empty((len(times), n, width), np.float32)
+    sampled = np.asarray(attr.GetTimeSamples(), np.float64)
+    if sampled.size == 0:
+        value = attr.Get()
+        if value is None:
+            raise InputError(path, f"{where}: no {label} (neither time samples nor a value)")
+        out[:] = _as_array(path, where, label, value, n, width, None)
+        return out
+    have = np.isin(times, sampled)
+    if not have.all():
+        t = times[np.argmin(have)]
+        raise InputError(path, f"{where}: missing {label} sample at time code {t:g} "
+                               f"({int((~have).sum())} of {len(times)} frames missing)")
+    for i, t in enumerate(times):
+        out[i] = _as_array(path, where, label, attr.Get(Usd.TimeCode(t)), n, width, t)
+    return out
+
+
+def _as_array(path, where, label, value, n, width, t) -> np.ndarray:
+    arr = np.asarray(value, dtype=np.float32)
+    if arr.shape != (n, width):
+        at = "" if t is None else f" at time code {t:g}"
+        raise InputError(path, f"{where}: {label}{at} have shape {arr.shape}, expected ({n}, {width})")
+    return arr
+
+
+def _precise_root(anim: UsdSkel.Animation, times: np.ndarray, root_pos: np.ndarray) -> np.ndarray:
+    """Our float64 root position where it agrees with the float32 translation (else another tool edited it)."""
+    attr = anim.GetPrim().GetAttribute(ROOT_POSITION_ATTR)
+    if not attr or not attr.HasAuthoredValue():
+        return root_pos
+    sampled = np.asarray(attr.GetTimeSamples(), np.float64)
+    if not np.isin(times, sampled).all():
+        return root_pos
+    precise = np.array([tuple(attr.Get(Usd.TimeCode(t))) for t in times], np.float64)
+    same = (precise.astype(np.float32) == root_pos.astype(np.float32)).all(axis=1)
+    return np.where(same[:, None], precise, root_pos)
+
+
+def _skeleton_placement(path: Path, skel: Usd.Prim, times: np.ndarray):
+    """Rotation [T,4] (or None for identity), translation [T,3] and uniform scale of the skeleton in the stage."""
+    xformable = UsdGeom.Xformable(skel)
+    cache = UsdGeom.XformCache(Usd.TimeCode(times[0]))
+    varying = any(UsdGeom.Xformable(p).TransformMightBeTimeVarying()
+                  for p in _ancestors(skel) if p.IsA(UsdGeom.Xformable))
+    mats = []
+    for t in (times if varying else times[:1]):
+        cache.SetTime(Usd.TimeCode(t))
+        mats.append(np.array(cache.GetLocalToWorldTransform(xformable.GetPrim()), np.float64))
+    mats = np.stack(mats)
+    if np.allclose(mats, np.eye(4), atol=1e-12, rtol=0):
+        return None, None, 1.0
+    a = mats[:, :3, :3]  # Gf matrices act on row vectors: p_world = p @ a + translation
+    scales = np.cbrt(np.linalg.det(a))
+    if (scales <= 0).any() or np.ptp(scales) > 1e-6 * scales.max():
+        raise InputError(path, f"skeleton {skel.GetPath()} has a mirrored or time-varying scale")
+    r = np.swapaxes(a / scales[:, None, None], 1, 2)  # column-vector rotation matrices
+    if np.abs(r @ np.swapaxes(r, 1, 2) - np.eye(3)).max() > 1e-5:
+        raise InputError(path, f"skeleton {skel.GetPath()} has a non-uniform scale or shear")
+    rot = np.broadcast_to(quat.from_matrix(r), (len(times), 4))
+    pos = np.broadcast_to(mats[:, 3, :3], (len(times), 3))
+    return rot, pos, float(scales[0])
+
+
+def _ancestors(prim: Usd.Prim):
+    while prim and not prim.IsPseudoRoot():
+        yield prim
+        prim = prim.GetParent()
+
+
+def _read_meta(info: dict, path: Path) -> dict:
+    text = info.get("meta")
+    if not text:
+        return {}
+    try:
+        meta = json.loads(text)
+    except (TypeError, ValueError):
+        raise InputError(path, "customLayerData warpclean.meta is not valid JSON") from None
+    return meta if isinstance(meta, dict) else {"meta": meta}
