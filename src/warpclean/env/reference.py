@@ -1,0 +1,82 @@
+"""The reference clip on the device: what the tracking kernels compare the simulation with.
+
+The clip is resampled to the control rate, turned into per-frame joint coordinates, body transforms and velocities
+(`reference_math`), and its per-frame penetration depth rho_t (self and inter-character, from the analysis kernels)
+is kept per character. Arrays of the M characters are stacked along the frame axis: row m * F + f.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import warp as wp
+
+from ..clip import Clip
+from .layout import JointLayout
+from .reference_math import ReferenceArrays, reference_arrays, resample, stack_references
+
+
+@dataclass
+class Reference:
+    frames: int  # F, control frames per character
+    fps: float  # the control rate the reference was resampled to
+    num_characters: int
+    host: ReferenceArrays  # float64 NumPy, stacked [M*F, ...]
+    rho_host: np.ndarray  # [M, F] penetration depth of each character's reference, m
+    root_pos: wp.array
+    root_rot: wp.array
+    root_lin_vel: wp.array
+    root_ang_vel: wp.array
+    q: wp.array
+    qd: wp.array
+    body_pos: wp.array
+    body_rot: wp.array
+    body_lin_vel: wp.array
+    body_ang_vel: wp.array
+    rho: wp.array
+    start_frames: torch.Tensor  # frames where reference state initialisation may start an episode
+
+    def q_torch(self) -> torch.Tensor:
+        return wp.to_torch(self.q)
+
+
+def character_penetration(clip: Clip, device: str | None = None) -> np.ndarray:
+    """rho_t per character [M, T]: the max of its self-penetration and its inter-character penetration."""
+    from ..analysis.artifacts import analyze
+
+    report = analyze(clip, device=device)
+    rho = np.asarray(report.self_penetration_m, dtype=np.float64).T.copy()
+    if report.inter_penetration_m is not None:  # any contact across characters counts for each of them
+        rho = np.maximum(rho, np.asarray(report.inter_penetration_m, dtype=np.float64)[None])
+    return rho
+
+
+def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: float = 0.02,
+                    min_frames_left: int = 4) -> Reference:
+    ctrl = resample(clip, control_hz) if abs(clip.fps - control_hz) > 1e-9 else clip
+    rho = character_penetration(ctrl, device=str(device))
+    layout = JointLayout.from_character(clip.characters[0].character)
+    host = stack_references([reference_arrays(c, control_hz, layout) for c in ctrl.characters])
+    f = ctrl.frames
+    ok = (rho.max(axis=0) <= rsi_max_penetration)
+    ok[max(f - min_frames_left, 1):] = False  # an episode needs a few frames to play
+    if not ok.any():
+        ok[0] = True  # a clip penetrating everywhere still trains from its first frame
+    dev = device
+
+    def arr(x, dtype):
+        return wp.array(np.ascontiguousarray(x, dtype=np.float32), dtype=dtype, device=dev)
+
+    return Reference(
+        frames=f, fps=control_hz, num_characters=len(ctrl.characters), host=host, rho_host=rho,
+        root_pos=arr(host.root_pos_w, wp.vec3), root_rot=arr(host.root_rot_w, wp.quat),
+        root_lin_vel=arr(host.root_lin_vel_w, wp.vec3), root_ang_vel=arr(host.root_ang_vel_w, wp.vec3),
+        q=wp.array(host.q.astype(np.float32), dtype=float, device=dev),
+        qd=wp.array(host.qd.astype(np.float32), dtype=float, device=dev),
+        body_pos=arr(host.body_pos_w, wp.vec3), body_rot=arr(host.body_rot_w, wp.quat),
+        body_lin_vel=arr(host.body_lin_vel_w, wp.vec3), body_ang_vel=arr(host.body_ang_vel_w, wp.vec3),
+        rho=wp.array(rho.reshape(-1).astype(np.float32), dtype=float, device=dev),
+        start_frames=torch.as_tensor(np.flatnonzero(ok), dtype=torch.long),
+    )

@@ -1,0 +1,139 @@
+"""The Newton scene a clip is cleaned in: N worlds, M characters per world, a ground plane, SolverMuJoCo.
+
+Characters of one world collide with each other and with themselves (non-adjacent bodies, minus the pairs that
+overlap in the rest pose); worlds never interact. Every world is a copy of one template, so world w's entities sit
+at w * (entities per world) + local index: the index maps below are per world and local.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import newton
+import numpy as np
+import warp as wp
+
+from ..character import HUMANOID, Character
+from ..sim.character_model import CharacterIndices, add_character, standing_root_height
+from .config import SimCfg
+
+
+@dataclass
+class Scene:
+    model: newton.Model
+    solver: newton.solvers.SolverMuJoCo
+    state_0: newton.State
+    state_1: newton.State
+    control: newton.Control
+    cfg: SimCfg
+    num_worlds: int
+    num_characters: int
+    character: Character
+    indices: list[CharacterIndices]  # per character of the template world (local indices)
+    bodies_per_world: int
+    coords_per_world: int
+    dofs_per_world: int
+    # device maps, [M, B] / [M, Q] / [M] (local to a world)
+    body_map: wp.array
+    coord_map: wp.array
+    dof_map: wp.array
+    root_coord: wp.array
+    root_dof: wp.array
+    graph: object = None
+
+    @property
+    def frame_dt(self) -> float:
+        return self.cfg.substeps * self.cfg.physics_dt
+
+    def simulate(self) -> None:
+        """Advance one control step (cfg.substeps physics steps), replaying a captured CUDA graph when there is one."""
+        if self.graph is not None:
+            wp.capture_launch(self.graph)
+        else:
+            self._substeps()
+
+    def _substeps(self) -> None:
+        for _ in range(self.cfg.substeps):
+            self.solver.step(self.state_0, self.state_1, self.control, None, self.cfg.physics_dt)
+            self.state_0, self.state_1 = self.state_1, self.state_0
+
+    def capture(self) -> None:
+        """Capture the substep loop in a CUDA graph (an even substep count leaves state_0 where it started)."""
+        if not self.model.device.is_cuda or not self.cfg.cuda_graph:
+            return
+        assert self.cfg.substeps % 2 == 0, "graph capture swaps states: use an even number of substeps"
+        self._substeps()  # warm-up outside the capture (allocations, lazy kernel loads)
+        with wp.ScopedCapture(device=self.model.device) as cap:
+            self._substeps()
+        self.graph = cap.graph
+
+
+def rest_overlap_filter_pairs(indices: CharacterIndices) -> list[tuple[int, int]]:
+    """Newton shape pairs of one character that overlap in the rest pose: the analysis lists (and skips) them,
+    the simulation must not push them apart either."""
+    from ..analysis.artifacts import build_pairs
+
+    ch = indices.character
+    pairs = []
+    for e in build_pairs([("c", ch)]).excluded:
+        if e["reason"] != "rest_overlap":
+            continue
+        ids = []
+        for body, shape in ((e["pair"][1], e["shapes"][0]), (e["pair"][3], e["shapes"][1])):
+            b = ch.body_index(body)
+            ids.append(indices.shapes[b][[s.name for s in ch.bodies[b].shapes].index(shape)])
+        pairs.append((ids[0], ids[1]))
+    return pairs
+
+
+def build_scene(num_worlds: int, num_characters: int = 1, cfg: SimCfg | None = None, device: str | None = None,
+                asset_path: str | os.PathLike | None = None, character: Character = HUMANOID,
+                spacing: float = 2.0) -> Scene:
+    cfg = cfg or SimCfg()
+    template = newton.ModelBuilder()
+    newton.solvers.SolverMuJoCo.register_custom_attributes(template)
+    template.default_shape_cfg.mu = cfg.friction
+    indices = []
+    height = standing_root_height(character)
+    for m in range(num_characters):
+        xf = wp.transform(wp.vec3(0.0, spacing * m, height), wp.quat_identity())
+        idx = add_character(template, asset_path, xform=xf, character=character, enable_self_collisions=True)
+        for a, b in rest_overlap_filter_pairs(idx):
+            template.add_shape_collision_filter_pair(a, b)
+        indices.append(idx)
+
+    builder = newton.ModelBuilder()
+    newton.solvers.SolverMuJoCo.register_custom_attributes(builder)
+    builder.replicate(template, num_worlds)
+    builder.default_shape_cfg.mu = cfg.friction
+    builder.add_ground_plane()
+    model = builder.finalize(device=device)
+
+    solver = newton.solvers.SolverMuJoCo(
+        model, use_mujoco_cpu=cfg.use_mujoco_cpu, solver=cfg.solver, integrator=cfg.integrator, cone=cfg.cone,
+        iterations=cfg.iterations, ls_iterations=cfg.ls_iterations, impratio=cfg.impratio,
+        nconmax=cfg.nconmax_per_world, njmax=cfg.njmax_per_world)
+
+    q = len(indices[0].target_q)
+    body_map = np.stack([i.body for i in indices]).astype(np.int32)
+    coord_map = np.stack([i.target_q for i in indices]).astype(np.int32)
+    dof_map = np.stack([i.target_qd for i in indices]).astype(np.int32)
+    root_coord = np.array([i.joint_q_start[0] for i in indices], dtype=np.int32)
+    root_dof = np.array([i.joint_qd_start[0] for i in indices], dtype=np.int32)
+    assert coord_map.shape == (num_characters, q)
+    scene = Scene(
+        model=model, solver=solver, state_0=model.state(), state_1=model.state(), control=model.control(), cfg=cfg,
+        num_worlds=num_worlds, num_characters=num_characters, character=character, indices=indices,
+        bodies_per_world=template.body_count, coords_per_world=template.joint_coord_count,
+        dofs_per_world=template.joint_dof_count,
+        body_map=wp.array(body_map, dtype=wp.int32, device=model.device),
+        coord_map=wp.array(coord_map, dtype=wp.int32, device=model.device),
+        dof_map=wp.array(dof_map, dtype=wp.int32, device=model.device),
+        root_coord=wp.array(root_coord, dtype=wp.int32, device=model.device),
+        root_dof=wp.array(root_dof, dtype=wp.int32, device=model.device),
+    )
+    assert model.body_count == num_worlds * scene.bodies_per_world
+    assert model.joint_coord_count == num_worlds * scene.coords_per_world
+    newton.eval_fk(model, model.joint_q, model.joint_qd, scene.state_0)
+    return scene

@@ -1,0 +1,202 @@
+"""The tracking VecEnv: N worlds x M characters imitate a reference clip under physics (rsl-rl's VecEnv API).
+
+One control step: policy action -> PD targets (hybrid SLERP base + residual, `kernels.tracking.pd_targets`) ->
+cfg.sim.substeps physics steps -> reward and adaptive termination -> reset of finished worlds at reference states
+(RSI) -> observations. Every per-agent quantity is computed by Warp kernels on the device and reaches torch through
+`wp.to_torch` views (no copies). Agents are world-major: a = world * M + m; for M = 1 an agent is a world.
+"""
+
+from __future__ import annotations
+
+import newton
+import numpy as np
+import torch
+import warp as wp
+from tensordict import TensorDict
+
+from ..kernels import agents as agent_kernels
+from ..kernels import tracking as tk
+from .config import TrackingEnvCfg
+from .layout import JointLayout
+from .reference import Reference
+from .scene import Scene, build_scene
+
+try:  # rsl-rl is the training dependency; the env also runs without it (rollouts, tests)
+    from rsl_rl.env import VecEnv
+except ImportError:  # pragma: no cover
+    VecEnv = object
+
+
+class TrackingEnv(VecEnv):
+    def __init__(self, reference: Reference, cfg: TrackingEnvCfg, device: str = "cpu", seed: int = 0,
+                 scene: Scene | None = None):
+        self.cfg = cfg
+        self.reference = reference
+        self.wp_device = wp.get_device(device)
+        self.device = "cuda:0" if self.wp_device.is_cuda and device == "cuda" else str(device)
+        self.num_characters = m = reference.num_characters
+        self.num_worlds = n = cfg.num_envs
+        self.num_agents = a = n * m
+        self.scene = scene or build_scene(n, m, cfg.sim, device=str(self.wp_device))
+        self.layout = JointLayout.from_character(self.scene.character).to_device(self.wp_device)
+        q = self.layout.num_coords
+        self.q_dim = q
+        self.num_actions_per_agent = q + 1
+        self.num_actions = m * (q + 1)  # rsl-rl's view: one policy acting for the M characters (MAPPO splits it)
+        self.obs_dim_per_agent = tk.observation_dim(self.scene.character.body_count, q, len(cfg.obs.future_offsets))
+        self.max_episode_length = reference.frames - 1
+        self.generator = torch.Generator(device=self.device).manual_seed(seed)
+        nb = self.scene.character.body_count
+        dev = self.wp_device
+
+        def z(shape, dtype=float):
+            return wp.zeros(shape, dtype=dtype, device=dev)
+
+        # agent-major buffers
+        self.body_pos, self.body_rot = z((a, nb), wp.vec3), z((a, nb), wp.quat)
+        self.body_lin_vel, self.body_ang_vel = z((a, nb), wp.vec3), z((a, nb), wp.vec3)
+        self.q, self.qd = z((a, q)), z((a, q))
+        self.target_q, self.alpha, self.tau = z((a, q)), z(a), z((a, q))
+        self.obs_wp = z((a, self.obs_dim_per_agent))
+        self.reward_wp, self.terminated_wp = z(a), z(a, wp.int32)
+        self.terms_wp, self.max_relaxed_d_wp = z((a, 5)), z(a)
+        self.frame_wp = z(a, wp.int32)
+        self.ref_q_next = z((a, q))
+        self.parents = wp.array(self.scene.character.parents, dtype=wp.int32, device=dev)
+        self.reward_params = tk.reward_params(cfg.reward, cfg.termination, self.scene.character.total_mass)
+        self.ref_index_wp = wp.array(np.tile(np.arange(m, dtype=np.int32), n), dtype=wp.int32, device=dev)
+        self.reset_world_wp = z(n, wp.int32)
+        self.reset_q_wp, self.reset_qd_wp = z((a, 7 + q)), z((a, 6 + q))
+        self.articulation_mask = wp.zeros(self.scene.model.articulation_count, dtype=bool, device=dev)
+        self.future_offsets = wp.array(np.asarray(cfg.obs.future_offsets, np.int32), dtype=wp.int32, device=dev)
+        # torch views (shared memory)
+        self.obs = wp.to_torch(self.obs_wp).view(n, m * self.obs_dim_per_agent)
+        self.rewards_agent = wp.to_torch(self.reward_wp).view(n, m)
+        self.terminated_agent = wp.to_torch(self.terminated_wp).view(n, m)
+        self.frame = wp.to_torch(self.frame_wp).view(n, m)
+        self.reset_world = wp.to_torch(self.reset_world_wp)
+        self.terms = wp.to_torch(self.terms_wp).view(n, m, 5)
+        self.max_relaxed_d = wp.to_torch(self.max_relaxed_d_wp).view(n, m)
+        self.alpha_t = wp.to_torch(self.alpha).view(n, m)
+        self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=self.device)
+        self.start_frames = reference.start_frames.to(self.device)
+        self.rollout_mode = False  # True: no resets and no termination-driven dones (the deterministic rollout)
+
+        self.scene.capture()
+        self.reset(torch.ones(n, dtype=torch.bool, device=self.device), random_start=True)
+
+    # ---------------------------------------------------------------- rsl-rl VecEnv API
+    def get_observations(self) -> TensorDict:
+        return TensorDict({"policy": self.obs, "critic": self.obs}, batch_size=[self.num_worlds])
+
+    def step(self, actions: torch.Tensor):
+        actions_wp = wp.from_torch(actions.detach().reshape(self.num_agents, self.num_actions_per_agent).contiguous()
+                                   .to(torch.float32))
+        self._apply_actions(actions_wp)
+        self.scene.simulate()
+        self.frame += 1
+        self.episode_length_buf += 1
+        self._gather()
+        self._reward_and_termination()
+        rewards = self.rewards_agent.sum(dim=1) if self.num_characters > 1 else self.rewards_agent[:, 0].clone()
+        terminated = self.terminated_agent.any(dim=1)  # synchronized: any character failing ends the world
+        time_out = (self.frame >= self.reference.frames - 1).any(dim=1)
+        if self.rollout_mode:
+            terminated = torch.zeros_like(terminated)
+            time_out = torch.zeros_like(time_out)
+        dones = terminated | time_out
+        extras = {
+            "time_outs": time_out & ~terminated,
+            "log": {
+                "/reward/pose": self.terms[..., 0].mean(), "/reward/vel": self.terms[..., 1].mean(),
+                "/reward/pos": self.terms[..., 2].mean(), "/reward/root": self.terms[..., 3].mean(),
+                "/reward/energy": self.terms[..., 4].mean(), "/track/max_relaxed_d": self.max_relaxed_d.mean(),
+                "/track/alpha": self.alpha_t.mean(), "/track/terminated": terminated.float().mean(),
+            },
+            "terminated_agents": self.terminated_agent.clone(),
+        }
+        if dones.any():
+            extras["final_observations"] = self.obs.clone()  # before the reset, for value bootstrapping (MAPPO)
+            self.reset(dones, random_start=True)
+        else:
+            self._observe()
+        return self.get_observations(), rewards, dones.to(torch.long), extras
+
+    # ---------------------------------------------------------------- internals
+    def reset(self, worlds: torch.Tensor, random_start: bool = True, frame: int = 0) -> None:
+        """Put the flagged worlds at a reference state: a random valid frame (RSI), or `frame`."""
+        count = int(worlds.sum())
+        if count:
+            if random_start:
+                pick = torch.randint(0, self.start_frames.numel(), (count,), device=self.device,
+                                     generator=self.generator)
+                starts = self.start_frames[pick].to(torch.int32)
+            else:
+                starts = torch.full((count,), frame, dtype=torch.int32, device=self.device)
+            self.frame[worlds] = starts[:, None].expand(-1, self.num_characters)
+            self.episode_length_buf[worlds] = 0
+            self.reset_world.copy_(worlds.to(torch.int32))
+            ref = self.reference
+            wp.launch(tk.reset_coords, dim=self.num_agents,
+                      inputs=[self._agent_reset_mask(), self.ref_index_wp, self.frame_wp, ref.root_pos, ref.root_rot,
+                              ref.root_lin_vel, ref.root_ang_vel, ref.q, ref.qd, ref.frames],
+                      outputs=[self.reset_q_wp, self.reset_qd_wp], device=self.wp_device)
+            s = self.scene
+            for state in (s.state_0, s.state_1):
+                wp.launch(agent_kernels.write_reset_state, dim=self.num_agents,
+                          inputs=[self.reset_world_wp, self.reset_q_wp, self.reset_qd_wp, s.coord_map, s.dof_map,
+                                  s.root_coord, s.root_dof, s.coords_per_world, s.dofs_per_world],
+                          outputs=[state.joint_q, state.joint_qd, s.control.joint_target_q], device=self.wp_device)
+            mask = wp.to_torch(self.articulation_mask)
+            mask.copy_(worlds.repeat_interleave(self.num_characters))
+            newton.eval_fk(s.model, s.state_0.joint_q, s.state_0.joint_qd, s.state_0, mask=self.articulation_mask)
+            self.reset_world.zero_()
+        self._gather()
+        self._observe()
+
+    def _agent_reset_mask(self) -> wp.array:
+        return wp.from_torch(self.reset_world.repeat_interleave(self.num_characters).contiguous())
+
+    def _gather(self) -> None:
+        s = self.scene
+        wp.launch(agent_kernels.gather_agent_state, dim=self.num_agents,
+                  inputs=[s.state_0.body_q, s.state_0.body_qd, s.state_0.joint_q, s.state_0.joint_qd, s.body_map,
+                          s.coord_map, s.dof_map, s.bodies_per_world, s.coords_per_world, s.dofs_per_world],
+                  outputs=[self.body_pos, self.body_rot, self.body_lin_vel, self.body_ang_vel, self.q, self.qd],
+                  device=self.wp_device)
+
+    def _apply_actions(self, actions_wp: wp.array) -> None:
+        ref, lay = self.reference, self.layout
+        # the reference coordinates one frame ahead, per agent (row ref_index * F + frame + 1, clamped)
+        rows = (wp.to_torch(self.ref_index_wp).long() * ref.frames
+                + (self.frame.reshape(-1).long() + 1).clamp(max=ref.frames - 1))
+        wp.to_torch(self.ref_q_next).copy_(ref.q_torch()[rows])
+        base_mode = tk.BASE_HYBRID if self.cfg.action.pd_base == "hybrid" else tk.BASE_NEXT
+        wp.launch(tk.pd_targets, dim=self.num_agents,
+                  inputs=[actions_wp, self.q, self.ref_q_next, lay.joint_kind, lay.coord_start, lay.lower, lay.upper,
+                          float(self.cfg.action.residual_scale), int(base_mode)],
+                  outputs=[self.target_q, self.alpha], device=self.wp_device)
+        s = self.scene
+        wp.launch(agent_kernels.scatter_joint_targets, dim=self.num_agents,
+                  inputs=[self.target_q, s.coord_map, s.coords_per_world], outputs=[s.control.joint_target_q],
+                  device=self.wp_device)
+
+    def _reward_and_termination(self) -> None:
+        ref, lay = self.reference, self.layout
+        wp.launch(agent_kernels.pd_torques, dim=(self.num_agents, self.q_dim),
+                  inputs=[self.target_q, self.q, self.qd, lay.stiffness, lay.damping, lay.effort],
+                  outputs=[self.tau], device=self.wp_device)
+        wp.launch(tk.reward_and_termination, dim=self.num_agents,
+                  inputs=[self.parents, self.body_pos, self.body_rot, self.body_ang_vel, ref.body_pos, ref.body_rot,
+                          ref.body_ang_vel, self.ref_index_wp, self.frame_wp, ref.rho, self.tau, self.qd,
+                          self.reward_params, ref.frames],
+                  outputs=[self.reward_wp, self.terminated_wp, self.terms_wp, self.max_relaxed_d_wp],
+                  device=self.wp_device)
+
+    def _observe(self) -> None:
+        ref = self.reference
+        wp.launch(tk.observations, dim=self.num_agents,
+                  inputs=[self.parents, self.body_pos, self.body_rot, self.body_lin_vel, self.body_ang_vel, self.qd,
+                          ref.body_pos, ref.body_lin_vel, self.ref_index_wp, self.frame_wp, self.future_offsets,
+                          ref.frames],
+                  outputs=[self.obs_wp], device=self.wp_device)

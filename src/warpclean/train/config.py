@@ -1,0 +1,86 @@
+"""Configuration of a cleanup run: the env's dataclasses plus PPO and the budget. TOML overrides, field by field."""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..env.config import TrackingEnvCfg
+from ..errors import InputError
+
+
+@dataclass
+class PPOCfg:
+    num_steps_per_env: int = 24
+    """Rollout length per iteration: short rollouts over many worlds (GPU trackers use 16–32)."""
+    num_learning_epochs: int = 5
+    num_mini_batches: int = 4
+    learning_rate: float = 3e-4
+    schedule: str = "adaptive"
+    """rsl-rl's KL-adaptive learning rate (targets desired_kl): robust across clips without per-clip tuning."""
+    desired_kl: float = 0.01
+    gamma: float = 0.95
+    """DeepMimic's discount: tracking rewards are dense, a short horizon (about 0.6 s at 30 Hz) is enough."""
+    lam: float = 0.95
+    clip_param: float = 0.2
+    entropy_coef: float = 0.0
+    """No entropy bonus: the action noise is a learnt std that starts small (init_std)."""
+    value_loss_coef: float = 1.0
+    max_grad_norm: float = 1.0
+    init_std: float = 0.3
+    """Initial action std (in units of residual_scale): about 4 deg of residual noise; MimicKit fixes 0.05 rad."""
+    hidden_dims: tuple[int, ...] = (1024, 512)
+    """DeepMimic's policy and value MLP sizes."""
+    activation: str = "relu"
+
+
+@dataclass
+class CleanConfig:
+    env: TrackingEnvCfg = field(default_factory=TrackingEnvCfg)
+    ppo: PPOCfg = field(default_factory=PPOCfg)
+    max_iterations: int | None = None
+    """Stop after this many PPO iterations (None: no iteration limit)."""
+    max_minutes: float | None = 10.0
+    """Stop after this much training wall time (the issue's budget per clip on one H100)."""
+    seed: int = 0
+    device: str = "cuda:0"
+    checkpoint_every_s: float = 60.0
+    """Write a resumable checkpoint at least this often (and at the end)."""
+    init_policy: str | None = None
+    """A policy checkpoint to start from (fine-tuning, e.g. the shipped demo policy)."""
+
+
+def _override(obj, values: dict, where: str):
+    names = {f.name: f for f in dataclasses.fields(obj)}
+    for key, value in values.items():
+        if key not in names:
+            raise InputError(where, f"unknown setting {key!r} (known: {', '.join(names)})")
+        current = getattr(obj, key)
+        if dataclasses.is_dataclass(current):
+            if not isinstance(value, dict):
+                raise InputError(where, f"setting {key!r} must be a table")
+            _override(current, value, where)
+        else:
+            setattr(obj, key, tuple(value) if isinstance(current, tuple) else value)
+
+
+def load_config(path: str | Path | None, base: CleanConfig | None = None) -> CleanConfig:
+    """The dataclass defaults, overridden by a TOML file whose tables mirror the dataclasses ([env.sim], [ppo]...)."""
+    cfg = base or CleanConfig()
+    if path is None:
+        return cfg
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "config file not found")
+    try:
+        values = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise InputError(path, f"malformed TOML: {err}") from None
+    _override(cfg, values, str(path))
+    return cfg
+
+
+def config_to_dict(cfg) -> dict:
+    return dataclasses.asdict(cfg)

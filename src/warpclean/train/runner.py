@@ -1,0 +1,264 @@
+"""Train a tracking policy for one clip with rsl-rl, checkpoint and resume it, and play the clip back under physics.
+
+Run directory layout:
+  config.json        the full CleanConfig of the run
+  progress.json      iterations and training seconds so far (what a resumed run continues from)
+  checkpoints/       model_<it>.pt and latest.pt (rsl-rl's save format), written atomically
+  logs/              TensorBoard events and rsl-rl's console log (train_log.txt)
+  rollout.npz        the deterministic playback: body transforms per control step, relaxed errors
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..atomic import atomic_path, write_text_atomic
+from ..clip import Clip
+from ..errors import InputError
+from .config import CleanConfig, PPOCfg, config_to_dict
+from .progress import ProgressBar
+
+
+class NonFiniteTraining(RuntimeError):
+    pass
+
+
+def rsl_rl_train_cfg(ppo: PPOCfg, obs_groups: dict | None = None) -> dict:
+    """rsl-rl's runner dict from our typed PPO config."""
+    dist = {"class_name": "GaussianDistribution", "init_std": ppo.init_std, "std_type": "log"}
+    model = {"class_name": "MLPModel", "hidden_dims": list(ppo.hidden_dims), "activation": ppo.activation,
+             "obs_normalization": True}
+    return {
+        "num_steps_per_env": ppo.num_steps_per_env,
+        "save_interval": 10**9,  # we checkpoint ourselves (atomically, on a wall-clock interval)
+        "obs_groups": obs_groups or {"actor": ["policy"], "critic": ["critic"]},
+        "check_for_nan": True,
+        "algorithm": {"class_name": "PPO", "num_learning_epochs": ppo.num_learning_epochs,
+                      "num_mini_batches": ppo.num_mini_batches, "learning_rate": ppo.learning_rate,
+                      "schedule": ppo.schedule, "desired_kl": ppo.desired_kl, "gamma": ppo.gamma, "lam": ppo.lam,
+                      "clip_param": ppo.clip_param, "entropy_coef": ppo.entropy_coef,
+                      "value_loss_coef": ppo.value_loss_coef, "max_grad_norm": ppo.max_grad_norm},
+        "actor": {**model, "distribution_cfg": dist},
+        "critic": dict(model),
+    }
+
+
+def _make_runner_class():
+    from rsl_rl.runners import OnPolicyRunner
+
+    class BudgetedRunner(OnPolicyRunner):
+        """rsl-rl's OnPolicyRunner with a wall-clock budget, a progress callback and our own checkpoints.
+
+        rsl-rl's `learn` runs a fixed number of iterations and saves on an iteration interval; a cleanup job needs
+        "at most M minutes", a progress bar and atomic, time-based checkpoints. The loop body is rsl-rl's.
+        """
+
+        def learn_budget(self, max_iterations: int | None, deadline_s: float | None, on_iteration) -> None:
+            obs = self.env.get_observations().to(self.device)
+            self.alg.train_mode()
+            if self.logger.writer is None:
+                self.logger.init_logging_writer()
+            start_it = self.current_learning_iteration
+            it = start_it
+            t_start = time.monotonic()
+            while True:
+                if max_iterations is not None and it >= max_iterations:
+                    break
+                if deadline_s is not None and time.monotonic() - t_start >= deadline_s:
+                    break
+                t0 = time.monotonic()
+                with torch.inference_mode():
+                    for _ in range(self.cfg["num_steps_per_env"]):
+                        actions = self.alg.act(obs)
+                        obs, rewards, dones, extras = self.env.step(actions.to(self.env.device))
+                        if not (torch.isfinite(rewards).all() and torch.isfinite(obs["policy"]).all()):
+                            raise NonFiniteTraining(f"non-finite observation or reward at iteration {it}")
+                        obs, rewards, dones = obs.to(self.device), rewards.to(self.device), dones.to(self.device)
+                        self.alg.process_env_step(obs, rewards, dones, extras)
+                        self.logger.process_env_step(rewards, dones, extras, None)
+                    collect_time = time.monotonic() - t0
+                    t1 = time.monotonic()
+                    self.alg.compute_returns(obs)
+                loss_dict = self.alg.update()
+                if not all(math.isfinite(float(v)) for v in loss_dict.values()):
+                    raise NonFiniteTraining(f"non-finite loss at iteration {it}: {loss_dict}")
+                learn_time = time.monotonic() - t1
+                self.current_learning_iteration = it
+                self.logger.log(it=it, start_it=start_it, total_it=max_iterations or it + 1,
+                                collect_time=collect_time, learn_time=learn_time, loss_dict=loss_dict,
+                                learning_rate=self.alg.learning_rate, action_std=self.alg.get_policy().output_std,
+                                rnd_weight=None)
+                it += 1
+                self.current_learning_iteration = it
+                on_iteration(it, collect_time, learn_time)
+
+    return BudgetedRunner
+
+
+@dataclass
+class CleanResult:
+    refined: Clip
+    run_dir: Path
+    iterations: int
+    train_seconds: float
+    lost_at_frame: int | None  # first clip frame where the relaxed error passed the threshold, None if never
+    max_relaxed_error_m: float
+
+
+def _latest_checkpoint(run_dir: Path) -> Path | None:
+    p = run_dir / "checkpoints" / "latest.pt"
+    return p if p.exists() else None
+
+
+def _save_checkpoint(runner, run_dir: Path, progress: dict) -> None:
+    ck = run_dir / "checkpoints"
+    ck.mkdir(parents=True, exist_ok=True)
+    it = runner.current_learning_iteration
+    for name in (f"model_{it:05d}.pt", "latest.pt"):
+        with atomic_path(ck / name) as tmp:
+            runner.save(str(tmp), infos={"progress": progress})
+    write_text_atomic(run_dir / "progress.json", json.dumps(progress, indent=1))
+
+
+def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, quiet: bool = False):
+    """Train on `env` until the budget is spent; returns (runner, progress dict)."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "logs").mkdir(exist_ok=True)
+    torch.manual_seed(cfg.seed)
+    Runner = _make_runner_class()
+    train_cfg = rsl_rl_train_cfg(cfg.ppo)
+    log_file = open(run_dir / "logs" / "train_log.txt", "a")
+    with contextlib.redirect_stdout(log_file):
+        runner = Runner(env, train_cfg, log_dir=str(run_dir / "logs"), device=env.device)
+    progress = {"iterations": 0, "train_seconds": 0.0, "env_steps": 0}
+    ck = _latest_checkpoint(run_dir) if resume else None
+    if ck is not None:
+        with contextlib.redirect_stdout(log_file):
+            infos = runner.load(str(ck), map_location=env.device)
+        progress = dict((infos or {}).get("progress", progress))
+        runner.current_learning_iteration = progress["iterations"]
+    elif cfg.init_policy:
+        loaded = torch.load(cfg.init_policy, map_location=env.device, weights_only=False)
+        runner.alg.load(loaded, {"actor": True, "critic": True, "optimizer": False, "iteration": False}, strict=True)
+    write_text_atomic(run_dir / "config.json", json.dumps(config_to_dict(cfg), indent=1))
+
+    budget_s = None if cfg.max_minutes is None else max(cfg.max_minutes * 60.0 - progress["train_seconds"], 0.0)
+    bar = ProgressBar(total_iterations=cfg.max_iterations, total_seconds=None if cfg.max_minutes is None
+                      else cfg.max_minutes * 60.0, start_iteration=progress["iterations"],
+                      start_seconds=progress["train_seconds"], enabled=not quiet)
+    last_ck = time.monotonic()
+    steps_per_it = cfg.ppo.num_steps_per_env * env.num_envs
+
+    def on_iteration(it, collect_time, learn_time):
+        nonlocal last_ck
+        progress["iterations"] = it
+        progress["train_seconds"] += collect_time + learn_time
+        progress["env_steps"] += steps_per_it
+        lg = runner.logger
+        rew = float(np.mean(lg.rewbuffer)) if len(lg.rewbuffer) else float("nan")
+        ep_len = float(np.mean(lg.lenbuffer)) if len(lg.lenbuffer) else float("nan")
+        progress["mean_reward"], progress["mean_episode_length"] = rew, ep_len
+        bar.update(it, progress["train_seconds"], reward=rew, episode_length=ep_len,
+                   steps_per_s=steps_per_it / max(collect_time + learn_time, 1e-9))
+        if time.monotonic() - last_ck >= cfg.checkpoint_every_s:
+            _save_checkpoint(runner, run_dir, progress)
+            last_ck = time.monotonic()
+
+    try:
+        with contextlib.redirect_stdout(log_file):
+            runner.learn_budget(cfg.max_iterations, budget_s, on_iteration)
+    except NonFiniteTraining as err:
+        bar.close()
+        last = _latest_checkpoint(run_dir)
+        raise InputError(run_dir, f"training stopped: {err}; last good checkpoint: {last or 'none'}") from None
+    finally:
+        log_file.flush()
+    bar.close()
+    _save_checkpoint(runner, run_dir, progress)
+    log_file.close()
+    return runner, progress
+
+
+def rollout(env, policy, run_dir: Path | None = None) -> dict:
+    """Play the policy deterministically from frame 0 over the whole clip, never resetting; world 0 is recorded.
+
+    Returns body positions/rotations per control step [K, M, B, ...] and the max relaxed error per step.
+    """
+    n = env.num_worlds
+    env.rollout_mode = True
+    env.reset(torch.ones(n, dtype=torch.bool, device=env.device), random_start=False, frame=0)
+    steps = env.reference.frames
+    m = env.num_characters
+    pos = np.zeros((steps, m, env.scene.character.body_count, 3))
+    rot = np.zeros((steps, m, env.scene.character.body_count, 4))
+    err = np.zeros((steps, m))
+
+    def record(k):
+        pos[k] = env.body_pos.numpy()[:m]
+        rot[k] = env.body_rot.numpy()[:m]
+        err[k] = env.max_relaxed_d.cpu().numpy()[0]
+
+    record(0)
+    obs = env.get_observations()
+    with torch.inference_mode():
+        for k in range(1, steps):
+            actions = policy(obs.to(env.device))
+            obs, _, _, _ = env.step(actions)
+            record(k)
+    env.rollout_mode = False
+    out = {"body_pos_w": pos, "body_rot_w": rot, "max_relaxed_d": err}
+    if run_dir is not None:
+        with atomic_path(run_dir / "rollout.npz") as tmp:
+            with open(tmp, "wb") as f:
+                np.savez(f, **out)
+    return out
+
+
+def refined_clip_from_rollout(clip: Clip, roll: dict, control_hz: float) -> Clip:
+    """The simulated bodies as a clip at the input's fps and frame count (frames line up with the input)."""
+    from ..env.reference_math import resample_motion
+    from ..quat import conj, continuous, mul
+
+    out = clip.copy()
+    out.meta = dict(clip.meta, refined_by="warpclean clean")
+    for m, motion in enumerate(out.characters):
+        ch = motion.character
+        pos, rot = roll["body_pos_w"][:, m], roll["body_rot_w"][:, m]
+        local = np.empty_like(rot)
+        local[:, 0] = (0.0, 0.0, 0.0, 1.0)
+        for b in range(1, ch.body_count):
+            local[:, b] = mul(conj(rot[:, ch.parents[b]]), rot[:, b])
+        sim = type(motion)(motion.name, pos[:, 0].copy(), rot[:, 0].copy(), continuous(local), ch)
+        res = resample_motion(sim, control_hz, clip.fps, clip.frames)
+        out.characters[m] = res
+    return out.validate()
+
+
+def first_lost_frame(roll: dict, threshold: float, control_hz: float, fps: float) -> int | None:
+    lost = np.flatnonzero((roll["max_relaxed_d"] > threshold).any(axis=1))
+    return None if lost.size == 0 else int(round(lost[0] / control_hz * fps))
+
+
+def device_or_fail(device: str, source: str | None) -> str:
+    import warp as wp
+
+    if device.startswith("cuda") and not wp.is_cuda_available():
+        raise InputError(source, f"--device {device} asked for, but no CUDA GPU is available")
+    return device
+
+
+def eprint(*args):
+    print(*args, file=sys.stderr, flush=True)
+
+
+os.environ.setdefault("WARP_CACHE_PATH", os.path.expanduser("~/.cache/warpclean/warp"))
