@@ -11,7 +11,7 @@ from .errors import InputError
 
 # Subcommand modules, in the order --help lists them. Each defines `register(subparsers)` that adds its parser and
 # sets `func(args) -> int`.
-COMMANDS = ["demo", "import_", "export", "analyze"]
+COMMANDS = ["demo", "import_", "export", "analyze", "clean"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -26,8 +26,14 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("WARP_CACHE_PATH", os.path.expanduser("~/.cache/warpclean/warp"))
     parser = build_parser()
     args = parser.parse_args(argv)
+    return run_command(args.func, args)
+
+
+def run_command(func, args) -> int:
+    """Run a subcommand; bad input becomes one line on stderr and exit code 2."""
+    os.environ.setdefault("WARP_CACHE_PATH", os.path.expanduser("~/.cache/warpclean/warp"))
     try:
-        return int(args.func(args) or 0)
+        return int(func(args) or 0)
     except InputError as err:
         print(f"warpclean {args.command}: {err}", file=sys.stderr)
         return 2

@@ -4,8 +4,8 @@ The clean motion: stand, step forward with the right foot, shift the weight betw
 chest with the right hand, return. Legs come from analytic two-bone IK so that the clean feet stay planted.
 The artifacts, recorded in `clip.meta["artifacts"]` with their frames:
 - the right hand is driven into the chest during the reach (self-penetration),
-- the whole body floats (root raised, both feet off the ground) in the middle of the clip,
-- the planted left foot slides backwards while the weight is on it.
+- the whole body floats (root raised, both feet off the ground) during the step (0.3 s to 1.7 s),
+- the planted left foot slides backwards while the weight is on it (1.8 s to 2.8 s, up to 0.37 m/s).
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ class DemoConfig:
     """Length of the clip, s."""
     float_height: float = 0.05
     """Height the whole body floats by in the middle of the clip, m (0 turns the artifact off)."""
-    slide_distance: float = 0.12
+    slide_distance: float = 0.25
     """How far the planted left foot slides backwards during the weight shift, m (0 turns it off)."""
     arm_into_chest: bool = True
     """Drive the reaching hand into the chest (False keeps it in front of the chest)."""
@@ -111,7 +111,7 @@ def make_demo_clip(config: DemoConfig | None = None) -> Clip:
     # Artifacts. Slide: the left foot drifts back while it carries the weight (1.8 s to 2.8 s).
     slide = cfg.slide_distance * smoothstep((t - 1.8) / 1.0)
     left_foot_captured = left_foot - np.stack([slide, 0 * slide, 0 * slide], -1)
-    float_offset = cfg.float_height * smoothstep((t - 0.9) / 0.4) * (1.0 - smoothstep((t - 2.6) / 0.4))
+    float_offset = cfg.float_height * smoothstep((t - 0.3) / 0.4) * (1.0 - smoothstep((t - 1.3) / 0.4))
 
     rot = quat.identity((frames, ch.body_count))
     for side, foot, sign in (("right", right_foot, -1.0), ("left", left_foot_captured, 1.0)):

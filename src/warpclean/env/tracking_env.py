@@ -35,7 +35,7 @@ class TrackingEnv(VecEnv):
         self.wp_device = wp.get_device(device)
         self.device = "cuda:0" if self.wp_device.is_cuda and device == "cuda" else str(device)
         self.num_characters = m = reference.num_characters
-        self.num_worlds = n = cfg.num_envs
+        self.num_worlds = self.num_envs = n = cfg.num_envs
         self.num_agents = a = n * m
         self.scene = scene or build_scene(n, m, cfg.sim, device=str(self.wp_device))
         self.layout = JointLayout.from_character(self.scene.character).to_device(self.wp_device)

@@ -84,3 +84,17 @@ def load_config(path: str | Path | None, base: CleanConfig | None = None) -> Cle
 
 def config_to_dict(cfg) -> dict:
     return dataclasses.asdict(cfg)
+
+
+def config_from_json(path: str | Path) -> CleanConfig:
+    """The CleanConfig a run directory's config.json holds (as written by `config_to_dict`)."""
+    import json
+
+    path = Path(path)
+    try:
+        values = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        raise InputError(path, f"cannot read run config: {err}") from None
+    cfg = CleanConfig()
+    _override(cfg, values, str(path))
+    return cfg

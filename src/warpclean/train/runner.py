@@ -16,7 +16,6 @@ import math
 import os
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -103,16 +102,6 @@ def _make_runner_class():
                 on_iteration(it, collect_time, learn_time)
 
     return BudgetedRunner
-
-
-@dataclass
-class CleanResult:
-    refined: Clip
-    run_dir: Path
-    iterations: int
-    train_seconds: float
-    lost_at_frame: int | None  # first clip frame where the relaxed error passed the threshold, None if never
-    max_relaxed_error_m: float
 
 
 def _latest_checkpoint(run_dir: Path) -> Path | None:
@@ -225,36 +214,44 @@ def rollout(env, policy, run_dir: Path | None = None) -> dict:
 
 
 def refined_clip_from_rollout(clip: Clip, roll: dict, control_hz: float) -> Clip:
-    """The simulated bodies as a clip at the input's fps and frame count (frames line up with the input)."""
-    from ..env.reference_math import resample_motion
+    """The simulated bodies as a clip at the input's fps and frame count (frames line up with the input).
+
+    Local joint rotations come from the simulated body rotations (q_parent^-1 q_body), so the refined clip is what
+    the simulator did, not the reference. The control-rate playback is resampled to the input's fps; the last
+    simulated pose is held for input frames past the last control step.
+    """
+    from ..env.reference_math import resample
     from ..quat import conj, continuous, mul
 
-    out = clip.copy()
-    out.meta = dict(clip.meta, refined_by="warpclean clean")
-    for m, motion in enumerate(out.characters):
+    sim = clip.copy()
+    sim.fps = control_hz
+    for m, motion in enumerate(sim.characters):
         ch = motion.character
         pos, rot = roll["body_pos_w"][:, m], roll["body_rot_w"][:, m]
         local = np.empty_like(rot)
         local[:, 0] = (0.0, 0.0, 0.0, 1.0)
         for b in range(1, ch.body_count):
             local[:, b] = mul(conj(rot[:, ch.parents[b]]), rot[:, b])
-        sim = type(motion)(motion.name, pos[:, 0].copy(), rot[:, 0].copy(), continuous(local), ch)
-        res = resample_motion(sim, control_hz, clip.fps, clip.frames)
-        out.characters[m] = res
+        motion.root_pos_w, motion.root_rot_w, motion.joint_rot_b = pos[:, 0].copy(), rot[:, 0].copy(), continuous(local)
+    out = resample(sim, clip.fps) if abs(control_hz - clip.fps) > 1e-9 else sim
+    for motion in out.characters:
+        pad = clip.frames - motion.frames
+        take = slice(0, clip.frames)
+        if pad > 0:
+            motion.root_pos_w = np.concatenate([motion.root_pos_w, np.repeat(motion.root_pos_w[-1:], pad, 0)])
+            motion.root_rot_w = np.concatenate([motion.root_rot_w, np.repeat(motion.root_rot_w[-1:], pad, 0)])
+            motion.joint_rot_b = np.concatenate([motion.joint_rot_b, np.repeat(motion.joint_rot_b[-1:], pad, 0)])
+        motion.root_pos_w, motion.root_rot_w = motion.root_pos_w[take], motion.root_rot_w[take]
+        motion.joint_rot_b = motion.joint_rot_b[take]
+    out.fps = clip.fps
+    out.meta = dict(clip.meta, refined_by="warpclean clean")
+    out.meta.pop("resampled_from_fps", None)
     return out.validate()
 
 
 def first_lost_frame(roll: dict, threshold: float, control_hz: float, fps: float) -> int | None:
     lost = np.flatnonzero((roll["max_relaxed_d"] > threshold).any(axis=1))
     return None if lost.size == 0 else int(round(lost[0] / control_hz * fps))
-
-
-def device_or_fail(device: str, source: str | None) -> str:
-    import warp as wp
-
-    if device.startswith("cuda") and not wp.is_cuda_available():
-        raise InputError(source, f"--device {device} asked for, but no CUDA GPU is available")
-    return device
 
 
 def eprint(*args):

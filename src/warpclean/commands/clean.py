@@ -1,0 +1,124 @@
+"""`warpclean clean` (also `python scripts/train.py`): physics cleanup of one clip."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+# Settings for a CPU run: mujoco-warp on Warp's CPU device steps some 60–80 control steps/s in total, so few
+# worlds and short rollouts; a real cleanup on CPU needs the shipped policy to start from.
+CPU_NUM_ENVS = 8
+CPU_STEPS_PER_ENV = 16
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--usd", dest="clip", required=True, help="input clip (.usda/.usdc, warpclean's clip format)")
+    p.add_argument("-o", "--output", help="refined clip to write (default: <clip>_refined.usda beside the input)")
+    p.add_argument("--run-dir", help="run directory (config, checkpoints, TensorBoard logs, rollout; default "
+                                     "runs/<clip name>)")
+    p.add_argument("--num-envs", type=int, help="parallel worlds (default 4096 on GPU, 8 on CPU)")
+    budget = p.add_mutually_exclusive_group()
+    budget.add_argument("--max-iterations", type=int, help="stop after K PPO iterations")
+    budget.add_argument("--max-minutes", type=float, help="stop after M minutes of training (default 10)")
+    p.add_argument("--device", help="cuda:0 or cpu (default: cuda:0 when a GPU is present)")
+    p.add_argument("--seed", type=int, help="random seed (default 0)")
+    p.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its last checkpoint")
+    p.add_argument("--config", help="TOML file over the defaults ([env.sim], [env.reward], [ppo], ...)")
+    p.add_argument("--pd-base", choices=["hybrid", "next"], help="PD target base: the paper's SLERP(q_t, q_ref, "
+                                                                  "alpha) (default) or the next reference frame")
+    p.add_argument("--init-policy", help="start from this policy checkpoint (default: the shipped policy when the "
+                                         "clip is the bundled demo)")
+    p.add_argument("--profile", action="store_true", help="time the phases and kernels of one env step; write "
+                                                          "profile.json in the run directory")
+    p.add_argument("--force", action="store_true", help="overwrite an existing refined clip")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("clean", help="clean a clip under physics (train a tracking policy, play it back)",
+                       description="Learn a PPO tracking policy for the clip in Newton, roll it out from frame 0 "
+                                   "and write what the simulator did as the refined clip.")
+    add_arguments(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import warp as wp
+
+    from ..atomic import check_output_path
+    from ..errors import InputError
+    from ..io.usd_clip import load_clip, save_clip
+    from ..train.clean import before_after_table, clean
+    from ..train.config import CleanConfig, load_config
+    from ..train.runner import eprint
+    from ..train.shipped import shipped_policy_for
+
+    clip_path = Path(args.clip)
+    out = Path(args.output) if args.output else clip_path.with_name(f"{clip_path.stem}_refined.usda")
+    check_output_path(out, args.force)
+    clip = load_clip(clip_path)
+
+    if args.resume:
+        run_dir = Path(args.resume)
+        if not (run_dir / "config.json").is_file():
+            raise InputError(run_dir, "not a warpclean run directory (no config.json)")
+        from ..train.config import config_from_json
+        cfg = config_from_json(run_dir / "config.json")
+    else:
+        run_dir = Path(args.run_dir) if args.run_dir else Path("runs") / clip_path.stem
+        cfg = load_config(args.config, CleanConfig())
+    if args.device:
+        cfg.device = args.device
+    elif not args.resume:
+        cfg.device = "cuda:0" if wp.is_cuda_available() else "cpu"
+    if cfg.device.startswith("cuda") and not wp.is_cuda_available():
+        raise InputError(clip_path, f"--device {cfg.device} asked for, but no CUDA GPU is available")
+    on_cpu = not cfg.device.startswith("cuda")
+    if not args.resume:
+        if on_cpu and args.num_envs is None:
+            cfg.env.num_envs, cfg.ppo.num_steps_per_env = CPU_NUM_ENVS, CPU_STEPS_PER_ENV
+        if args.num_envs is not None:
+            if args.num_envs < 1:
+                raise InputError(None, "--num-envs must be at least 1")
+            cfg.env.num_envs = args.num_envs
+        if args.max_iterations is not None:
+            cfg.max_iterations, cfg.max_minutes = args.max_iterations, None
+        if args.max_minutes is not None:
+            cfg.max_minutes = args.max_minutes
+        if args.seed is not None:
+            cfg.seed = args.seed
+        if args.pd_base:
+            cfg.env.action.pd_base = args.pd_base
+        cfg.init_policy = args.init_policy or cfg.init_policy
+        if cfg.init_policy is None:
+            cfg.init_policy = shipped_policy_for(clip)
+        if args.init_policy and not Path(args.init_policy).is_file():
+            raise InputError(args.init_policy, "policy checkpoint not found")
+    preview = on_cpu and cfg.init_policy is None
+    if preview:
+        eprint("warpclean: no GPU and no trained policy for this clip: this CPU run is a PREVIEW (a short training "
+               "from scratch cannot learn the clip; the result shows the pipeline, not a cleanup)")
+    elif on_cpu:
+        eprint(f"warpclean: CPU run fine-tuning the shipped policy {cfg.init_policy}")
+
+    result = clean(clip, cfg, run_dir, resume=bool(args.resume), quiet=args.quiet, preview=preview)
+    if args.profile:
+        from ..train.profile import profile_env_step
+        profile_env_step(result.run_dir, cfg, clip)
+    save_clip(result.refined, out, force=args.force)
+    review = out.with_name("review.usda")
+    try:
+        from ..review.stage import write_review_stage
+    except ImportError:
+        write_review_stage = None
+    if write_review_stage is not None:
+        write_review_stage(clip, result.refined, review, force=True)
+    print(f"refined clip: {out}  (run dir {result.run_dir}, {result.iterations} iterations, "
+          f"{result.train_seconds / 60:.1f} min of training{', PREVIEW' if preview else ''})")
+    if result.lost_at_frame is None:
+        print(f"tracking held over the whole clip (max relaxed joint error {result.max_relaxed_error_m:.3f} m)")
+    else:
+        print(f"tracking lost at frame {result.lost_at_frame}: the relaxed joint error first passed "
+              f"{cfg.env.termination.threshold} m there")
+    print(before_after_table(result.before, result.after))
+    return 0

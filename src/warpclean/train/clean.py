@@ -1,0 +1,104 @@
+"""`warpclean.clean`: the whole cleanup job for one clip.
+
+analyse the clip -> build the reference and the Newton env -> train PPO (rsl-rl) within the budget ->
+roll the policy out from frame 0 -> the refined clip (what the simulator did) -> analyse it, before/after table.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..atomic import write_text_atomic
+from ..clip import Clip
+from ..errors import InputError
+from .config import CleanConfig, config_to_dict
+from .runner import eprint, first_lost_frame, refined_clip_from_rollout, rollout, train_policy
+
+MIN_SECONDS = 1.0  # shorter clips give too few frames to learn a tracking policy from
+
+
+@dataclass
+class CleanResult:
+    refined: Clip
+    run_dir: Path
+    before: object  # ArtifactReport of the input
+    after: object  # ArtifactReport of the refined clip
+    iterations: int
+    train_seconds: float
+    lost_at_frame: int | None
+    max_relaxed_error_m: float
+    preview: bool  # True when the budget was too small to call the result a cleanup
+
+
+def check_trainable(clip: Clip) -> None:
+    clip.validate()
+    if clip.duration < MIN_SECONDS:
+        raise InputError(clip.source, f"clip is {clip.duration:.2f} s long; at least {MIN_SECONDS:g} s is needed "
+                                      "to train on")
+
+
+def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "runs/clean", resume: bool = False,
+          quiet: bool = False, preview: bool = False) -> CleanResult:
+    """Clean `clip` under physics; returns the refined clip (input fps and frame count) and both analyses."""
+    import warp as wp
+
+    from ..analysis.artifacts import analyze
+    from ..env.reference import build_reference
+    from ..env.tracking_env import TrackingEnv
+
+    cfg = config or CleanConfig()
+    check_trainable(clip)
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    wp_device = "cuda:0" if cfg.device.startswith("cuda") else "cpu"
+    t0 = time.monotonic()
+    before = analyze(clip, device=wp_device)
+    reference = build_reference(clip, cfg.env.sim.control_hz, wp_device, cfg.env.termination.rsi_max_penetration)
+    if not quiet:
+        eprint(f"reference: {reference.frames} control frames at {reference.fps:g} Hz, "
+               f"{reference.start_frames.numel()} start frames for RSI, max rho {reference.rho_host.max():.3f} m")
+    if cfg.env.sim.use_mujoco_cpu and cfg.env.num_envs > 1:
+        raise InputError(None, "use_mujoco_cpu simulates only world 0 of separate worlds: use one env")
+    env = TrackingEnv(reference, cfg.env, device=wp_device, seed=cfg.seed)
+    cold_start_s = time.monotonic() - t0
+    if not quiet:
+        eprint(f"env: {cfg.env.num_envs} worlds on {wp.get_device(wp_device)} ready in {cold_start_s:.1f} s")
+    runner, progress = train_policy(env, cfg, run_dir, resume=resume, quiet=quiet)
+    policy = runner.get_inference_policy(device=env.device)
+    roll = rollout(env, policy, run_dir)
+    refined = refined_clip_from_rollout(clip, roll, reference.fps)
+    refined.name = f"{clip.name}_refined"
+    refined.meta = dict(refined.meta, preview=preview, iterations=progress["iterations"],
+                        train_seconds=round(progress["train_seconds"], 2))
+    after = analyze(refined, device=wp_device)
+    threshold = cfg.env.termination.threshold
+    lost = first_lost_frame(roll, threshold, reference.fps, clip.fps)
+    summary = {"clip": clip.source or clip.name, "iterations": progress["iterations"],
+               "train_seconds": progress["train_seconds"], "env_steps": progress["env_steps"],
+               "cold_start_s": cold_start_s, "lost_at_frame": lost,
+               "max_relaxed_error_m": float(np.max(roll["max_relaxed_d"])), "preview": preview,
+               "before": before.to_json()["summary"], "after": after.to_json()["summary"],
+               "config": config_to_dict(cfg)}
+    write_text_atomic(run_dir / "result.json", json.dumps(summary, indent=1))
+    return CleanResult(refined, run_dir, before, after, progress["iterations"], progress["train_seconds"], lost,
+                       summary["max_relaxed_error_m"], preview)
+
+
+def before_after_table(before, after) -> str:
+    """The artifact summary of both analyses side by side, with the change in %."""
+    b, a = before.to_json()["summary"], after.to_json()["summary"]
+    rows = [("metric", "before", "after", "change")]
+    for key in b:
+        vb, va = b[key], a[key]
+        if vb is None or va is None:
+            continue
+        change = "" if abs(vb) < 1e-12 else f"{100.0 * (va - vb) / abs(vb):+.0f}%"
+        rows.append((key, f"{vb:.4g}", f"{va:.4g}", change))
+    widths = [max(len(r[i]) for r in rows) for i in range(4)]
+    return "\n".join("  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
+                     for r in rows)

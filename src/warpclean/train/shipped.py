@@ -1,0 +1,40 @@
+"""Policies trained on the GPU by our own code and shipped under assets/policies/, found by clip fingerprint.
+
+A CPU machine cannot learn a clip in minutes (60–80 control steps/s), so the main job on the bundled demo clip
+starts from the policy we trained for exactly that clip; `assets/policies/<name>.json` records the fingerprint of
+the clip it was trained on and the command that trained it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+
+import numpy as np
+
+from ..clip import Clip
+from ..paths import assets_dir
+
+
+def clip_fingerprint(clip: Clip) -> str:
+    """A hash of the motion itself (fps, frames, rounded poses), independent of file format and names."""
+    h = hashlib.sha256()
+    h.update(f"{clip.fps:.6f}|{clip.frames}|{len(clip.characters)}".encode())
+    for c in clip.characters:
+        for arr in (c.root_pos_w, c.root_rot_w * np.sign(c.root_rot_w[..., 3:4] + 1e-12),
+                    c.joint_rot_b * np.sign(c.joint_rot_b[..., 3:4] + 1e-12)):
+            h.update(np.round(np.asarray(arr, np.float64), 4).tobytes())
+    return h.hexdigest()[:16]
+
+
+def shipped_policy_for(clip: Clip) -> str | None:
+    """Path of a shipped policy trained on this very clip, or None."""
+    folder = assets_dir() / "policies"
+    if not folder.is_dir():
+        return None
+    fp = clip_fingerprint(clip)
+    for meta in sorted(folder.glob("*.json")):
+        info = json.loads(meta.read_text())
+        if info.get("clip_fingerprint") == fp and (folder / info["policy"]).is_file():
+            return str(folder / info["policy"])
+    return None
