@@ -1,0 +1,38 @@
+"""`warpclean import`: a DeepMimic JSON or BVH file -> a USD clip on our humanoid."""
+
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser("import", help="import a DeepMimic JSON or BVH file (any skeleton) as a USD clip",
+                       description="Import a motion file onto warpclean's humanoid and write it as a USD clip. "
+                                   "DeepMimic clips map joint by joint (Y up -> Z up); a BVH of another skeleton is "
+                                   "retargeted (name tables for CMU and Mixamo-style rigs, or --map), scaled by leg "
+                                   "length and put on the ground at its first frame; a BVH written by "
+                                   "`warpclean export` comes back as it is.")
+    p.add_argument("src", help="input file (.bvh, or a DeepMimic .txt/.json clip)")
+    p.add_argument("-o", "--output", required=True, help="output clip (.usda)")
+    p.add_argument("--units", help="BVH units: m, cm, mm, inch, ft, or metres per unit (default: guessed from the "
+                                   "hip height and printed)")
+    p.add_argument("--map", dest="joint_map", metavar="FILE",
+                   help='JSON {"our_body": "their_joint", ...} for joints the name tables miss (BVH only)')
+    p.add_argument("--start", type=int, help="first frame to keep (0-based; CMU's frame 0 is a T-pose: --start 1)")
+    p.add_argument("--end", type=int, help="stop before this frame (0-based, exclusive)")
+    p.add_argument("--name", help="clip name (default: the file's stem)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing output")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..atomic import check_output_path
+    from ..io.importers import import_motion
+    from ..io.usd_clip import save_clip
+
+    check_output_path(args.output, args.force)
+    clip = import_motion(args.src, units=args.units, joint_map=args.joint_map, start=args.start, end=args.end,
+                         name=args.name)
+    for note in clip.meta.get("notes", []):
+        print(note)
+    save_clip(clip, args.output, force=args.force)
+    print(f"wrote {args.output}: {clip.frames} frames at {clip.fps:g} fps ({clip.duration:.1f} s)")
+    return 0

@@ -1,0 +1,213 @@
+"""Bring motion files in as Clips (DeepMimic JSON, BVH of any skeleton) and write our clips out as BVH.
+
+Our BVH (`export_bvh`), chosen for what DCCs expect of BVH:
+- Y up, metres, the character facing +Z with its left along +X (CMU's and most mocap BVH's convention). Our axes map
+  as BVH X = our Y, BVH Y = our Z, BVH Z = our X (a rotation, no mirror).
+- Joints are our bodies (names, tree and rest offsets; rest pose = our T-pose), hands included (their wrist channels
+  stay zero); End Sites mark the head top, hand centres and toes.
+- Rotation order ZXY ("Zrotation Xrotation Yrotation"): under the axis map above that is our own X-then-Y-then-Z
+  joint order, so each channel is one DOF of our spherical joints (Zrotation = our X angle, Xrotation = our Y angle,
+  Yrotation = our Z angle), the same DOF the joint limits are written in. Angles are unwrapped over time.
+- The root has position channels (its world position); the other joints rotation channels only. 6 decimals: 1e-6 m
+  and 1e-6° (2e-8 rad), well inside the round-trip tolerance (1e-5 m, 1e-4 rad).
+A BVH with our joint names, tree and offsets (in metres or another known unit) is read back as it is: no retarget,
+no scaling, no grounding. Any other skeleton goes through `retarget`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .. import quat
+from ..atomic import atomic_path, check_output_path
+from ..character import HUMANOID
+from ..clip import MAX_FPS, MIN_FPS, CharacterMotion, Clip
+from ..errors import InputError
+from .bvh import BvhJoint, BvhMotion, format_bvh, read_bvh
+from .deepmimic import CHARACTER_NAME, load_deepmimic
+from .retarget import KNOWN_UNITS, retarget
+
+# v_bvh = _P @ v_ours: BVH X = our Y (left), BVH Y = our Z (up), BVH Z = our X (forward)
+_P = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+_P_Q = quat.from_matrix(_P)
+ROTATION_CHANNELS = ["Zrotation", "Xrotation", "Yrotation"]
+ROOT_CHANNELS = ["Xposition", "Yposition", "Zposition", *ROTATION_CHANNELS]
+OWN_OFFSET_TOLERANCE_M = 1e-4
+_END_SITES = {"head": (0.0, 0.0, 0.27), "right_hand": (0.0, -0.04, 0.0), "left_hand": (0.0, 0.04, 0.0),
+              "right_foot": (0.1335, 0.0, -0.05), "left_foot": (0.1335, 0.0, -0.05)}  # metres, body frame
+
+
+def parse_units(value: str | float | None) -> float | None:
+    """'cm', 'm', 'mm', 'inch', 'ft', 'dm' or a number (metres per unit) -> metres per unit; None stays None."""
+    if value is None or isinstance(value, (int, float)):
+        units = value
+    else:
+        text = str(value).strip().lower()
+        aliases = {"in": "inch", "inches": "inch", "meter": "m", "metre": "m", "feet": "ft", "foot": "ft"}
+        text = aliases.get(text, text)
+        if text in KNOWN_UNITS:
+            units = KNOWN_UNITS[text]
+        else:
+            try:
+                units = float(text)
+            except ValueError:
+                raise InputError(None, f"--units {value!r}: expected {'|'.join(KNOWN_UNITS)} or metres per unit") from None
+    if units is not None and not (math.isfinite(units) and units > 0):
+        raise InputError(None, f"--units {value!r}: must be a positive number of metres per unit")
+    return units
+
+
+def _load_map(joint_map: str | os.PathLike | dict | None) -> tuple[dict | None, str | None]:
+    if joint_map is None or isinstance(joint_map, dict):
+        return joint_map, None
+    path = Path(joint_map)
+    if not path.is_file():
+        raise InputError(path, "joint map file not found")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise InputError(path, f"joint map is not valid JSON: {err}") from None
+    if not isinstance(data, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in data.items()):
+        raise InputError(path, 'joint map must be a JSON object {"our_body": "their_joint", ...}')
+    return data, os.fspath(path)
+
+
+def _kind(path: Path) -> str:
+    if not path.exists():
+        raise InputError(path, "file not found")
+    if not path.is_file():
+        raise InputError(path, "not a file")
+    with open(path, "rb") as f:
+        head = f.read(256).lstrip(b"\xef\xbb\xbf \t\r\n")
+    if head[:9].upper() == b"HIERARCHY":
+        return "bvh"
+    if head[:1] in (b"{", b"["):
+        return "deepmimic"
+    if path.suffix.lower() == ".bvh":
+        return "bvh"
+    if path.suffix.lower() in (".json", ".txt"):
+        return "deepmimic"
+    raise InputError(path, "unknown file type (expected a BVH or a DeepMimic JSON clip)")
+
+
+def _fps(path: Path, frame_time: float) -> float:
+    fps = 1.0 / frame_time
+    if abs(fps - round(fps)) < 0.01:  # CMU's .0083333 s -> 120 fps
+        fps = float(round(fps))
+    if not (MIN_FPS < fps <= MAX_FPS):
+        raise InputError(path, f"Frame Time {frame_time:g} s gives {fps:g} fps, outside ({MIN_FPS:g}, {MAX_FPS:g}]")
+    return fps
+
+
+def import_motion(src: str | os.PathLike, units: str | float | None = None,
+                  joint_map: str | os.PathLike | dict | None = None, start: int | None = None,
+                  end: int | None = None, name: str | None = None) -> Clip:
+    """Read a DeepMimic JSON or BVH file as a Clip on our humanoid (Z up, metres).
+
+    units: metres per source unit (or 'cm', 'inch', ...), BVH only; guessed from the hip height when None.
+    joint_map: {our_body: their_joint} (or a JSON file of it), BVH only, for rigs the name tables miss.
+    start/end: keep frames [start, end) of the file (0-based, end exclusive), e.g. start=1 drops CMU's T-pose.
+    Messages for the user (unit guess, scale, resampling) are in clip.meta["notes"].
+    """
+    path = Path(src)
+    kind = _kind(path)
+    for label, v in (("start", start), ("end", end)):
+        if v is not None and v < 0:
+            raise InputError(path, f"--{label} {v}: frames count from 0")
+    if kind == "deepmimic":
+        if units is not None or joint_map is not None:
+            raise InputError(path, "--units and --map apply to BVH files only (DeepMimic clips are in metres, on "
+                                   "our skeleton)")
+        clip = load_deepmimic(path, start, end, name)
+        clip.meta["notes"] = [clip.meta["resampled"]] if "resampled" in clip.meta else []
+        return clip
+
+
+    units_m = parse_units(units)
+    mapping, map_source = _load_map(joint_map)
+    bvh = read_bvh(path)
+    fps = _fps(path, bvh.frame_time)
+    total = bvh.frames
+    bvh = bvh.trimmed(start, end)
+    if bvh.frames == 0:
+        raise InputError(path, f"zero frames after trimming to [{start}, {end}) of {total}")
+    meta = {"importer": "bvh", "source_frames": total, "trim": [start or 0, end if end is not None else total]}
+    own = None if mapping else own_skeleton_units(bvh, units_m)
+    if own is not None:
+        motion = _own_motion(bvh, own, CHARACTER_NAME)
+        meta.update(own_skeleton=True, units_m=own)
+        notes = [f"units: {own:g} m per unit (warpclean's own skeleton: imported as it is, no retarget)"]
+    else:
+        motion, info = retarget(bvh, units_m, mapping, map_source, CHARACTER_NAME)
+        meta.update(own_skeleton=False, **info.to_meta())
+        notes = info.messages()
+    meta["notes"] = notes
+    clip = Clip(fps, [motion], name or path.stem, os.fspath(path), meta=meta)
+    return clip.validate()
+
+
+# ------------------------------------------------------------------------------------------------ our skeleton
+
+
+def own_skeleton_units(bvh: BvhMotion, units: float | None = None) -> float | None:
+    """Metres per unit if `bvh` is our own skeleton (our joint names, tree and offsets in that unit), else None.
+    With `units` given only that unit is tried; otherwise metres, then the other known units."""
+    if bvh.names != HUMANOID.body_names or list(bvh.parents) != list(HUMANOID.parents):
+        return None
+    offsets = np.array([j.offset for j in bvh.joints]) @ _P  # back to our axes (P is orthogonal)
+    for u in ([units] if units is not None else [1.0, *KNOWN_UNITS.values()]):
+        if np.abs(offsets[1:] * u - HUMANOID.offsets[1:]).max() < OWN_OFFSET_TOLERANCE_M:
+            return float(u)
+    return None
+
+
+def _own_motion(bvh: BvhMotion, units: float, name: str) -> CharacterMotion:
+    """Channels of our own skeleton straight into our frame (positions times `units`)."""
+    rot = bvh.local_rotations()
+    rot = quat.mul(quat.mul(quat.conj(_P_Q), rot), _P_Q)  # R_ours = Pᵀ R_bvh P
+    root = bvh.local_translations()[:, 0] @ _P * units
+    joint_rot = quat.continuous(rot)
+    root_rot = joint_rot[:, 0].copy()
+    joint_rot[:, 0] = quat.identity((bvh.frames,))
+    return CharacterMotion(name, root, root_rot, joint_rot)
+
+
+def clip_to_bvh(clip: Clip, character: str | None = None) -> BvhMotion:
+    """Our skeleton and one character's motion as a BvhMotion (conventions in the module docstring)."""
+    if character is None:
+        if len(clip.characters) != 1:
+            names = ", ".join(c.name for c in clip.characters)
+            raise InputError(clip.source, f"clip has {len(clip.characters)} characters ({names}); a BVH holds one: "
+                                          "choose one with --character")
+        motion = clip.characters[0]
+    else:
+        found = [c for c in clip.characters if c.name == character]
+        if not found:
+            raise InputError(clip.source, f"no character {character!r} in the clip")
+        motion = found[0]
+    ch = motion.character
+    if ch.body_names != HUMANOID.body_names:
+        raise InputError(clip.source, f"character {motion.name!r} is not warpclean's humanoid")
+    joints = [BvhJoint(b.name, b.parent, _P @ np.asarray(b.offset, float),
+                       list(ROOT_CHANNELS if b.parent < 0 else ROTATION_CHANNELS),
+                       _P @ np.asarray(_END_SITES[b.name]) if b.name in _END_SITES else None)
+              for b in ch.bodies]
+    rot = motion.joint_rot_b.copy()
+    rot[:, 0] = motion.root_rot_w
+    euler = np.unwrap(quat.to_euler_xyz(quat.continuous(rot)), axis=0)  # [T, B, 3]: our X, Y, Z angles
+    values = np.concatenate([motion.root_pos_w @ _P.T, np.degrees(euler).reshape(motion.frames, -1)], axis=1)
+    return BvhMotion(joints, 1.0 / clip.fps, values, clip.source)
+
+
+def export_bvh(clip: Clip, path: str | os.PathLike, force: bool = False, character: str | None = None) -> Path:
+    """Write one character of `clip` as a BVH of our skeleton (atomic; an existing file is refused unless force)."""
+    path = check_output_path(path, force)
+    text = format_bvh(clip_to_bvh(clip, character))
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+    return path
