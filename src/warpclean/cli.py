@@ -32,6 +32,9 @@ def main(argv: list[str] | None = None) -> int:
 def run_command(func, args) -> int:
     """Run a subcommand; bad input becomes one line on stderr and exit code 2."""
     os.environ.setdefault("WARP_CACHE_PATH", os.path.expanduser("~/.cache/warpclean/warp"))
+    import warp as wp
+
+    wp.config.quiet = True  # Warp's start-up banner would go to stdout, mixed with the command's output
     try:
         return int(func(args) or 0)
     except InputError as err:
