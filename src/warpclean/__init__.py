@@ -12,5 +12,6 @@ from .character import HUMANOID, Character  # noqa: E402
 from .clip import CharacterMotion, Clip  # noqa: E402
 from .errors import InputError  # noqa: E402
 from .io.usd_clip import load_clip, save_clip  # noqa: E402
+from .analysis.artifacts import analyze  # noqa: E402
 
-__all__ = ["quat", "HUMANOID", "Character", "CharacterMotion", "Clip", "InputError", "load_clip", "save_clip"]
+__all__ = ["quat", "HUMANOID", "Character", "CharacterMotion", "Clip", "InputError", "load_clip", "save_clip", "analyze"]

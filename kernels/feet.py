@@ -1,0 +1,50 @@
+"""Per-foot lowest point and horizontal speed over many frames.
+
+Z up, metres, quaternions x y z w. A foot is one body with its shapes [foot_shape_start[f], foot_shape_end[f]) in
+the shape table of `penetration.py`. Horizontal speed is that of the foot body's origin, by central differences
+(one-sided at the clip's ends), in m/s.
+"""
+
+import warp as wp
+
+from .ground import shapes_lowest_z
+from .penetration import pose_index
+
+
+@wp.kernel(enable_backward=False)
+def foot_metrics(
+    body_pos_w: wp.array[wp.vec3],
+    body_rot_w: wp.array[wp.quat],
+    char_base: wp.array[wp.int32],
+    char_bodies: wp.array[wp.int32],
+    foot_char: wp.array[wp.int32],
+    foot_body: wp.array[wp.int32],
+    foot_shape_start: wp.array[wp.int32],
+    foot_shape_end: wp.array[wp.int32],
+    shape_char: wp.array[wp.int32],
+    shape_body: wp.array[wp.int32],
+    shape_kind: wp.array[wp.int32],
+    shape_p0_b: wp.array[wp.vec3],
+    shape_p1_b: wp.array[wp.vec3],
+    shape_radius: wp.array[float],
+    shape_half_extents: wp.array[wp.vec3],
+    frames: int,
+    fps: float,
+    # outputs
+    foot_lowest_z: wp.array2d[float],
+    foot_speed_xy: wp.array2d[float],
+):
+    """One thread per (frame, foot): the foot's lowest point (m) and horizontal speed (m/s), [T, F]."""
+    t, f = wp.tid()
+    c = foot_char[f]
+    foot_lowest_z[t, f] = shapes_lowest_z(t, foot_shape_start[f], foot_shape_end[f], body_pos_w, body_rot_w,
+                                          char_base, char_bodies, shape_char, shape_body, shape_kind, shape_p0_b,
+                                          shape_p1_b, shape_radius, shape_half_extents)
+    t0 = wp.max(t - 1, 0)
+    t1 = wp.min(t + 1, frames - 1)
+    speed = float(0.0)
+    if t1 > t0:
+        d = body_pos_w[pose_index(char_base, char_bodies, c, t1, foot_body[f])] - body_pos_w[
+            pose_index(char_base, char_bodies, c, t0, foot_body[f])]
+        speed = wp.sqrt(d[0] * d[0] + d[1] * d[1]) * fps / float(t1 - t0)
+    foot_speed_xy[t, f] = speed

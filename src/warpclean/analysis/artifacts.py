@@ -1,0 +1,398 @@
+"""Artifact analysis of a clip on device: penetration, ground contact, foot sliding, jitter.
+
+`analyze(clip)` runs forward kinematics and the kernels of `warpclean.kernels.{penetration, ground, feet, jitter}`
+over all frames and characters at once, and only brings the per-frame results back to the host; stance detection
+and the summary (PhysDiff's ground penetration and floating, skate speed and ratio) are NumPy on those arrays.
+
+Pairs tested for penetration: self pairs are the shape pairs of non-adjacent bodies of one character (bodies joined
+by a joint are expected to touch) minus those already overlapping in the rest pose; inter pairs are every shape
+pair across two characters. A pair is named [character, body, character, body].
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+import numpy as np
+import warp as wp
+
+from ..character import Character
+from ..clip import Clip
+from ..kernels import feet as feet_k
+from ..kernels import ground as ground_k
+from ..kernels import jitter as jitter_k
+from ..kernels import penetration as pen_k
+from ..kinematics import body_transforms_wp
+from .report import ArtifactReport, ArtifactSummary
+
+
+@dataclass(frozen=True)
+class AnalysisConfig:
+    """Thresholds of the analysis (the issue's and PhysDiff's figures)."""
+
+    stance_height_m: float = 0.025
+    """A foot is in contact while its lowest point is below this height, m."""
+    stance_min_s: float = 0.15
+    """Shortest run of contact frames that counts as a stance, s."""
+    stance_trim: float = 0.2
+    """Fraction of each stance left out at either end (heel strike, toe off) when measuring skate."""
+    skate_speed_m_s: float = 0.2
+    """Horizontal foot speed above which a stance frame counts as sliding, m/s."""
+    ground_tolerance_m: float = 0.005
+    """PhysDiff's contact tolerance for ground penetration and floating, m."""
+    penetrating_frame_m: float = 0.01
+    """Self-penetration depth above which a frame counts as penetrating, m."""
+    rest_overlap_m: float = 0.0
+    """A self pair whose rest-pose depth exceeds this is excluded, m."""
+    penetration_launch: str = "auto"
+    """"fused" (frame x group, loop over pairs), "pairs" (frame x pair, then reduce), or "auto" (see _launch_mode)."""
+
+
+@dataclass
+class ShapeTable:
+    """Every collision shape of every character, in (character, body) order, as the kernels take them.
+
+    p0_b/p1_b: the capsule-fit segment in the body frame (`Shape.capsule_fit`; a sphere has p0 == p1, a box's centre
+    is the segment's midpoint); half_extents are zero except for boxes, which the ground test takes exactly.
+    """
+
+    char: np.ndarray  # [S] int32
+    body: np.ndarray  # [S] int32
+    kind: np.ndarray  # [S] int32, ground_k.SHAPE_SEGMENT or SHAPE_BOX
+    p0_b: np.ndarray  # [S, 3] m
+    p1_b: np.ndarray  # [S, 3] m
+    radius: np.ndarray  # [S] m
+    half_extents: np.ndarray  # [S, 3] m
+    names: list[tuple[str, str, str]]  # (character, body, shape)
+    char_shape_start: np.ndarray  # [C + 1] int32
+
+    def body_shape_range(self, c: int, b: int) -> tuple[int, int]:
+        idx = np.flatnonzero((self.char == c) & (self.body == b))
+        return (int(idx[0]), int(idx[-1]) + 1) if idx.size else (0, 0)
+
+
+@dataclass
+class PairList:
+    """Shape pairs tested for penetration, grouped: self pairs of character 0, 1, ..., then the inter pairs."""
+
+    a: np.ndarray  # [P] int32 shape index
+    b: np.ndarray  # [P] int32
+    group_start: np.ndarray  # [G + 1] int32; group c < C: self pairs of character c; group C: inter (C > 1 only)
+    names: list[list[str]]  # [character, body, character, body] per pair
+    excluded: list[dict] = field(default_factory=list)  # {"pair", "shapes", "reason": "adjacent"|"rest_overlap"}
+
+    @property
+    def count(self) -> int:
+        return int(self.a.size)
+
+
+def build_shape_table(characters: list[tuple[str, Character]]) -> ShapeTable:
+    """The shape table of characters given as (name, Character)."""
+    char, body, kind, p0, p1, radius, half, names, start = [], [], [], [], [], [], [], [], [0]
+    for c, (cname, ch) in enumerate(characters):
+        for b, shape in ch.shapes:
+            a0, a1, r = shape.capsule_fit()
+            is_box = shape.kind == "box"
+            char.append(c)
+            body.append(b)
+            kind.append(ground_k.SHAPE_BOX if is_box else ground_k.SHAPE_SEGMENT)
+            p0.append(a0)
+            p1.append(a1)
+            radius.append(r)
+            half.append(np.asarray(shape.half_extents, float) if is_box else np.zeros(3))
+            names.append((cname, ch.body_names[b], shape.name))
+        start.append(len(char))
+    return ShapeTable(np.array(char, np.int32), np.array(body, np.int32), np.array(kind, np.int32),
+                      np.array(p0, float).reshape(-1, 3), np.array(p1, float).reshape(-1, 3),
+                      np.array(radius, float), np.array(half, float).reshape(-1, 3), names,
+                      np.array(start, np.int32))
+
+
+def build_pairs(characters: list[tuple[str, Character]], config: AnalysisConfig = AnalysisConfig(),
+                device: str | None = None) -> PairList:
+    """Self pairs per character (non-adjacent, not overlapping at rest), then every inter-character pair.
+
+    Shape indices refer to `build_shape_table(characters)`. Shapes of one body are never paired (rigid).
+    """
+    shapes = build_shape_table(characters)
+    a_all, b_all, names, excluded, starts = [], [], [], [], [0]
+    for c, (cname, ch) in enumerate(characters):
+        lo = int(shapes.char_shape_start[c])
+        local = build_shape_table([(cname, ch)])
+        adjacent = ch.adjacent_pairs()
+        candidates = []
+        for i, j in itertools.combinations(range(local.body.size), 2):
+            bi, bj = int(local.body[i]), int(local.body[j])
+            if bi == bj:
+                continue
+            entry = {"pair": [cname, ch.body_names[bi], cname, ch.body_names[bj]],
+                     "shapes": [local.names[i][2], local.names[j][2]]}
+            if tuple(sorted((bi, bj))) in adjacent:
+                excluded.append({**entry, "reason": "adjacent"})
+            else:
+                candidates.append((i, j, entry))
+        depths = _rest_depths(local, ch, [(i, j) for i, j, _ in candidates], device)
+        for (i, j, entry), d in zip(candidates, depths):
+            if d > config.rest_overlap_m:
+                excluded.append({**entry, "reason": "rest_overlap"})
+            else:
+                a_all.append(lo + i)
+                b_all.append(lo + j)
+                names.append(entry["pair"])
+        starts.append(len(a_all))
+    if len(characters) > 1:
+        cs = shapes.char_shape_start
+        for ca, cb in itertools.combinations(range(len(characters)), 2):
+            for i, j in itertools.product(range(cs[ca], cs[ca + 1]), range(cs[cb], cs[cb + 1])):
+                a_all.append(i)
+                b_all.append(j)
+                names.append([shapes.names[i][0], shapes.names[i][1], shapes.names[j][0], shapes.names[j][1]])
+        starts.append(len(a_all))
+    return PairList(np.array(a_all, np.int32), np.array(b_all, np.int32), np.array(starts, np.int32), names,
+                    excluded)
+
+
+class DeviceShapes:
+    """The shape table and pose layout uploaded once."""
+
+    def __init__(self, shapes: ShapeTable, char_bodies: np.ndarray, frames: int, device):
+        i32 = lambda x: wp.array(np.asarray(x, np.int32), dtype=wp.int32, device=device)  # noqa: E731
+        v3 = lambda x: wp.array(np.asarray(x, np.float32).reshape(-1, 3), dtype=wp.vec3, device=device)  # noqa: E731
+        self.char_bodies_np = np.asarray(char_bodies, np.int32)
+        self.char_base_np = np.concatenate([[0], np.cumsum(self.char_bodies_np * frames)[:-1]]).astype(np.int32)
+        self.char_base, self.char_bodies = i32(self.char_base_np), i32(self.char_bodies_np)
+        self.char_shape_start = i32(shapes.char_shape_start)
+        self.char, self.body, self.kind = i32(shapes.char), i32(shapes.body), i32(shapes.kind)
+        self.p0, self.p1, self.half = v3(shapes.p0_b), v3(shapes.p1_b), v3(shapes.half_extents)
+        self.radius = wp.array(shapes.radius.astype(np.float32), dtype=float, device=device)
+        self.count = int(shapes.char.size)
+
+    def table(self) -> list:
+        """The per-shape arrays in the order the ground and feet kernels take them."""
+        return [self.char, self.body, self.kind, self.p0, self.p1, self.radius, self.half]
+
+
+def shape_segments(dev: DeviceShapes, pos: wp.array, rot: wp.array, frames: int, device):
+    seg0 = wp.empty((frames, dev.count), dtype=wp.vec3, device=device)
+    seg1 = wp.empty((frames, dev.count), dtype=wp.vec3, device=device)
+    wp.launch(pen_k.shape_segments_w, dim=(frames, dev.count),
+              inputs=[pos, rot, dev.char_base, dev.char_bodies, dev.char, dev.body, dev.p0, dev.p1],
+              outputs=[seg0, seg1], device=device)
+    return seg0, seg1
+
+
+def _rest_depths(local: ShapeTable, ch: Character, pairs: list[tuple[int, int]], device) -> np.ndarray:
+    """Depth (m) of each candidate self pair in the character's rest pose, by the same kernels as the clip's."""
+    if not pairs:
+        return np.zeros(0)
+    dev = DeviceShapes(local, [ch.body_count], 1, device)
+    pos = wp.array(ch.rest_positions.astype(np.float32), dtype=wp.vec3, device=device)
+    rot = wp.array(np.tile(np.float32([0, 0, 0, 1]), (ch.body_count, 1)), dtype=wp.quat, device=device)
+    seg0, seg1 = shape_segments(dev, pos, rot, 1, device)
+    pa = wp.array(np.array([p[0] for p in pairs], np.int32), dtype=wp.int32, device=device)
+    pb = wp.array(np.array([p[1] for p in pairs], np.int32), dtype=wp.int32, device=device)
+    depth = wp.zeros((1, len(pairs)), dtype=float, device=device)
+    wp.launch(pen_k.pair_depths, dim=(1, len(pairs)), inputs=[seg0, seg1, dev.radius, pa, pb], outputs=[depth],
+              device=device)
+    return depth.numpy()[0].astype(np.float64)
+
+
+def _launch_mode(config: AnalysisConfig, device) -> str:
+    if config.penetration_launch != "auto":
+        return config.penetration_launch
+    # CPU kernels run on one thread: the fused loop saves writing and re-reading [T, P] depths (measured in
+    # benchmarks/bench_analysis.py). On a GPU, one thread per (frame, pair) has far more parallelism.
+    return "fused" if wp.get_device(device).is_cpu else "pairs"
+
+
+def penetration_per_frame(seg0: wp.array, seg1: wp.array, radius: wp.array, pairs: PairList, frames: int,
+                          mode: str, device) -> tuple[np.ndarray, np.ndarray]:
+    """Max depth [T, G] (m) and worst pair index [T, G] (-1: no penetration) per frame and pair group."""
+    groups = pairs.group_start.size - 1
+    max_depth = wp.zeros((frames, groups), dtype=float, device=device)
+    worst = wp.full((frames, groups), -1, dtype=wp.int32, device=device)
+    if groups == 0 or pairs.count == 0:
+        return max_depth.numpy().astype(np.float64), worst.numpy()
+    pa = wp.array(pairs.a, dtype=wp.int32, device=device)
+    pb = wp.array(pairs.b, dtype=wp.int32, device=device)
+    gs = wp.array(pairs.group_start, dtype=wp.int32, device=device)
+    if mode == "fused":
+        wp.launch(pen_k.group_max_fused, dim=(frames, groups), inputs=[seg0, seg1, radius, pa, pb, gs],
+                  outputs=[max_depth, worst], device=device)
+    elif mode == "pairs":
+        depth = wp.empty((frames, pairs.count), dtype=float, device=device)
+        wp.launch(pen_k.pair_depths, dim=(frames, pairs.count), inputs=[seg0, seg1, radius, pa, pb],
+                  outputs=[depth], device=device)
+        wp.launch(pen_k.group_max, dim=(frames, groups), inputs=[depth, gs], outputs=[max_depth, worst],
+                  device=device)
+    else:
+        raise ValueError(f"unknown penetration launch {mode!r}")
+    return max_depth.numpy().astype(np.float64), worst.numpy()
+
+
+def stance_runs(lowest_z: np.ndarray, fps: float, height_m: float, min_s: float) -> list[tuple[int, int]]:
+    """Runs [start, end) of frames with lowest_z < height_m lasting at least min_s seconds."""
+    below = np.concatenate([[False], lowest_z < height_m, [False]])
+    edges = np.flatnonzero(np.diff(below.astype(np.int8)))
+    min_frames = int(np.ceil(min_s * fps - 1e-9))
+    return [(int(s), int(e)) for s, e in zip(edges[::2], edges[1::2]) if e - s >= min_frames]
+
+
+def inner_frames(runs: list[tuple[int, int]], frames: int, trim: float) -> np.ndarray:
+    """Mask [T] of each run's inner frames, `trim` of its length left out at either end."""
+    mask = np.zeros(frames, bool)
+    for s, e in runs:
+        k = int(round(trim * (e - s)))
+        mask[s + k:e - k] = True
+    return mask
+
+
+def device_poses(clip: Clip, device) -> tuple[wp.array, wp.array]:
+    """Body positions and rotations of every character, flattened [sum_c T * B_c] (character-major)."""
+    total = sum(m.frames * m.character.body_count for m in clip.characters)
+    pos = wp.empty(total, dtype=wp.vec3, device=device)
+    rot = wp.empty(total, dtype=wp.quat, device=device)
+    base = 0
+    for m in clip.characters:
+        p, q = body_transforms_wp(m, device)
+        n = m.frames * m.character.body_count
+        wp.copy(pos, p.flatten(), dest_offset=base, count=n)
+        wp.copy(rot, q.flatten(), dest_offset=base, count=n)
+        base += n
+    return pos, rot
+
+
+def analyze(clip: Clip, device: str | None = None, config: AnalysisConfig = AnalysisConfig()) -> ArtifactReport:
+    """Measure the artifacts of `clip` (validated first) on `device` (Warp's default when None)."""
+    clip.validate()
+    device = wp.get_device(device)
+    t, fps = clip.frames, float(clip.fps)
+    chars = [(m.name, m.character) for m in clip.characters]
+    n_chars = len(chars)
+    shapes = build_shape_table(chars)
+    pairs = build_pairs(chars, config, device)
+    dev = DeviceShapes(shapes, [ch.body_count for _, ch in chars], t, device)
+    pos, rot = device_poses(clip, device)
+
+    # penetration
+    seg0, seg1 = shape_segments(dev, pos, rot, t, device)
+    max_depth, worst = penetration_per_frame(seg0, seg1, dev.radius, pairs, t, _launch_mode(config, device), device)
+
+    # ground
+    lowest = wp.empty((t, n_chars), dtype=float, device=device)
+    wp.launch(ground_k.lowest_points, dim=(t, n_chars),
+              inputs=[pos, rot, dev.char_base, dev.char_bodies, dev.char_shape_start, *dev.table()],
+              outputs=[lowest], device=device)
+
+    # feet
+    foot_names, foot_char, foot_body, f_start, f_end = [], [], [], [], []
+    for c, (cname, ch) in enumerate(chars):
+        for name in ch.foot_bodies:
+            b = ch.body_index(name)
+            s0, s1 = shapes.body_shape_range(c, b)
+            foot_names.append((cname, name))
+            foot_char.append(c)
+            foot_body.append(b)
+            f_start.append(s0)
+            f_end.append(s1)
+    n_feet = len(foot_names)
+    foot_low = np.zeros((t, n_feet))
+    foot_speed = np.zeros((t, n_feet))
+    if n_feet:
+        i32 = lambda x: wp.array(np.asarray(x, np.int32), dtype=wp.int32, device=device)  # noqa: E731
+        low_w = wp.empty((t, n_feet), dtype=float, device=device)
+        speed_w = wp.empty((t, n_feet), dtype=float, device=device)
+        wp.launch(feet_k.foot_metrics, dim=(t, n_feet),
+                  inputs=[pos, rot, dev.char_base, dev.char_bodies, i32(foot_char), i32(foot_body), i32(f_start),
+                          i32(f_end), *dev.table(), t, fps],
+                  outputs=[low_w, speed_w], device=device)
+        foot_low, foot_speed = low_w.numpy().astype(np.float64), speed_w.numpy().astype(np.float64)
+
+    # jitter
+    jitter = np.zeros((max(t - 2, 0), n_chars))
+    if t >= 3:
+        jit_w = wp.empty((t - 2, n_chars), dtype=float, device=device)
+        wp.launch(jitter_k.body_jitter, dim=(t - 2, n_chars), inputs=[pos, dev.char_base, dev.char_bodies, fps],
+                  outputs=[jit_w], device=device)
+        jitter = jit_w.numpy().astype(np.float64)
+
+    # host side: stances and the summary
+    stance = np.zeros((t, n_feet), bool)
+    skate_frames = np.zeros((t, n_feet), bool)
+    for f in range(n_feet):
+        runs = stance_runs(foot_low[:, f], fps, config.stance_height_m, config.stance_min_s)
+        for s, e in runs:
+            stance[s:e, f] = True
+        skate_frames[:, f] = inner_frames(runs, t, config.stance_trim)
+
+    root_height = np.stack([m.root_pos_w[:, 2] for m in clip.characters], axis=1).astype(np.float64)
+    self_pen = max_depth[:, :n_chars]
+    inter_pen = max_depth[:, n_chars] if n_chars > 1 else None
+    inter_worst = worst[:, n_chars] if n_chars > 1 else None
+    report = ArtifactReport(
+        clip=clip.name, fps=fps, frames=t, characters=[c for c, _ in chars], excluded_pairs=pairs.excluded,
+        pair_names=pairs.names, self_penetration_m=self_pen, self_worst_pair=worst[:, :n_chars],
+        inter_penetration_m=inter_pen, inter_worst_pair=inter_worst, lowest_point_m=lowest.numpy().astype(np.float64),
+        root_height_m=root_height, foot_names=foot_names, foot_lowest_m=foot_low, foot_speed_m_s=foot_speed,
+        foot_stance=stance, foot_skate_frames=skate_frames, jitter_m_s2=jitter,
+        summary=ArtifactSummary(), skate_speed_m_s=config.skate_speed_m_s)
+    report.summary = summarize(report, config)
+    return report
+
+
+def summarize(report: ArtifactReport, config: AnalysisConfig = AnalysisConfig()) -> ArtifactSummary:
+    """The clip-level figures from the per-frame arrays (pooled over characters and feet)."""
+    rho = report.self_penetration_m
+    h = report.lowest_point_m
+    tol = config.ground_tolerance_m
+    speeds = report.foot_speed_m_s[report.foot_skate_frames]
+    return ArtifactSummary(
+        self_penetration_max_m=float(rho.max()),
+        self_penetration_mean_m=float(rho.mean()),
+        self_penetration_frames=int((rho.max(axis=1) > config.penetrating_frame_m).sum()),
+        inter_penetration_max_m=None if report.inter_penetration_m is None else float(report.inter_penetration_m.max()),
+        ground_penetration_mm=float(np.maximum(0.0, -(h + tol)).mean() * 1000.0),
+        floating_mm=float(np.maximum(0.0, h - tol).mean() * 1000.0),
+        foot_skate_m_s=float(speeds.mean()) if speeds.size else None,
+        foot_skate_ratio=float((speeds > config.skate_speed_m_s).mean()) if speeds.size else None,
+        jitter_m_s2=float(report.jitter_m_s2.mean()) if report.jitter_m_s2.size else None,
+        root_height_min_m=float(report.root_height_m.min()),
+        root_height_max_m=float(report.root_height_m.max()),
+    )
+
+
+def analyze_file(clip_path, json_path=None, plots_dir=None, device: str | None = None, force: bool = False,
+                 config: AnalysisConfig = AnalysisConfig()) -> ArtifactReport:
+    """Load a USD clip, analyze it, and write the JSON report and plots if asked (what `warpclean analyze` does).
+
+    Outputs are checked before anything is computed, and written only once the analysis has succeeded.
+    """
+    from ..atomic import check_output_path
+    from ..errors import InputError
+    from ..io.usd_clip import load_clip
+    from . import plots
+
+    if json_path is not None:
+        check_output_path(json_path, force)
+    if plots_dir is not None:
+        from pathlib import Path
+
+        d = Path(plots_dir)
+        if d.exists() and not d.is_dir():
+            raise InputError(d, "plots path exists and is not a folder")
+        if not d.parent.exists():
+            raise InputError(d, f"folder {d.parent} does not exist")
+        if d.is_dir():
+            for name in plots.PLOT_FILES:
+                check_output_path(d / name, force)
+    try:
+        wp_device = wp.get_device(device)
+    except Exception as err:  # warp raises RuntimeError/ValueError for unknown or absent devices
+        raise InputError(None, f"device {device!r} is not available ({err})") from None
+    report = analyze(load_clip(clip_path), wp_device, config)
+    if json_path is not None:
+        report.write_json(json_path, force)
+    if plots_dir is not None:
+        plots.write_plots(report, plots_dir, force)
+    return report

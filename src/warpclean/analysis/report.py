@@ -1,0 +1,155 @@
+"""The result of `analyze`: per-frame arrays, the clip summary, the JSON layout and the terminal table.
+
+JSON (`ArtifactReport.to_json`), the issue's layout; per-character entries are keyed by character name:
+{"clip", "fps", "frames", "characters": [names],
+ "excluded_pairs": [{"pair": [char, body, char, body], "shapes": [shape, shape], "reason": "adjacent"|"rest_overlap"}],
+ "summary": {"self_penetration_max_m", "self_penetration_mean_m", "self_penetration_frames", "inter_penetration_max_m",
+             "ground_penetration_mm", "floating_mm", "foot_skate_m_s", "foot_skate_ratio", "jitter_m_s2",
+             "root_height_min_m", "root_height_max_m"},
+ "per_frame": {"self_penetration_m": {char: [T]}, "inter_penetration_m": [T] | null,
+               "worst_pair": {"self": {char: [[char, body, char, body] | null] * T}, "inter": [...] * T | null},
+               "lowest_point_m": {char: [T]}, "root_height_m": {char: [T]},
+               "foot_stance": {char: {foot body: [bool] * T}}, "foot_speed_m_s": {char: {foot body: [T]}}}}
+Summary figures pool characters (and feet); null where a figure does not apply (inter penetration of a single
+character, skate without any stance, jitter of fewer than 3 frames).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+SUMMARY_KEYS = ("self_penetration_max_m", "self_penetration_mean_m", "self_penetration_frames",
+                "inter_penetration_max_m", "ground_penetration_mm", "floating_mm", "foot_skate_m_s",
+                "foot_skate_ratio", "jitter_m_s2", "root_height_min_m", "root_height_max_m")
+PER_FRAME_KEYS = ("self_penetration_m", "inter_penetration_m", "worst_pair", "lowest_point_m", "root_height_m",
+                  "foot_stance", "foot_speed_m_s")
+
+
+@dataclass
+class ArtifactSummary:
+    """Clip-level figures. Depths and heights in m, ground figures in mm, speeds in m/s, jitter in m/s^2."""
+
+    self_penetration_max_m: float = 0.0
+    self_penetration_mean_m: float = 0.0
+    self_penetration_frames: int = 0  # frames where some character's rho_t > 1 cm
+    inter_penetration_max_m: float | None = None
+    ground_penetration_mm: float = 0.0  # PhysDiff: mean_t max(0, -(h_t + 5 mm))
+    floating_mm: float = 0.0  # PhysDiff: mean_t max(0, h_t - 5 mm)
+    foot_skate_m_s: float | None = None  # mean horizontal foot speed over the inner 60% of stances
+    foot_skate_ratio: float | None = None  # fraction of those frames faster than 0.2 m/s
+    jitter_m_s2: float | None = None
+    root_height_min_m: float = 0.0
+    root_height_max_m: float = 0.0
+
+
+@dataclass
+class ArtifactReport:
+    """Per-frame results of `analyze`; T frames, C characters, F feet (all characters' feet, in order)."""
+
+    clip: str
+    fps: float
+    frames: int
+    characters: list[str]
+    excluded_pairs: list[dict]
+    pair_names: list[list[str]]  # [character, body, character, body] per tested pair
+    self_penetration_m: np.ndarray  # [T, C] rho_t per character
+    self_worst_pair: np.ndarray  # [T, C] index into pair_names, -1 where rho_t = 0
+    inter_penetration_m: np.ndarray | None  # [T], None for one character
+    inter_worst_pair: np.ndarray | None  # [T]
+    lowest_point_m: np.ndarray  # [T, C] lowest collision point h_t
+    root_height_m: np.ndarray  # [T, C] pelvis origin height
+    foot_names: list[tuple[str, str]]  # (character, foot body) per foot
+    foot_lowest_m: np.ndarray  # [T, F]
+    foot_speed_m_s: np.ndarray  # [T, F] horizontal speed of the foot body
+    foot_stance: np.ndarray  # [T, F] bool: in a stance
+    foot_skate_frames: np.ndarray  # [T, F] bool: inner frames of a stance, where skate is measured
+    jitter_m_s2: np.ndarray  # [T - 2, C]
+    summary: ArtifactSummary
+    skate_speed_m_s: float = 0.2  # threshold for "sliding" frames, for plots
+
+    def pair_name(self, index: int) -> list[str] | None:
+        return None if index < 0 else list(self.pair_names[index])
+
+    def sliding(self) -> np.ndarray:
+        """[T, F] bool: measured stance frames faster than the skate threshold."""
+        return self.foot_skate_frames & (self.foot_speed_m_s > self.skate_speed_m_s)
+
+    def to_json(self) -> dict:
+        r6 = lambda a: [round(float(x), 6) for x in a]  # noqa: E731
+        names = self.characters
+        feet: dict[str, dict[str, int]] = {c: {} for c in names}
+        for f, (c, body) in enumerate(self.foot_names):
+            feet[c][body] = f
+        summary = {k: _plain(v) for k, v in asdict(self.summary).items()}
+        inter = self.inter_penetration_m
+        per_frame = {
+            "self_penetration_m": {c: r6(self.self_penetration_m[:, i]) for i, c in enumerate(names)},
+            "inter_penetration_m": None if inter is None else r6(inter),
+            "worst_pair": {
+                "self": {c: [self.pair_name(int(p)) for p in self.self_worst_pair[:, i]] for i, c in enumerate(names)},
+                "inter": None if self.inter_worst_pair is None else [self.pair_name(int(p))
+                                                                     for p in self.inter_worst_pair],
+            },
+            "lowest_point_m": {c: r6(self.lowest_point_m[:, i]) for i, c in enumerate(names)},
+            "root_height_m": {c: r6(self.root_height_m[:, i]) for i, c in enumerate(names)},
+            "foot_stance": {c: {b: [bool(x) for x in self.foot_stance[:, f]] for b, f in feet[c].items()}
+                            for c in names},
+            "foot_speed_m_s": {c: {b: r6(self.foot_speed_m_s[:, f]) for b, f in feet[c].items()} for c in names},
+        }
+        return {"clip": self.clip, "fps": float(self.fps), "frames": int(self.frames), "characters": list(names),
+                "excluded_pairs": [dict(e) for e in self.excluded_pairs], "summary": summary,
+                "per_frame": per_frame}
+
+    def write_json(self, path, force: bool = False) -> None:
+        """Write `to_json()` atomically; refuses an existing file unless force."""
+        from ..atomic import check_output_path, write_text_atomic
+
+        write_text_atomic(check_output_path(path, force), json.dumps(self.to_json(), indent=1) + "\n")
+
+    def table(self) -> str:
+        """The summary as a two-column text table, with the worst self and inter pairs."""
+        s = self.summary
+        fmt = lambda v, spec: "n/a" if v is None else format(v, spec)  # noqa: E731
+        reasons = [e["reason"] for e in self.excluded_pairs]
+        rows = [
+            ("frames", f"{self.frames} at {self.fps:g} fps ({self.frames / self.fps:.2f} s)"),
+            ("characters", ", ".join(self.characters)),
+            ("self-penetration max", f"{fmt(s.self_penetration_max_m * 100, '.2f')} cm"
+                                     + self._worst_text(self.self_penetration_m, self.self_worst_pair)),
+            ("self-penetration mean", f"{s.self_penetration_mean_m * 100:.2f} cm"),
+            ("frames with rho > 1 cm", f"{s.self_penetration_frames} of {self.frames}"),
+            ("inter-penetration max", "n/a (one character)" if s.inter_penetration_max_m is None else
+             f"{s.inter_penetration_max_m * 100:.2f} cm"
+             + self._worst_text(self.inter_penetration_m[:, None], self.inter_worst_pair[:, None])),
+            ("ground penetration", f"{s.ground_penetration_mm:.1f} mm"),
+            ("floating", f"{s.floating_mm:.1f} mm"),
+            ("foot skate", "n/a (no stance)" if s.foot_skate_m_s is None else
+             f"{s.foot_skate_m_s:.3f} m/s, {s.foot_skate_ratio * 100:.0f}% of stance frames > "
+             f"{self.skate_speed_m_s:g} m/s"),
+            ("jitter", f"{fmt(s.jitter_m_s2, '.2f')} m/s^2"),
+            ("root height", f"{s.root_height_min_m:.3f} .. {s.root_height_max_m:.3f} m"),
+            ("excluded pairs", f"{reasons.count('adjacent')} adjacent, {reasons.count('rest_overlap')} overlapping "
+                               f"at rest"),
+        ]
+        width = max(len(k) for k, _ in rows)
+        return "\n".join([f"artifacts of {self.clip}"] + [f"  {k.ljust(width)}  {v}" for k, v in rows])
+
+    def _worst_text(self, depth: np.ndarray, worst: np.ndarray) -> str:
+        if depth.size == 0 or depth.max() <= 0.0:
+            return ""
+        t, c = np.unravel_index(int(np.argmax(depth)), depth.shape)
+        name = self.pair_name(int(worst[t, c]))
+        return f" at frame {t} ({'/'.join(name[:2])} vs {'/'.join(name[2:])})" if name else ""
+
+
+def _plain(v):
+    if v is None:
+        return None
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    return round(float(v), 6)
