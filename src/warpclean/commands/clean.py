@@ -42,9 +42,14 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def run(args) -> int:
-    import warp as wp
+def _cuda_available() -> bool:
+    """Asked of torch, so that Warp's own CUDA probe (and its warning on stderr) is not triggered just to refuse."""
+    import torch
 
+    return torch.cuda.is_available()
+
+
+def run(args) -> int:
     from ..atomic import check_output_path
     from ..errors import InputError
     from ..io.usd_clip import load_clip, save_clip
@@ -67,11 +72,12 @@ def run(args) -> int:
     else:
         run_dir = Path(args.run_dir) if args.run_dir else Path("runs") / clip_path.stem
         cfg = load_config(args.config, CleanConfig())
+    gpu = _cuda_available()
     if args.device:
         cfg.device = args.device
     elif not args.resume:
-        cfg.device = "cuda:0" if wp.is_cuda_available() else "cpu"
-    if cfg.device.startswith("cuda") and not wp.is_cuda_available():
+        cfg.device = "cuda:0" if gpu else "cpu"
+    if cfg.device.startswith("cuda") and not gpu:
         raise InputError(clip_path, f"--device {cfg.device} asked for, but no CUDA GPU is available")
     on_cpu = not cfg.device.startswith("cuda")
     if not args.resume:

@@ -1,0 +1,73 @@
+"""The tracking env on Warp's CPU device (mujoco-warp), few worlds: resets, steps, shapes and values."""
+
+import numpy as np
+import pytest
+import torch
+
+from warpclean import quat
+from warpclean.demo import make_demo_clip
+from warpclean.env.config import TrackingEnvCfg
+from warpclean.env.reference import build_reference
+from warpclean.env.tracking_env import TrackingEnv
+from warpclean.kernels.tracking import observation_dim
+
+
+@pytest.fixture(scope="module")
+def env():
+    clip = make_demo_clip()
+    cfg = TrackingEnvCfg(num_envs=3)
+    ref = build_reference(clip, cfg.sim.control_hz, "cpu")
+    return TrackingEnv(ref, cfg, device="cpu", seed=0)
+
+
+def test_shapes(env):
+    obs = env.get_observations()
+    d = observation_dim(15, 28, 3)
+    assert obs["policy"].shape == (3, d) and obs["critic"].shape == (3, d)
+    assert env.num_actions == 29
+    o, r, dones, extras = env.step(torch.zeros(3, env.num_actions))
+    assert r.shape == (3,) and dones.shape == (3,) and extras["time_outs"].shape == (3,)
+    assert torch.isfinite(o["policy"]).all() and torch.isfinite(r).all()
+
+
+def test_reset_matches_reference(env):
+    """After a reset at frame f the simulated bodies sit exactly on the reference pose of frame f."""
+    f = 40
+    env.reset(torch.ones(3, dtype=torch.bool), random_start=False, frame=f)
+    ref = env.reference.host
+    np.testing.assert_allclose(env.body_pos.numpy()[0], ref.body_pos_w[f], atol=1e-4)
+    dots = np.abs(np.sum(env.body_rot.numpy()[0] * ref.body_rot_w[f], axis=-1))
+    np.testing.assert_allclose(dots, 1.0, atol=1e-4)
+    assert (env.frame.numpy() == f).all()
+    # the observation's first future block holds the reference positions of frame f+1 in the root frame
+    root_p, root_q = ref.body_pos_w[f, 0], ref.body_rot_w[f, 0]
+    expected = quat.rotate(quat.conj(root_q)[None], ref.body_pos_w[f + 1] - root_p).reshape(-1)
+    start = 1 + 6 + 6 + 6 * 14 + 28
+    np.testing.assert_allclose(env.obs.numpy()[0, start:start + 45], expected, atol=1e-4)
+
+
+def test_step_advances_and_tracks(env):
+    """Zero residuals with the hybrid base keep the character near the reference for a few steps; frames advance."""
+    env.reset(torch.ones(3, dtype=torch.bool), random_start=False, frame=10)
+    for k in range(5):
+        _, r, dones, _ = env.step(torch.zeros(3, env.num_actions))
+        assert not dones.any()
+    assert (env.frame.numpy() == 15).all()
+    assert float(env.max_relaxed_d.max()) < 0.2
+    assert float(r.min()) > 0.5
+
+
+def test_termination_resets_world(env):
+    """Pushing the character hard away from the reference ends the episode and restarts it at an RSI frame."""
+    env.reset(torch.ones(3, dtype=torch.bool), random_start=False, frame=10)
+    done_seen = False
+    actions = torch.full((3, env.num_actions), 4.0)  # saturating residuals fold the body
+    for _ in range(40):
+        _, _, dones, extras = env.step(actions)
+        if dones[0]:
+            done_seen = True
+            assert not extras["time_outs"][0]
+            assert int(env.episode_length_buf[0]) == 0
+            assert int(env.frame[0, 0]) in set(env.start_frames.tolist())
+            break
+    assert done_seen

@@ -1,0 +1,102 @@
+"""Smoke training on the demo clip (CPU, few worlds, 2 iterations): refined clip, resume, determinism, bad input."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from warpclean.analysis.artifacts import analyze
+from warpclean.demo import make_demo_clip
+from warpclean.errors import InputError
+from warpclean.io.usd_clip import load_clip, save_clip
+from warpclean.train.clean import clean
+from warpclean.train.config import CleanConfig, load_config
+
+
+def small_config(iterations: int = 2, seed: int = 0) -> CleanConfig:
+    cfg = CleanConfig(device="cpu", max_iterations=iterations, max_minutes=None, seed=seed)
+    cfg.env.num_envs = 2
+    cfg.ppo.num_steps_per_env = 4
+    cfg.ppo.hidden_dims = (64, 64)
+    return cfg
+
+
+@pytest.fixture(scope="module")
+def demo():
+    return make_demo_clip()
+
+
+@pytest.fixture(scope="module")
+def first_run(demo, tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("run")
+    return clean(demo, small_config(), run_dir, quiet=True), run_dir
+
+
+def test_smoke_training_writes_an_analysable_refined_clip(first_run, demo, tmp_path):
+    result, run_dir = first_run
+    assert result.iterations == 2
+    refined = result.refined
+    assert refined.fps == demo.fps and refined.frames == demo.frames
+    out = tmp_path / "refined.usda"
+    save_clip(refined, out)
+    back = load_clip(out)
+    report = analyze(back, device="cpu")
+    assert report.frames == demo.frames
+    # the refined clip is the simulation, not the reference: frame 0 starts on the reference, later frames differ
+    np.testing.assert_allclose(refined.characters[0].root_pos_w[0], demo.characters[0].root_pos_w[0], atol=1e-3)
+    assert not np.allclose(refined.characters[0].root_pos_w, demo.characters[0].root_pos_w, atol=1e-3)
+    for name in ("config.json", "progress.json", "result.json", "rollout.npz", "checkpoints/latest.pt",
+                 "checkpoints/model_00002.pt"):
+        assert (run_dir / name).exists(), name
+    assert any((run_dir / "logs").glob("events.out.tfevents.*"))
+
+
+def test_resume_continues_from_checkpoint(first_run, demo):
+    _, run_dir = first_run
+    cfg = small_config(iterations=3)
+    result = clean(demo, cfg, run_dir, resume=True, quiet=True)
+    assert result.iterations == 3
+    assert json.loads((run_dir / "progress.json").read_text())["iterations"] == 3
+    assert (run_dir / "checkpoints" / "model_00003.pt").exists()
+
+
+def test_same_seed_same_refined_clip(first_run, demo, tmp_path):
+    result, _ = first_run
+    again = clean(demo, small_config(), tmp_path / "again", quiet=True)
+    a, b = result.refined.characters[0], again.refined.characters[0]
+    np.testing.assert_array_equal(a.root_pos_w, b.root_pos_w)
+    np.testing.assert_array_equal(a.joint_rot_b, b.joint_rot_b)
+
+
+def test_too_short_clip_is_refused(demo, tmp_path):
+    short = demo.copy()
+    for c in short.characters:
+        c.root_pos_w, c.root_rot_w, c.joint_rot_b = c.root_pos_w[:20], c.root_rot_w[:20], c.joint_rot_b[:20]
+    with pytest.raises(InputError, match="at least 1 s"):
+        clean(short, small_config(), tmp_path / "short", quiet=True)
+
+
+def test_toml_config_overrides_defaults(tmp_path):
+    p = tmp_path / "cfg.toml"
+    p.write_text("seed = 7\n[env.termination]\nkappa = 2.5\n[ppo]\nhidden_dims = [32, 32]\n")
+    cfg = load_config(p)
+    assert cfg.seed == 7 and cfg.env.termination.kappa == 2.5 and cfg.ppo.hidden_dims == (32, 32)
+    p.write_text("[env.termination]\nkapa = 2.5\n")
+    with pytest.raises(InputError, match="unknown setting 'kapa'"):
+        load_config(p)
+
+
+def test_cli_cuda_without_gpu_is_refused(demo, tmp_path):
+    import warp as wp
+
+    if wp.is_cuda_available():
+        pytest.skip("a GPU is present")
+    clip = tmp_path / "demo.usda"
+    save_clip(demo, clip)
+    proc = subprocess.run([sys.executable, "scripts/train.py", "--usd", str(clip), "--device", "cuda:0"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "no CUDA GPU" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "demo_refined.usda").exists()
