@@ -107,10 +107,8 @@ def run(args) -> int:
     elif on_cpu:
         eprint(f"warpclean: CPU run fine-tuning the shipped policy {cfg.init_policy}")
 
-    result = clean(clip, cfg, run_dir, resume=bool(args.resume), quiet=args.quiet, preview=preview)
-    if args.profile:
-        from ..train.profile import profile_env_step
-        profile_env_step(result.run_dir, cfg, clip)
+    result = clean(clip, cfg, run_dir, resume=bool(args.resume), quiet=args.quiet, preview=preview,
+                   profile=args.profile)
     save_clip(result.refined, out, force=args.force)
     review = out.with_name("review.usda")
     try:

@@ -43,7 +43,7 @@ def check_trainable(clip: Clip) -> None:
 
 
 def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "runs/clean", resume: bool = False,
-          quiet: bool = False, preview: bool = False) -> CleanResult:
+          quiet: bool = False, preview: bool = False, profile: bool = False) -> CleanResult:
     """Clean `clip` under physics; returns the refined clip (input fps and frame count) and both analyses."""
     import warp as wp
 
@@ -70,6 +70,10 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
         eprint(f"env: {cfg.env.num_envs} worlds on {wp.get_device(wp_device)} ready in {cold_start_s:.1f} s")
     runner, progress = train_policy(env, cfg, run_dir, resume=resume, quiet=quiet)
     policy = runner.get_inference_policy(device=env.device)
+    if profile:
+        from .profile import profile_env_step, profile_table
+
+        eprint(profile_table(profile_env_step(env, policy, run_dir)))
     roll = rollout(env, policy, run_dir)
     refined = refined_clip_from_rollout(clip, roll, reference.fps)
     refined.name = f"{clip.name}_refined"
