@@ -32,7 +32,7 @@ os.environ.setdefault("WARP_CACHE_PATH", str(ROOT / ".warp_cache"))
 import torch  # noqa: E402
 import warp as wp  # noqa: E402
 
-wp.config.quiet = True
+wp.config.log_level = wp.LOG_WARNING  # Warp 1.19: `quiet` no longer silences the banner and module loads
 
 from warpclean import HUMANOID, quat  # noqa: E402
 from warpclean.analysis import artifacts as art  # noqa: E402
