@@ -26,7 +26,8 @@ case "$1" in
     python scripts/train.py --usd /tmp/demo.usda -o "$OUT/demo_refined.usda" --force "${extra[@]}" 2>&1 | tail -40
     mkdir -p "$OUT/run_demo/checkpoints"
     cp "$run"/config.json "$run"/progress.json "$run"/result.json "$OUT/run_demo/"
-    cp "$run"/checkpoints/latest.pt "$OUT/run_demo/checkpoints/"
+    # the policy to ship: actor and critic with their normalisers, no optimiser state (small enough to fetch)
+    python -c "import torch,sys; d=torch.load(sys.argv[1],weights_only=False); torch.save({k:d[k] for k in ('actor_state_dict','critic_state_dict')}|{'iter':d['iter']}, sys.argv[2])" "$run"/checkpoints/latest.pt "$OUT/run_demo/policy.pt"
     tail -60 "$run"/logs/train_log.txt > "$OUT/run_demo/train_log_tail.txt"
     ;;
 esac

@@ -27,9 +27,9 @@ class SimCfg:
     """Solver iterations. MimicKit uses 100; 20 converge for a humanoid in contact at 240 Hz and cost a fifth."""
     ls_iterations: int = 10
     impratio: float = 1.0
-    nconmax_per_world: int | None = 64
-    """Contacts per world: feet boxes (4 each) plus self- and inter-character contacts; mujoco-warp's estimate
-    overflowed on the CPU device (STACK-NOTES)."""
+    nconmax_per_world: int | None = 160
+    """Contacts per world: feet boxes plus self- and inter-character contacts. 64 overflowed mujoco-warp's
+    narrowphase on the H100 with self-collision on (contacts dropped); its own estimate overflowed on the CPU."""
     njmax_per_world: int | None = 256
     use_mujoco_cpu: bool = False
     """MuJoCo C instead of mujoco-warp (CPU only, simulates world 0 only when worlds are separate: tests only)."""

@@ -87,7 +87,10 @@ class TrackingEnv(VecEnv):
 
     # ---------------------------------------------------------------- rsl-rl VecEnv API
     def get_observations(self) -> TensorDict:
-        return TensorDict({"policy": self.obs, "critic": self.obs}, batch_size=[self.num_worlds])
+        # A copy: self.obs is a view of the Warp buffer the next step overwrites in place, and rsl-rl keeps the
+        # TensorDict of step t until it stores the transition after step t+1 has run.
+        obs = self.obs.clone()
+        return TensorDict({"policy": obs, "critic": obs}, batch_size=[self.num_worlds])
 
     def step(self, actions: torch.Tensor):
         actions_wp = wp.from_torch(actions.detach().reshape(self.num_agents, self.num_actions_per_agent).contiguous()

@@ -29,8 +29,9 @@ class PPOCfg:
     """No entropy bonus: the action noise is a learnt std that starts small (init_std)."""
     value_loss_coef: float = 1.0
     max_grad_norm: float = 1.0
-    init_std: float = 0.3
-    """Initial action std (in units of residual_scale): about 4 deg of residual noise; MimicKit fixes 0.05 rad."""
+    init_std: float = 0.5
+    """Initial action std (in units of residual_scale = 0.25 rad): about 7 deg of residual noise, learnt from there
+    (MimicKit fixes 0.05 rad of target noise)."""
     hidden_dims: tuple[int, ...] = (1024, 512)
     """DeepMimic's policy and value MLP sizes."""
     activation: str = "relu"

@@ -138,7 +138,9 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
         runner.current_learning_iteration = progress["iterations"]
     elif cfg.init_policy:
         loaded = torch.load(cfg.init_policy, map_location=env.device, weights_only=False)
-        runner.alg.load(loaded, {"actor": True, "critic": True, "optimizer": False, "iteration": False}, strict=True)
+        # a shipped policy carries actor and critic (and their normalisers) but no optimiser state
+        runner.alg.load(loaded, {"actor": True, "critic": "critic_state_dict" in loaded, "optimizer": False,
+                                 "iteration": False}, strict=True)
     write_text_atomic(run_dir / "config.json", json.dumps(config_to_dict(cfg), indent=1))
 
     budget_s = None if cfg.max_minutes is None else max(cfg.max_minutes * 60.0 - progress["train_seconds"], 0.0)
