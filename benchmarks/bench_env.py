@@ -22,7 +22,7 @@ os.environ.setdefault("WARP_CACHE_PATH", "/tmp/warpclean_warp_cache")
 import torch  # noqa: E402
 import warp as wp  # noqa: E402
 
-wp.config.quiet = True
+wp.config.log_level = wp.LOG_WARNING
 
 
 def _sync(device):

@@ -34,7 +34,7 @@ def run_command(func, args) -> int:
     os.environ.setdefault("WARP_CACHE_PATH", os.path.expanduser("~/.cache/warpclean/warp"))
     import warp as wp
 
-    wp.config.quiet = True  # Warp's start-up banner would go to stdout, mixed with the command's output
+    wp.config.log_level = wp.LOG_WARNING  # no start-up banner or module-load lines on stdout (Warp 1.19)
     try:
         return int(func(args) or 0)
     except InputError as err:
