@@ -1,0 +1,40 @@
+"""MPJPE (mean per-joint position error) between two clips of the same character and frames.
+
+Joints are the body origins (each joint sits at its child body's origin), from forward kinematics. Global MPJPE
+compares world positions as they are; root-relative MPJPE first subtracts each frame's root (pelvis) position from
+both poses (translation alignment, no rotation), and leaves the root itself out since it is then zero in both.
+Metres; averaged over frames, joints and characters.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..clip import Clip
+from ..errors import InputError
+
+
+def mpjpe(pos: np.ndarray, ref: np.ndarray, root_relative: bool = False, root: int = 0) -> float:
+    """Mean over frames and joints of |pos - ref| (m), positions [T, J, 3]; root-relative: root aligned, root left
+    out."""
+    pos, ref = np.asarray(pos, np.float64), np.asarray(ref, np.float64)
+    if pos.shape != ref.shape or pos.ndim != 3 or pos.shape[-1] != 3:
+        raise ValueError(f"positions must both be [T, J, 3], got {pos.shape} and {ref.shape}")
+    if root_relative:
+        keep = [j for j in range(pos.shape[1]) if j != root]
+        pos = pos[:, keep] - pos[:, root:root + 1]
+        ref = ref[:, keep] - ref[:, root:root + 1]
+    return float(np.linalg.norm(pos - ref, axis=-1).mean())
+
+
+def clip_mpjpe(clip: Clip, ref: Clip, device: str | None = None) -> dict:
+    """{"global_m", "root_relative_m"} of `clip` against `ref` (same frame count and characters, in order)."""
+    from ..kinematics import body_transforms
+
+    if clip.frames != ref.frames or len(clip.characters) != len(ref.characters):
+        raise InputError(clip.source, f"cannot compare {clip.frames} frames x {len(clip.characters)} characters "
+                                      f"with {ref.frames} x {len(ref.characters)}")
+    pos = [body_transforms(m, device)[0] for m in clip.characters]
+    ref_pos = [body_transforms(m, device)[0] for m in ref.characters]
+    return {"global_m": float(np.mean([mpjpe(p, r) for p, r in zip(pos, ref_pos)])),
+            "root_relative_m": float(np.mean([mpjpe(p, r, root_relative=True) for p, r in zip(pos, ref_pos)]))}
