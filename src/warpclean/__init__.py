@@ -15,3 +15,18 @@ from .io.usd_clip import load_clip, save_clip  # noqa: E402
 from .analysis.artifacts import analyze  # noqa: E402
 
 __all__ = ["quat", "HUMANOID", "Character", "CharacterMotion", "Clip", "InputError", "load_clip", "save_clip", "analyze"]
+
+__all__ += ["clean", "CleanConfig"]
+
+
+def __getattr__(name):
+    # The cleanup job pulls in torch, newton and rsl-rl: imported on first use, not with the package.
+    if name == "clean":
+        from .train.clean import clean
+
+        return clean
+    if name == "CleanConfig":
+        from .train.config import CleanConfig
+
+        return CleanConfig
+    raise AttributeError(f"module 'warpclean' has no attribute {name!r}")

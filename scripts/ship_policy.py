@@ -1,0 +1,47 @@
+#!/usr/bin/env python
+"""Ship a policy trained on the GPU for one clip: copy it under assets/policies/ with the clip's fingerprint.
+
+    python scripts/ship_policy.py POLICY.pt --clip CLIP.usda --name demo_step_reach --command "how it was trained" \
+        [--result RESULT.json]
+
+`warpclean clean` then starts from this policy whenever it is given the very same clip (see train/shipped.py).
+"""
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+
+from warpclean.io.usd_clip import load_clip  # noqa: E402
+from warpclean.paths import assets_dir  # noqa: E402
+from warpclean.train.shipped import clip_fingerprint  # noqa: E402
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("policy")
+    ap.add_argument("--clip", required=True)
+    ap.add_argument("--name", required=True)
+    ap.add_argument("--command", required=True, help="the command that trained it (recorded)")
+    ap.add_argument("--result", help="the run's result.json, whose figures are recorded beside the policy")
+    args = ap.parse_args()
+    folder = assets_dir() / "policies"
+    folder.mkdir(exist_ok=True)
+    clip = load_clip(args.clip)
+    shutil.copyfile(args.policy, folder / f"{args.name}.pt")
+    info = {"policy": f"{args.name}.pt", "clip": clip.name, "clip_fingerprint": clip_fingerprint(clip),
+            "frames": clip.frames, "fps": clip.fps, "trained_with": args.command}
+    if args.result:
+        res = json.loads(Path(args.result).read_text())
+        info["training"] = {k: res.get(k) for k in ("iterations", "train_seconds", "env_steps", "lost_at_frame",
+                                                    "max_relaxed_error_m")}
+    (folder / f"{args.name}.json").write_text(json.dumps(info, indent=1) + "\n")
+    print(f"shipped {folder / (args.name + '.pt')} for clip {clip.name} ({info['clip_fingerprint']})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
