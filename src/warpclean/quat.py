@@ -134,6 +134,19 @@ def to_euler_xyz(q: np.ndarray) -> np.ndarray:
     return np.stack([a, b, c], axis=-1)
 
 
+def to_euler(q: np.ndarray, order: str = "xyz") -> np.ndarray:
+    """Inverse of from_euler for any order of three distinct axes ("zxy", ...); the middle angle in [-pi/2, pi/2]."""
+    i, j, k = ("xyz".index(a) for a in order.lower())
+    if len({i, j, k}) != 3:
+        raise ValueError(f"Euler order {order!r} must name three different axes")
+    s = 1.0 if (i, j, k) in ((0, 1, 2), (1, 2, 0), (2, 0, 1)) else -1.0  # even permutation of x y z
+    r = to_matrix(q)
+    b = np.arcsin(np.clip(s * r[..., i, k], -1.0, 1.0))
+    a = np.arctan2(-s * r[..., j, k], r[..., k, k])
+    c = np.arctan2(-s * r[..., i, j], r[..., i, i])
+    return np.stack([a, b, c], axis=-1)
+
+
 def slerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Spherical interpolation from a (t=0) to b (t=1) along the shorter arc."""
     a, b = normalize(a), normalize(b)
