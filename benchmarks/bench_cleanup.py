@@ -1,0 +1,239 @@
+"""Cleanup benchmark: shared DeepMimic clips corrupted by `warpclean corrupt`, cleaned by `warpclean.train.clean`.
+
+Runs (the issue's eight): walk, run, jump and kick each with all artifacts together (`--only all`), and the walk with
+each artifact on its own (`--only single`); both sets by default. Artifacts: arm penetration 5 cm, stance feet
+sliding at 0.3 m/s, root height low-passed (Gaussian, FWHM 0.5 s: it removes the walk's step bounce and most of the
+run's, keeps a jump's crouch and flight partly), +5 cm float; no jitter.
+
+    PYTHONPATH=src python benchmarks/bench_cleanup.py [--clips walk,run,jump,kick] [--only all|single|both]
+        [--max-minutes 10] [--num-envs 4096] [--device cuda:0|cpu] [--loop-seconds 4] [--out DIR]
+    CPU smoke check: --clips walk --only all --max-minutes 0.2 --num-envs 2 --device cpu
+
+Clips: DeepMimic's looping clips ("Loop": "wrap": walk, run, jump) are tiled, cycle after cycle with the cycle's
+root displacement and turn carried on and a 0.1 s blend over each seam's pose jump, to at least --loop-seconds
+(the run is 0.83 s as shipped, under `clean`'s 1 s minimum; 0 turns tiling off); the kick ("none") is used as it is.
+The clean (tiled) clip is the reference for MPJPE.
+
+Per run, one JSON in --out (and `cleanup.md`, a Markdown table of all runs there): wall minutes of `clean()` (cold
+start + training + rollout + analyses), training minutes and iterations, cold-start seconds (clip analysis, reference
+and env construction, i.e. time to the first iteration), whether the whole clip played without termination
+(`lost_at_frame` is None), the artifact summaries of the clean original, the corrupted input and the refined clip,
+and MPJPE of the refined clip against the clean original (global and root-relative, `warpclean.analysis.mpjpe`).
+Not measured here: the training time until the policy first plays the whole clip (`clean()` rolls out once, at the
+end).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+import traceback
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+os.environ.setdefault("WARP_CACHE_PATH", str(ROOT / ".warp_cache"))
+
+import warp as wp  # noqa: E402
+
+wp.config.log_level = wp.LOG_WARNING
+
+from warpclean import quat  # noqa: E402
+from warpclean.clip import CharacterMotion, Clip  # noqa: E402
+from warpclean.corrupt import CorruptConfig, corrupt_clip, smoothstep  # noqa: E402
+
+DEEPMIMIC = ROOT.parent / "shared" / "data" / "motions" / "deepmimic"
+ALL = dict(arm_penetration_m=0.05, slide_m_s=0.3, smooth_root_s=0.5, float_m=0.05)
+SUMMARY = ("self_penetration_max_m", "ground_penetration_mm", "floating_mm", "foot_skate_m_s", "foot_skate_ratio",
+           "jitter_m_s2")
+SEAM_BLEND_S = 0.1
+
+
+def _yaw(q: np.ndarray) -> float:
+    f = quat.rotate(q, np.array([1.0, 0.0, 0.0]))
+    return float(np.arctan2(f[1], f[0]))
+
+
+def loop_clip(clip: Clip, seconds: float) -> Clip:
+    """Tile a looping clip to at least `seconds`: cycle k+1 starts where cycle k's last frame is (root position and
+    heading), the duplicate frame dropped; each seam's pose jump (last frame vs first) is blended in over the last
+    SEAM_BLEND_S of the cycle."""
+    if clip.meta.get("loop") != "wrap" or clip.duration >= seconds or clip.frames < 3:
+        return clip
+    out = clip.copy()
+    cycles = int(np.ceil((seconds * clip.fps - 1) / (clip.frames - 1)))
+    blend = max(1, int(round(SEAM_BLEND_S * clip.fps)))
+    for i, m in enumerate(clip.characters):
+        t = m.frames
+        turn = quat.from_axis_angle([0.0, 0.0, 1.0], _yaw(m.root_rot_w[-1]) - _yaw(m.root_rot_w[0]))
+        pos, rot, joint = [], [], []
+        r_k, p_k = quat.identity(), m.root_pos_w[0] * [1.0, 1.0, 0.0]  # cycle k's placement of frame 0
+        for k in range(cycles):
+            last = k == cycles - 1
+            n = t if last else t - 1
+            rel = m.root_pos_w[:n] - m.root_pos_w[0] * [1.0, 1.0, 0.0]
+            cp = quat.rotate(np.broadcast_to(r_k, (n, 4)), rel) + p_k
+            cr = m.root_rot_w[:n].copy()  # in cycle 0's frame; placed by r_k below
+            cj = m.joint_rot_b[:n].copy()
+            if not last:  # blend toward the next cycle's first pose
+                w = smoothstep((np.arange(n) - (n - blend)) / blend)
+                dj = quat.mul(m.joint_rot_b[0], quat.conj(m.joint_rot_b[-1]))
+                cj = quat.mul(quat.slerp(quat.identity((n,) + cj.shape[1:2]), np.broadcast_to(dj, cj.shape),
+                                         np.broadcast_to(w[:, None], cj.shape[:2])), cj)
+                dr = quat.mul(quat.mul(turn, m.root_rot_w[0]), quat.conj(m.root_rot_w[-1]))
+                cr = quat.mul(quat.slerp(quat.identity((n,)), np.broadcast_to(dr, (n, 4)), w), cr)
+                cp[:, 2] += w * (m.root_pos_w[0, 2] - m.root_pos_w[-1, 2])
+            pos.append(cp)
+            rot.append(quat.mul(np.broadcast_to(r_k, (n, 4)), cr))
+            joint.append(cj)
+            p_k = quat.rotate(r_k, (m.root_pos_w[-1] - m.root_pos_w[0]) * [1.0, 1.0, 0.0]) + p_k
+            r_k = quat.mul(turn, r_k)
+        joint = quat.continuous(np.concatenate(joint))
+        joint[:, 0] = quat.identity((joint.shape[0],))
+        out.characters[i] = CharacterMotion(m.name, np.concatenate(pos), quat.continuous(np.concatenate(rot)),
+                                            quat.normalize(joint), m.character)
+    out.meta = dict(clip.meta, looped={"cycles": cycles, "source_frames": clip.frames, "seam_blend_s": SEAM_BLEND_S})
+    return out.validate()
+
+
+def plan(clips: list[str], only: str) -> list[tuple[str, str, dict]]:
+    """(run name, clip, corrupt kwargs) in the issue's order: corrupted clips with all artifacts first."""
+    runs = []
+    if only in ("all", "both"):
+        runs += [(f"{c}_all", c, dict(ALL)) for c in clips]
+    if only in ("single", "both") and "walk" in clips:
+        short = {"arm_penetration_m": "arm", "slide_m_s": "slide", "smooth_root_s": "smooth_root", "float_m": "float"}
+        runs += [(f"walk_{short[k]}", "walk", {k: v}) for k, v in ALL.items()]
+    return runs
+
+
+def one_run(name: str, clean_clip: Clip, kwargs: dict, args, out_dir: Path) -> dict:
+    from warpclean.analysis.artifacts import analyze
+    from warpclean.analysis.mpjpe import clip_mpjpe
+    from warpclean.train.clean import clean
+    from warpclean.train.config import CleanConfig
+
+    device = "cuda:0" if args.device.startswith("cuda") else "cpu"
+    bad = corrupt_clip(clean_clip, CorruptConfig(**kwargs, seed=args.seed, device=device))
+    cfg = CleanConfig()
+    cfg.device, cfg.seed = args.device, args.seed
+    cfg.max_minutes, cfg.max_iterations = args.max_minutes, None
+    if args.num_envs:
+        cfg.env.num_envs = args.num_envs
+    if device == "cpu":
+        cfg.ppo.num_steps_per_env = 8  # a smoke check: short rollouts over few worlds
+    run_dir = out_dir / "runs" / name
+    t0 = time.monotonic()
+    result = clean(bad, cfg, run_dir, quiet=not args.progress)
+    wall = time.monotonic() - t0
+    summary = json.loads((run_dir / "result.json").read_text())
+    err = clip_mpjpe(result.refined, clean_clip, device)
+    err_input = clip_mpjpe(bad, clean_clip, device)
+    return {
+        "run": name, "clip": clean_clip.name, "frames": clean_clip.frames, "fps": clean_clip.fps,
+        "seconds": round(clean_clip.duration, 3), "looped": clean_clip.meta.get("looped"), "artifacts": kwargs,
+        "corruption_frames": {k: v for k, v in bad.meta["corruptions"]["artifacts"].items()},
+        "wall_minutes": round(wall / 60.0, 3), "train_minutes": round(result.train_seconds / 60.0, 3),
+        "iterations": result.iterations, "env_steps": summary.get("env_steps"),
+        "cold_start_s": round(summary["cold_start_s"], 2), "whole_clip_played": result.lost_at_frame is None,
+        "lost_at_frame": result.lost_at_frame, "max_relaxed_error_m": round(result.max_relaxed_error_m, 4),
+        "first_full_play_train_minutes": None,
+        "clean": _summary(analyze(clean_clip, device)), "before": _summary(result.before),
+        "after": _summary(result.after),
+        "mpjpe_refined_m": {k: round(v, 4) for k, v in err.items()},
+        "mpjpe_corrupted_m": {k: round(v, 4) for k, v in err_input.items()},
+        "num_envs": cfg.env.num_envs, "max_minutes": args.max_minutes, "device": args.device,
+    }
+
+
+def _summary(report) -> dict:
+    s = report.to_json()["summary"]
+    return {k: s[k] for k in SUMMARY}
+
+
+def fmt(v, spec=".3g") -> str:
+    return "n/a" if v is None else format(v, spec)
+
+
+def markdown(rows: list[dict], header: str) -> str:
+    lines = [header, "", "| run | s | wall min | train min | iters | cold s | whole clip | self-pen cm before/after "
+             "| skate m/s clean/before/after | ground pen mm after | floating mm clean/after | MPJPE rr cm | "
+             "MPJPE global cm |", "|" + "---|" * 13]
+    for r in rows:
+        if "error" in r:
+            lines.append(f"| {r['run']} | | | | | | error: {r['error']} | | | | | | |")
+            continue
+        b, a, c = r["before"], r["after"], r["clean"]
+        lines.append(
+            f"| {r['run']} | {r['seconds']:.1f} | {r['wall_minutes']:.2f} | {r['train_minutes']:.2f} | "
+            f"{r['iterations']} | {r['cold_start_s']:.0f} | "
+            f"{'yes' if r['whole_clip_played'] else 'no (frame %s)' % r['lost_at_frame']} | "
+            f"{b['self_penetration_max_m'] * 100:.1f} / {a['self_penetration_max_m'] * 100:.1f} | "
+            f"{fmt(c['foot_skate_m_s'])} / {fmt(b['foot_skate_m_s'])} / {fmt(a['foot_skate_m_s'])} | {a['ground_penetration_mm']:.1f} | "
+            f"{c['floating_mm']:.1f} / {a['floating_mm']:.1f} | {r['mpjpe_refined_m']['root_relative_m'] * 100:.1f} | "
+            f"{r['mpjpe_refined_m']['global_m'] * 100:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    import torch
+
+    from warpclean.atomic import write_text_atomic
+    from warpclean.io.deepmimic import load_deepmimic
+
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--clips", default="walk,run,jump,kick", help="DeepMimic clip names (humanoid3d_<name>.txt)")
+    p.add_argument("--only", choices=["all", "single", "both"], default="both",
+                   help="all: each clip with all artifacts; single: the walk with each artifact alone; both")
+    p.add_argument("--max-minutes", type=float, default=10.0, help="training budget per run, minutes")
+    p.add_argument("--num-envs", type=int, default=None, help="parallel worlds (default: the env config's 4096)")
+    p.add_argument("--device", default="cuda:0" if torch.cuda.is_available() else "cpu")
+    p.add_argument("--loop-seconds", type=float, default=4.0, help="tile looping clips to at least this long (s)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--runs", help="comma-separated run names to do (default: the whole plan)")
+    p.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "cleanup")
+    p.add_argument("--progress", action="store_true", help="show clean()'s progress bar")
+    args = p.parse_args(argv)
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    names = [c.strip() for c in args.clips.split(",") if c.strip()]
+    runs = plan(names, args.only)
+    if args.runs:
+        keep = set(args.runs.split(","))
+        runs = [r for r in runs if r[0] in keep]
+    clips = {}
+    for c in {clip for _, clip, _ in runs}:
+        clips[c] = loop_clip(load_deepmimic(DEEPMIMIC / f"humanoid3d_{c}.txt"), args.loop_seconds)
+    device_name = torch.cuda.get_device_name(0) if args.device.startswith("cuda") else platform.processor() or "cpu"
+    rows = []
+    for name, c, kwargs in runs:
+        print(f"[{name}] {clips[c].frames} frames ({clips[c].duration:.1f} s), {kwargs}", flush=True)
+        try:
+            row = one_run(name, clips[c], kwargs, args, args.out)
+        except Exception as err:  # one failed run must not lose the others' figures
+            traceback.print_exc()
+            row = {"run": name, "error": f"{type(err).__name__}: {err}".splitlines()[0]}
+        row.update(date=datetime.now(timezone.utc).isoformat(timespec="seconds"), card=device_name,
+                   command=" ".join([Path(sys.argv[0]).name] + (argv if argv is not None else sys.argv[1:])))
+        write_text_atomic(args.out / f"{name}.json", json.dumps(row, indent=1) + "\n")
+        rows.append(row)
+        if "error" not in row:
+            print(f"[{name}] wall {row['wall_minutes']:.2f} min, whole clip {row['whole_clip_played']}, "
+                  f"MPJPE rr {row['mpjpe_refined_m']['root_relative_m']:.3f} m, after {row['after']}", flush=True)
+    header = (f"Cleanup benchmark, {device_name}, {datetime.now(timezone.utc).date()}, --max-minutes "
+              f"{args.max_minutes} --num-envs {args.num_envs or 'default'} --loop-seconds {args.loop_seconds}")
+    table = markdown(rows, header)
+    write_text_atomic(args.out / "cleanup.md", table)
+    print(table)
+    return 0 if all("error" not in r for r in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
