@@ -20,14 +20,13 @@ case "$1" in
     if [ -f benchmarks/bench_analysis.py ]; then python benchmarks/bench_analysis.py --device cuda:0 --out "$OUT/analysis_cuda.json" || true; fi
     ;;
   train)
-    minutes=${2:-5}; run=/tmp/run_demo
+    # the run directory lives under $OUT so that progress.json (rewritten every minute) comes back even if the
+    # call is cut short; checkpoints are too big to fetch, policy.pt (actor + critic, no optimiser) is not
+    minutes=${2:-5}; run="$OUT/run_demo"
     python -m warpclean demo -o /tmp/demo.usda --force
     if [ "${3:-}" = resume ] && [ -d "$run" ]; then extra=(--resume "$run"); else extra=(--run-dir "$run" --max-minutes "$minutes"); fi
-    python scripts/train.py --usd /tmp/demo.usda -o "$OUT/demo_refined.usda" --force "${extra[@]}" 2>&1 | tail -40
-    mkdir -p "$OUT/run_demo/checkpoints"
-    cp "$run"/config.json "$run"/progress.json "$run"/result.json "$OUT/run_demo/"
-    # the policy to ship: actor and critic with their normalisers, no optimiser state (small enough to fetch)
-    python -c "import torch,sys; d=torch.load(sys.argv[1],weights_only=False); torch.save({k:d[k] for k in ('actor_state_dict','critic_state_dict')}|{'iter':d['iter']}, sys.argv[2])" "$run"/checkpoints/latest.pt "$OUT/run_demo/policy.pt"
-    tail -60 "$run"/logs/train_log.txt > "$OUT/run_demo/train_log_tail.txt"
+    python scripts/train.py --usd /tmp/demo.usda -o "$OUT/demo_refined.usda" --force "${extra[@]}" 2>&1 | grep -v overflow | tail -30
+    python -c "import torch,sys; d=torch.load(sys.argv[1],weights_only=False); torch.save({k:d[k] for k in ('actor_state_dict','critic_state_dict')}|{'iter':d['iter']}, sys.argv[2])" "$run"/checkpoints/latest.pt "$OUT/policy.pt"
+    rm -rf "$run"/checkpoints
     ;;
 esac
