@@ -100,3 +100,20 @@ def test_cli_cuda_without_gpu_is_refused(demo, tmp_path):
     assert proc.returncode == 2
     assert "no CUDA GPU" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "demo_refined.usda").exists()
+
+
+def test_periodic_evaluation_records_full_play(tmp_path):
+    """eval_every_s = 0 plays the clip from frame 0 after every iteration and records the outcome."""
+    from warpclean.demo import DemoConfig
+
+    clip = make_demo_clip(DemoConfig(seconds=1.2))
+    cfg = small_config(iterations=1)
+    cfg.eval_every_s = 0.0
+    result = clean(clip, cfg, tmp_path / "eval", quiet=True)
+    progress = json.loads((tmp_path / "eval" / "progress.json").read_text())
+    evals = progress["evaluations"]
+    assert len(evals) == 1 and evals[0]["iteration"] == 1
+    full = evals[0]["lost_at_step"] is None
+    assert (progress.get("first_full_play_s") is not None) == full
+    assert json.loads((tmp_path / "eval" / "result.json").read_text())["evaluations"] == evals
+    assert result.refined.frames == clip.frames

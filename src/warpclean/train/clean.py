@@ -84,7 +84,9 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     lost = first_lost_frame(roll, threshold, reference.fps, clip.fps)
     summary = {"clip": clip.source or clip.name, "iterations": progress["iterations"],
                "train_seconds": progress["train_seconds"], "env_steps": progress["env_steps"],
-               "cold_start_s": cold_start_s, "lost_at_frame": lost,
+               "cold_start_s": cold_start_s, "wall_seconds": time.monotonic() - t0, "lost_at_frame": lost,
+               "first_full_play_train_s": progress.get("first_full_play_s"),
+               "evaluations": progress.get("evaluations", []),
                "max_relaxed_error_m": float(np.max(roll["max_relaxed_d"])), "preview": preview,
                "before": before.to_json()["summary"], "after": after.to_json()["summary"],
                "config": config_to_dict(cfg)}

@@ -49,6 +49,9 @@ class CleanConfig:
     device: str = "cuda:0"
     checkpoint_every_s: float = 60.0
     """Write a resumable checkpoint at least this often (and at the end)."""
+    eval_every_s: float | None = 30.0
+    """Play the clip deterministically from frame 0 this often during training, to record when the policy first
+    plays the whole clip without losing tracking (None: only at the end). Costs one clip length of env steps."""
     init_policy: str | None = None
     """A policy checkpoint to start from (fine-tuning, e.g. the shipped demo policy)."""
 

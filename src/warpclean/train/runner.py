@@ -100,6 +100,7 @@ def _make_runner_class():
                 it += 1
                 self.current_learning_iteration = it
                 on_iteration(it, collect_time, learn_time)
+                obs = self.env.get_observations().to(self.device)  # on_iteration may have reset the worlds
 
     return BudgetedRunner
 
@@ -147,11 +148,26 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
     bar = ProgressBar(total_iterations=cfg.max_iterations, total_seconds=None if cfg.max_minutes is None
                       else cfg.max_minutes * 60.0, start_iteration=progress["iterations"],
                       start_seconds=progress["train_seconds"], enabled=not quiet)
-    last_ck = time.monotonic()
+    last_ck = last_eval = time.monotonic()
     steps_per_it = cfg.ppo.num_steps_per_env * env.num_envs
+    threshold = cfg.env.termination.threshold
+
+    def evaluate() -> None:
+        """Deterministic playback from frame 0; all worlds restart at RSI frames afterwards."""
+        policy = runner.get_inference_policy(device=env.device)
+        roll = rollout(env, policy)
+        runner.alg.train_mode()
+        lost = first_lost_frame(roll, threshold, 1.0, 1.0)  # in control steps
+        progress.setdefault("evaluations", []).append(
+            {"train_seconds": round(progress["train_seconds"], 2), "iteration": progress["iterations"],
+             "lost_at_step": lost, "max_relaxed_d": round(float(roll["max_relaxed_d"].max()), 4)})
+        if lost is None and progress.get("first_full_play_s") is None:
+            progress["first_full_play_s"] = round(progress["train_seconds"], 2)
+            progress["first_full_play_iteration"] = progress["iterations"]
+        env.reset(torch.ones(env.num_envs, dtype=torch.bool, device=env.device), random_start=True)
 
     def on_iteration(it, collect_time, learn_time):
-        nonlocal last_ck
+        nonlocal last_ck, last_eval
         progress["iterations"] = it
         progress["train_seconds"] += collect_time + learn_time
         progress["env_steps"] += steps_per_it
@@ -161,6 +177,9 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
         progress["mean_reward"], progress["mean_episode_length"] = rew, ep_len
         bar.update(it, progress["train_seconds"], reward=rew, episode_length=ep_len,
                    steps_per_s=steps_per_it / max(collect_time + learn_time, 1e-9))
+        if cfg.eval_every_s is not None and time.monotonic() - last_eval >= cfg.eval_every_s:
+            evaluate()
+            last_eval = time.monotonic()
         if time.monotonic() - last_ck >= cfg.checkpoint_every_s:
             _save_checkpoint(runner, run_dir, progress)
             last_ck = time.monotonic()
