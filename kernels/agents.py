@@ -113,3 +113,35 @@ def pd_torques(
     a, j = wp.tid()
     t = ke[j] * (target_q[a, j] - q[a, j]) - kd[j] * qd[a, j]
     tau[a, j] = wp.clamp(t, -effort[j], effort[j])
+
+
+@wp.kernel(enable_backward=False)
+def other_characters_obs(
+    body_pos_w: wp.array2d[wp.vec3],
+    body_rot_w: wp.array2d[wp.quat],
+    num_characters: int,
+    col_start: int,
+    # outputs
+    obs: wp.array2d[float],
+):
+    """The other characters' body positions in agent a's root frame (MAPPO's per-agent state, the paper's s^m).
+
+    Agent a = world * M + m reads the M - 1 other characters of its world in character order, B bodies each:
+    obs[a, col_start + (slot * B + b) * 3 + k], slot = o for o < m and o - 1 for o > m.
+    """
+    a = wp.tid()
+    w = a // num_characters
+    m = a - w * num_characters
+    nb = body_pos_w.shape[1]
+    root_p = body_pos_w[a, 0]
+    root_q = wp.normalize(body_rot_w[a, 0])
+    slot = int(0)
+    for o in range(num_characters):
+        if o == m:
+            continue
+        other = w * num_characters + o
+        for b in range(nb):
+            p = wp.quat_rotate_inv(root_q, body_pos_w[other, b] - root_p)
+            for k in range(3):
+                obs[a, col_start + (slot * nb + b) * 3 + k] = p[k]
+        slot += 1

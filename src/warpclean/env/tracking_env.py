@@ -43,7 +43,9 @@ class TrackingEnv(VecEnv):
         self.q_dim = q
         self.num_actions_per_agent = q + 1
         self.num_actions = m * (q + 1)  # rsl-rl's view: one policy acting for the M characters (MAPPO splits it)
-        self.obs_dim_per_agent = tk.observation_dim(self.scene.character.body_count, q, len(cfg.obs.future_offsets))
+        self.own_obs_dim = tk.observation_dim(self.scene.character.body_count, q, len(cfg.obs.future_offsets))
+        # with several characters, each agent also sees the others' body positions in its root frame
+        self.obs_dim_per_agent = self.own_obs_dim + (m - 1) * 3 * self.scene.character.body_count
         self.max_episode_length = reference.frames - 1
         self.generator = torch.Generator(device=self.device).manual_seed(seed)
         nb = self.scene.character.body_count
@@ -118,11 +120,11 @@ class TrackingEnv(VecEnv):
             },
             "terminated_agents": self.terminated_agent.clone(),
         }
+        self._observe()
         if dones.any():
-            extras["final_observations"] = self.obs.clone()  # before the reset, for value bootstrapping (MAPPO)
+            # s_{t+1} of the worlds about to be reset, for value bootstrapping (MAPPO's survivors, time-outs)
+            extras["final_observations"] = self.obs.clone()
             self.reset(dones, random_start=True)
-        else:
-            self._observe()
         return self.get_observations(), rewards, dones.to(torch.long), extras
 
     # ---------------------------------------------------------------- internals
@@ -203,3 +205,7 @@ class TrackingEnv(VecEnv):
                           ref.body_pos, ref.body_lin_vel, self.ref_index_wp, self.frame_wp, self.future_offsets,
                           ref.frames],
                   outputs=[self.obs_wp], device=self.wp_device)
+        if self.num_characters > 1:
+            wp.launch(agent_kernels.other_characters_obs, dim=self.num_agents,
+                      inputs=[self.body_pos, self.body_rot, self.num_characters, self.own_obs_dim],
+                      outputs=[self.obs_wp], device=self.wp_device)

@@ -52,6 +52,9 @@ class CleanConfig:
     eval_every_s: float | None = 30.0
     """Play the clip deterministically from frame 0 this often during training, to record when the policy first
     plays the whole clip without losing tracking (None: only at the end). Costs one clip length of env steps."""
+    shared_policy: bool = False
+    """With several characters: one policy for all of them (PPO on the joint state and action, the paper's
+    baseline) instead of MAPPO's policy per character and central critic."""
     init_policy: str | None = None
     """A policy checkpoint to start from (fine-tuning, e.g. the shipped demo policy)."""
 

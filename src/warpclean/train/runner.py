@@ -125,11 +125,15 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "logs").mkdir(exist_ok=True)
     torch.manual_seed(cfg.seed)
-    Runner = _make_runner_class()
-    train_cfg = rsl_rl_train_cfg(cfg.ppo)
     log_file = open(run_dir / "logs" / "train_log.txt", "a")
-    with contextlib.redirect_stdout(log_file):
-        runner = Runner(env, train_cfg, log_dir=str(run_dir / "logs"), device=env.device)
+    if env.num_characters > 1 and not cfg.shared_policy:
+        from .mappo import MAPPORunner  # one actor per character, a central critic (the paper's MAPPO)
+
+        runner = MAPPORunner(env, cfg.ppo, log_dir=str(run_dir / "logs"), device=env.device)
+    else:  # one character, or --shared-policy: rsl-rl's PPO on the joint state and action of all characters
+        Runner = _make_runner_class()
+        with contextlib.redirect_stdout(log_file):
+            runner = Runner(env, rsl_rl_train_cfg(cfg.ppo), log_dir=str(run_dir / "logs"), device=env.device)
     progress = {"iterations": 0, "train_seconds": 0.0, "env_steps": 0}
     ck = _latest_checkpoint(run_dir) if resume else None
     if ck is not None:
@@ -139,9 +143,12 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
         runner.current_learning_iteration = progress["iterations"]
     elif cfg.init_policy:
         loaded = torch.load(cfg.init_policy, map_location=env.device, weights_only=False)
-        # a shipped policy carries actor and critic (and their normalisers) but no optimiser state
-        runner.alg.load(loaded, {"actor": True, "critic": "critic_state_dict" in loaded, "optimizer": False,
-                                 "iteration": False}, strict=True)
+        if "actors_state_dict" in loaded:  # a MAPPO policy
+            runner.alg.load_state_dict(loaded, optimizer=False)
+        else:
+            # a shipped policy carries actor and critic (and their normalisers) but no optimiser state
+            runner.alg.load(loaded, {"actor": True, "critic": "critic_state_dict" in loaded, "optimizer": False,
+                                     "iteration": False}, strict=True)
     write_text_atomic(run_dir / "config.json", json.dumps(config_to_dict(cfg), indent=1))
 
     budget_s = None if cfg.max_minutes is None else max(cfg.max_minutes * 60.0 - progress["train_seconds"], 0.0)
@@ -156,7 +163,8 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
         """Deterministic playback from frame 0; all worlds restart at RSI frames afterwards."""
         policy = runner.get_inference_policy(device=env.device)
         roll = rollout(env, policy)
-        runner.alg.train_mode()
+        if hasattr(runner.alg, "train_mode"):
+            runner.alg.train_mode()
         lost = first_lost_frame(roll, threshold, 1.0, 1.0)  # in control steps
         progress.setdefault("evaluations", []).append(
             {"train_seconds": round(progress["train_seconds"], 2), "iteration": progress["iterations"],
