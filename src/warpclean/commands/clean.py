@@ -30,7 +30,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                                          "clip is the bundled demo)")
     p.add_argument("--profile", action="store_true", help="time the phases and kernels of one env step; write "
                                                           "profile.json in the run directory")
-    p.add_argument("--force", action="store_true", help="overwrite an existing refined clip")
+    p.add_argument("--shared-policy", action="store_true", help="several characters: one policy for all of them "
+                                                                   "(the paper's baseline) instead of MAPPO")
+    p.add_argument("--max-characters", type=int, default=4, help="refuse clips with more characters (default 4)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing refined clip; also accept "
+                                                        "characters that start inside each other")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -62,6 +66,12 @@ def run(args) -> int:
     out = Path(args.output) if args.output else clip_path.with_name(f"{clip_path.stem}_refined.usda")
     check_output_path(out, args.force)
     clip = load_clip(clip_path)
+    try:
+        from ..compose import check_characters
+    except ImportError:  # pragma: no cover - the multi-character checks live with compose
+        check_characters = None
+    if check_characters is not None:
+        check_characters(clip, args.max_characters, args.force)
 
     if args.resume:
         run_dir = Path(args.resume)
@@ -95,6 +105,8 @@ def run(args) -> int:
             cfg.seed = args.seed
         if args.pd_base:
             cfg.env.action.pd_base = args.pd_base
+        if args.shared_policy:
+            cfg.shared_policy = True
         cfg.init_policy = args.init_policy or cfg.init_policy
         if cfg.init_policy is None:
             cfg.init_policy = shipped_policy_for(clip)
