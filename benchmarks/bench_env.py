@@ -37,6 +37,8 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--device", default="cuda:0" if wp.is_cuda_available() else "cpu")
     ap.add_argument("--policy", action="store_true", help="include a 1024-512 MLP forward pass per step")
+    ap.add_argument("--characters", type=int, default=1, help="characters per world (copies of the demo performer "
+                                                               "0.6 m apart, close enough to touch)")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
 
@@ -47,6 +49,15 @@ def main(argv=None) -> int:
 
     t0 = time.perf_counter()
     clip = make_demo_clip()
+    if args.characters > 1:
+        import numpy as np
+
+        base = clip.characters[0]
+        clip.characters = []
+        for i in range(args.characters):
+            c = base.copy()
+            c.name, c.root_pos_w = f"P{i}", c.root_pos_w + np.array([0.0, 0.6 * i, 0.0])
+            clip.characters.append(c)
     cfg = TrackingEnvCfg(num_envs=args.num_envs)
     ref = build_reference(clip, cfg.sim.control_hz, args.device)
     env = TrackingEnv(ref, cfg, device=args.device, seed=0)
@@ -91,10 +102,11 @@ def main(argv=None) -> int:
         "device": str(wp.get_device(args.device)),
         "gpu": torch.cuda.get_device_name(0) if str(args.device).startswith("cuda") else platform.processor(),
         "date": time.strftime("%Y-%m-%d"),
-        "num_envs": n, "steps": args.steps, "substeps": cfg.sim.substeps, "physics_hz": 1.0 / cfg.sim.physics_dt,
+        "num_envs": n, "characters_per_world": args.characters, "steps": args.steps, "substeps": cfg.sim.substeps, "physics_hz": 1.0 / cfg.sim.physics_dt,
         "policy_in_loop": bool(args.policy), "cuda_graph": scene.graph is not None,
         "build_s": round(build_s, 2),
         "env_steps_per_s": round(n * args.steps / env_s),
+        "agent_steps_per_s": round(n * args.characters * args.steps / env_s),
         "raw_control_steps_per_s": round(n * args.steps / raw_s),
         "raw_physics_steps_per_s": round(n * args.steps * cfg.sim.substeps / raw_s),
         "ratio_env_to_raw": round(raw_s / env_s, 3),

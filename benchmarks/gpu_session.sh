@@ -17,6 +17,7 @@ case "$1" in
   bench)
     python benchmarks/bench_env.py --num-envs 4096 --steps 100 --out "$OUT/bench_env_4096.json"
     python benchmarks/bench_env.py --num-envs 4096 --steps 100 --policy --out "$OUT/bench_env_4096_policy.json"
+    python benchmarks/bench_env.py --num-envs 2048 --characters 2 --steps 100 --out "$OUT/bench_env_2048x2.json"
     if [ -f benchmarks/bench_analysis.py ]; then python benchmarks/bench_analysis.py --device cuda:0 --out "$OUT/analysis_cuda.json" || true; fi
     ;;
   train)
