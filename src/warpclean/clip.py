@@ -41,6 +41,31 @@ class CharacterMotion:
 
 
 @dataclass
+class Prop:
+    """A rigid prop (a ball) with its captured trajectory.
+
+    radius m, mass kg, friction (Coulomb coefficient), restitution (0..1); pos_w [T, 3] centre in world, m;
+    rot_w [T, 4] orientation x y z w (identity when the capture has none).
+    """
+
+    name: str
+    radius: float
+    mass: float
+    pos_w: np.ndarray
+    rot_w: np.ndarray
+    friction: float = 0.8
+    restitution: float = 0.5
+
+    @property
+    def frames(self) -> int:
+        return int(self.pos_w.shape[0])
+
+    def copy(self) -> "Prop":
+        return Prop(self.name, self.radius, self.mass, self.pos_w.copy(), self.rot_w.copy(), self.friction,
+                    self.restitution)
+
+
+@dataclass
 class Clip:
     """A motion clip: fps, one or more characters, optional props, and where it came from."""
 
@@ -48,7 +73,7 @@ class Clip:
     characters: list[CharacterMotion]
     name: str = "clip"
     source: str | None = None  # the file the clip was read from, for messages
-    props: list = field(default_factory=list)
+    props: list[Prop] = field(default_factory=list)
     meta: dict = field(default_factory=dict)  # free-form provenance (importer, corruptions applied, ...)
 
     @property
@@ -60,8 +85,8 @@ class Clip:
         return self.frames / self.fps
 
     def copy(self) -> "Clip":
-        return Clip(self.fps, [c.copy() for c in self.characters], self.name, self.source, list(self.props),
-                    dict(self.meta))
+        return Clip(self.fps, [c.copy() for c in self.characters], self.name, self.source,
+                    [p.copy() for p in self.props], dict(self.meta))
 
     def validate(self) -> "Clip":
         """Raise InputError (naming `source`) on zero frames, absurd fps, bad shapes or non-finite values."""
@@ -91,6 +116,15 @@ class Clip:
                 if (np.abs(n - 1.0) > 1e-3).any():
                     f = int(np.argwhere(np.abs(n - 1.0) > 1e-3)[0][0])
                     raise InputError(src, f"character {c.name!r}: {label} are not unit quaternions (frame {f})")
+        for p in self.props:
+            if not (np.isfinite(p.radius) and p.radius > 0 and np.isfinite(p.mass) and p.mass > 0):
+                raise InputError(src, f"prop {p.name!r} needs a positive radius and mass (got {p.radius}, {p.mass})")
+            if p.pos_w.shape != (self.frames, 3) or p.rot_w.shape != (self.frames, 4):
+                raise InputError(src, f"prop {p.name!r}: trajectory has {p.pos_w.shape[0]} frames, the clip "
+                                      f"{self.frames}")
+            bad = ~np.isfinite(p.pos_w).all(axis=1) | ~np.isfinite(p.rot_w).all(axis=1)
+            if bad.any():
+                raise InputError(src, f"prop {p.name!r}: non-finite trajectory at frame {int(np.argmax(bad))}")
         return self
 
 
