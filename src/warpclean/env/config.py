@@ -74,6 +74,11 @@ class RewardCfg:
     w_energy: float = 0.05
     """Energy regularisation (the paper's third term): exp(-k * mechanical power per kg)."""
     k_energy: float = 0.1
+    w_object: float = 0.2
+    """Object tracking (clips with props): exp(-k_object_pos |x - x_ref|^2 - k_object_vel |v - v_ref|^2) added to
+    every character's reward; what makes a missed contact (phantom contact) real."""
+    k_object_pos: float = 10.0
+    k_object_vel: float = 0.1
 
 
 @dataclass

@@ -13,6 +13,7 @@ import numpy as np
 import torch
 import warp as wp
 
+from .. import quat
 from ..clip import Clip
 from .layout import JointLayout
 from .reference_math import ReferenceArrays, reference_arrays, resample, stack_references
@@ -37,6 +38,13 @@ class Reference:
     body_ang_vel: wp.array
     rho: wp.array
     start_frames: torch.Tensor  # frames where reference state initialisation may start an episode
+    frame_weight: torch.Tensor | None = None  # [M*F] reward multiplier per reference frame (keyed frames), None: 1
+    props: list = None  # the control-rate clip's props (radius, mass, material), for the scene
+    num_props: int = 0
+    prop_pos: wp.array = None  # [P*F] recorded prop centre, world
+    prop_rot: wp.array = None
+    prop_vel: wp.array = None
+    prop_ang_vel: wp.array = None
 
     def q_torch(self) -> torch.Tensor:
         return wp.to_torch(self.q)
@@ -53,8 +61,20 @@ def character_penetration(clip: Clip, device: str | None = None) -> np.ndarray:
     return rho
 
 
+def control_frame_weight(weight: np.ndarray, clip_fps: float, control_hz: float, frames: int) -> np.ndarray:
+    """Per-clip-frame weights [M, T] at the control rate [M, F]: each clip frame lands on its nearest control frame,
+    which keeps the largest weight landing on it (a keyed 120 fps frame is not averaged away); others stay 1."""
+    weight = np.asarray(weight, np.float64)
+    out = np.ones((weight.shape[0], frames))
+    k = np.minimum(np.rint(np.arange(weight.shape[1]) * control_hz / clip_fps).astype(int), frames - 1)
+    for m in range(weight.shape[0]):
+        np.maximum.at(out[m], k, weight[m])
+    return out
+
+
 def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: float = 0.02,
-                    min_frames_left: int = 4) -> Reference:
+                    min_frames_left: int = 4, frame_weight: np.ndarray | None = None) -> Reference:
+    """frame_weight: optional reward multiplier per character and clip frame [M, T] (keyed frames weigh more)."""
     ctrl = resample(clip, control_hz) if abs(clip.fps - control_hz) > 1e-9 else clip
     rho = character_penetration(ctrl, device=str(device))
     layout = JointLayout.from_character(clip.characters[0].character)
@@ -69,6 +89,14 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     def arr(x, dtype):
         return wp.array(np.ascontiguousarray(x, dtype=np.float32), dtype=dtype, device=dev)
 
+    props = list(ctrl.props)
+    if props:
+        pos = np.concatenate([p.pos_w for p in props])
+        rot = np.concatenate([quat.continuous(p.rot_w) for p in props])
+        vel = np.concatenate([np.gradient(p.pos_w, 1.0 / control_hz, axis=0) for p in props])
+        ang = np.concatenate([_angular_velocity(quat.continuous(p.rot_w), control_hz) for p in props])
+    else:
+        pos = rot = vel = ang = None
     return Reference(
         frames=f, fps=control_hz, num_characters=len(ctrl.characters), host=host, rho_host=rho,
         root_pos=arr(host.root_pos_w, wp.vec3), root_rot=arr(host.root_rot_w, wp.quat),
@@ -79,4 +107,17 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
         body_lin_vel=arr(host.body_lin_vel_w, wp.vec3), body_ang_vel=arr(host.body_ang_vel_w, wp.vec3),
         rho=wp.array(rho.reshape(-1).astype(np.float32), dtype=float, device=dev),
         start_frames=torch.as_tensor(np.flatnonzero(ok), dtype=torch.long),
+        props=props, num_props=len(props),
+        prop_pos=None if pos is None else arr(pos, wp.vec3), prop_rot=None if rot is None else arr(rot, wp.quat),
+        prop_vel=None if vel is None else arr(vel, wp.vec3), prop_ang_vel=None if ang is None else arr(ang, wp.vec3),
     )
+
+
+def _angular_velocity(rot: np.ndarray, fps: float) -> np.ndarray:
+    """World angular velocity [T, 3] of an orientation track by central differences of the rotation."""
+    out = np.zeros((rot.shape[0], 3))
+    if rot.shape[0] > 1:
+        d = quat.to_rotvec(quat.mul(rot[1:], quat.conj(rot[:-1]))) * fps  # per interval
+        out[0], out[-1] = d[0], d[-1]
+        out[1:-1] = 0.5 * (d[1:] + d[:-1])
+    return out

@@ -20,7 +20,6 @@ import numpy as np
 from .. import quat
 from ..character import Character
 from ..clip import CharacterMotion, Clip
-from ..errors import InputError
 from ..kinematics import body_transforms
 from .layout import KIND_SPHERICAL, JointLayout
 
@@ -180,10 +179,9 @@ def stack_references(refs: list[ReferenceArrays]) -> ReferenceArrays:
 def resample(clip: Clip, fps: float) -> Clip:
     """The clip sampled at `fps` over the same time span: frame k at time k / fps, for k / fps <= (T - 1) / clip.fps.
 
-    Positions interpolate linearly, rotations by SLERP (shorter arc) between the two neighbouring input frames.
+    Positions interpolate linearly, rotations by SLERP (shorter arc) between the two neighbouring input frames;
+    props' trajectories the same way.
     """
-    if clip.props:
-        raise InputError(clip.source, "clips with props cannot be resampled yet")
     if not fps > 0:
         raise ValueError(f"fps must be positive, got {fps}")
     t_in = clip.frames
@@ -200,5 +198,8 @@ def resample(clip: Clip, fps: float) -> Clip:
         c_out.root_rot_w = quat.slerp(c.root_rot_w[i0], c.root_rot_w[i1], w)
         wj = np.repeat(w[:, None], c.joint_rot_b.shape[1], axis=1)
         c_out.joint_rot_b = quat.slerp(c.joint_rot_b[i0], c.joint_rot_b[i1], wj)
+    for p_out, p in zip(out.props, clip.props):
+        p_out.pos_w = (1.0 - w)[:, None] * p.pos_w[i0] + w[:, None] * p.pos_w[i1]
+        p_out.rot_w = quat.slerp(p.rot_w[i0], p.rot_w[i1], w)
     out.meta = dict(clip.meta, resampled_from_fps=clip.fps)
     return out

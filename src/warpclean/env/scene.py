@@ -40,6 +40,11 @@ class Scene:
     dof_map: wp.array
     root_coord: wp.array
     root_dof: wp.array
+    # props: local body index, free-joint coordinate and DOF starts [P] (empty when the clip has none)
+    prop_body: wp.array = None
+    prop_coord: wp.array = None
+    prop_dof: wp.array = None
+    num_props: int = 0
     graph: object = None
 
     @property
@@ -89,7 +94,7 @@ def rest_overlap_filter_pairs(indices: CharacterIndices) -> list[tuple[int, int]
 
 def build_scene(num_worlds: int, num_characters: int = 1, cfg: SimCfg | None = None, device: str | None = None,
                 asset_path: str | os.PathLike | None = None, character: Character = HUMANOID,
-                spacing: float = 2.0) -> Scene:
+                spacing: float = 2.0, props: list | None = None) -> Scene:
     cfg = cfg or SimCfg()
     template = newton.ModelBuilder()
     newton.solvers.SolverMuJoCo.register_custom_attributes(template)
@@ -102,6 +107,19 @@ def build_scene(num_worlds: int, num_characters: int = 1, cfg: SimCfg | None = N
         for a, b in rest_overlap_filter_pairs(idx):
             template.add_shape_collision_filter_pair(a, b)
         indices.append(idx)
+    prop_body, prop_coord, prop_dof = [], [], []
+    for p in props or []:
+        # a free rigid ball; the characters can only move it by touching it
+        b = template.add_body(xform=wp.transform(wp.vec3(0.0, 0.0, p.radius), wp.quat_identity()),
+                              label=f"prop_{p.name}")
+        density = p.mass / (4.0 / 3.0 * np.pi * p.radius**3)
+        shape_cfg = newton.ModelBuilder.ShapeConfig(density=density, mu=p.friction, restitution=p.restitution)
+        template.add_shape_sphere(b, radius=p.radius, cfg=shape_cfg, label=f"prop_{p.name}_sphere")
+        j = template.joint_count - 1  # the free joint add_body made
+        assert template.joint_child[j] == b
+        prop_body.append(b)
+        prop_coord.append(template.joint_q_start[j])
+        prop_dof.append(template.joint_qd_start[j])
 
     builder = newton.ModelBuilder()
     newton.solvers.SolverMuJoCo.register_custom_attributes(builder)
@@ -132,6 +150,10 @@ def build_scene(num_worlds: int, num_characters: int = 1, cfg: SimCfg | None = N
         dof_map=wp.array(dof_map, dtype=wp.int32, device=model.device),
         root_coord=wp.array(root_coord, dtype=wp.int32, device=model.device),
         root_dof=wp.array(root_dof, dtype=wp.int32, device=model.device),
+        prop_body=wp.array(np.asarray(prop_body, np.int32), dtype=wp.int32, device=model.device),
+        prop_coord=wp.array(np.asarray(prop_coord, np.int32), dtype=wp.int32, device=model.device),
+        prop_dof=wp.array(np.asarray(prop_dof, np.int32), dtype=wp.int32, device=model.device),
+        num_props=len(prop_body),
     )
     assert model.body_count == num_worlds * scene.bodies_per_world
     assert model.joint_coord_count == num_worlds * scene.coords_per_world

@@ -15,6 +15,7 @@ import warp as wp
 from tensordict import TensorDict
 
 from ..kernels import agents as agent_kernels
+from ..kernels import prop_tracking as prop_kernels
 from ..kernels import tracking as tk
 from .config import TrackingEnvCfg
 from .layout import JointLayout
@@ -37,7 +38,8 @@ class TrackingEnv(VecEnv):
         self.num_characters = m = reference.num_characters
         self.num_worlds = self.num_envs = n = cfg.num_envs
         self.num_agents = a = n * m
-        self.scene = scene or build_scene(n, m, cfg.sim, device=str(self.wp_device))
+        self.num_props = reference.num_props
+        self.scene = scene or build_scene(n, m, cfg.sim, device=str(self.wp_device), props=reference.props)
         self.layout = JointLayout.from_character(self.scene.character).to_device(self.wp_device)
         q = self.layout.num_coords
         self.q_dim = q
@@ -45,7 +47,9 @@ class TrackingEnv(VecEnv):
         self.num_actions = m * (q + 1)  # rsl-rl's view: one policy acting for the M characters (MAPPO splits it)
         self.own_obs_dim = tk.observation_dim(self.scene.character.body_count, q, len(cfg.obs.future_offsets))
         # with several characters, each agent also sees the others' body positions in its root frame
-        self.obs_dim_per_agent = self.own_obs_dim + (m - 1) * 3 * self.scene.character.body_count
+        self.others_obs_dim = (m - 1) * 3 * self.scene.character.body_count
+        # and, with props, each prop's position, velocity and recorded next position in its root frame
+        self.obs_dim_per_agent = self.own_obs_dim + self.others_obs_dim + 9 * self.num_props
         self.max_episode_length = reference.frames - 1
         self.generator = torch.Generator(device=self.device).manual_seed(seed)
         nb = self.scene.character.body_count
@@ -70,6 +74,10 @@ class TrackingEnv(VecEnv):
         self.reset_world_wp = z(n, wp.int32)
         self.reset_q_wp, self.reset_qd_wp = z((a, 7 + q)), z((a, 6 + q))
         self.articulation_mask = wp.zeros(self.scene.model.articulation_count, dtype=bool, device=dev)
+        self.articulations_per_world = self.scene.model.articulation_count // n
+        p = max(self.num_props, 1)
+        self.prop_pos, self.prop_rot, self.prop_vel = z((n, p), wp.vec3), z((n, p), wp.quat), z((n, p), wp.vec3)
+        self.prop_term_wp = z(a)
         self.future_offsets = wp.array(np.asarray(cfg.obs.future_offsets, np.int32), dtype=wp.int32, device=dev)
         # torch views (shared memory)
         self.obs = wp.to_torch(self.obs_wp).view(n, m * self.obs_dim_per_agent)
@@ -117,6 +125,7 @@ class TrackingEnv(VecEnv):
                 "/reward/pos": self.terms[..., 2].mean(), "/reward/root": self.terms[..., 3].mean(),
                 "/reward/energy": self.terms[..., 4].mean(), "/track/max_relaxed_d": self.max_relaxed_d.mean(),
                 "/track/alpha": self.alpha_t.mean(), "/track/terminated": terminated.float().mean(),
+                **({"/reward/object": wp.to_torch(self.prop_term_wp).mean()} if self.num_props else {}),
             },
             "terminated_agents": self.terminated_agent.clone(),
         }
@@ -152,8 +161,16 @@ class TrackingEnv(VecEnv):
                           inputs=[self.reset_world_wp, self.reset_q_wp, self.reset_qd_wp, s.coord_map, s.dof_map,
                                   s.root_coord, s.root_dof, s.coords_per_world, s.dofs_per_world],
                           outputs=[state.joint_q, state.joint_qd, s.control.joint_target_q], device=self.wp_device)
+            if self.num_props:
+                frame_world = self.frame_wp.reshape((self.num_worlds, self.num_characters))
+                for state in (s.state_0, s.state_1):
+                    wp.launch(prop_kernels.write_prop_reset, dim=(self.num_worlds, self.num_props),
+                              inputs=[self.reset_world_wp, frame_world, ref.prop_pos, ref.prop_rot, ref.prop_vel,
+                                      ref.prop_ang_vel, s.prop_coord, s.prop_dof, s.coords_per_world,
+                                      s.dofs_per_world, ref.frames],
+                              outputs=[state.joint_q, state.joint_qd], device=self.wp_device)
             mask = wp.to_torch(self.articulation_mask)
-            mask.copy_(worlds.repeat_interleave(self.num_characters))
+            mask.copy_(worlds.repeat_interleave(self.articulations_per_world))
             newton.eval_fk(s.model, s.state_0.joint_q, s.state_0.joint_qd, s.state_0, mask=self.articulation_mask)
             self.reset_world.zero_()
         self._gather()
@@ -169,6 +186,10 @@ class TrackingEnv(VecEnv):
                           s.coord_map, s.dof_map, s.bodies_per_world, s.coords_per_world, s.dofs_per_world],
                   outputs=[self.body_pos, self.body_rot, self.body_lin_vel, self.body_ang_vel, self.q, self.qd],
                   device=self.wp_device)
+        if self.num_props:
+            wp.launch(prop_kernels.gather_props, dim=(self.num_worlds, self.num_props),
+                      inputs=[s.state_0.body_q, s.state_0.body_qd, s.prop_body, s.bodies_per_world],
+                      outputs=[self.prop_pos, self.prop_rot, self.prop_vel], device=self.wp_device)
 
     def _apply_actions(self, actions_wp: wp.array) -> None:
         ref, lay = self.reference, self.layout
@@ -197,6 +218,16 @@ class TrackingEnv(VecEnv):
                           self.reward_params, ref.frames],
                   outputs=[self.reward_wp, self.terminated_wp, self.terms_wp, self.max_relaxed_d_wp],
                   device=self.wp_device)
+        if self.num_props:
+            rc = self.cfg.reward
+            wp.launch(prop_kernels.prop_tracking_reward, dim=self.num_agents,
+                      inputs=[self.prop_pos, self.prop_vel, ref.prop_pos, ref.prop_vel, self.frame_wp,
+                              self.num_characters, ref.frames, rc.w_object, rc.k_object_pos, rc.k_object_vel],
+                      outputs=[self.reward_wp, self.prop_term_wp], device=self.wp_device)
+        if ref.frame_weight is not None:  # keyed frames weigh more (warpclean reclean); the torch view writes through
+            rows = (wp.to_torch(self.ref_index_wp).long() * ref.frames
+                    + self.frame.reshape(-1).long().clamp(max=ref.frames - 1))
+            self.rewards_agent.view(-1).mul_(ref.frame_weight[rows])
 
     def _observe(self) -> None:
         ref = self.reference
@@ -208,4 +239,9 @@ class TrackingEnv(VecEnv):
         if self.num_characters > 1:
             wp.launch(agent_kernels.other_characters_obs, dim=self.num_agents,
                       inputs=[self.body_pos, self.body_rot, self.num_characters, self.own_obs_dim],
+                      outputs=[self.obs_wp], device=self.wp_device)
+        if self.num_props:
+            wp.launch(prop_kernels.prop_observations, dim=(self.num_agents, self.num_props),
+                      inputs=[self.body_pos, self.body_rot, self.prop_pos, self.prop_vel, ref.prop_pos, self.frame_wp,
+                              self.num_characters, ref.frames, self.own_obs_dim + self.others_obs_dim],
                       outputs=[self.obs_wp], device=self.wp_device)

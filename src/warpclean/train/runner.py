@@ -220,11 +220,16 @@ def rollout(env, policy, run_dir: Path | None = None) -> dict:
     pos = np.zeros((steps, m, env.scene.character.body_count, 3))
     rot = np.zeros((steps, m, env.scene.character.body_count, 4))
     err = np.zeros((steps, m))
+    nprop = getattr(env, "num_props", 0)
+    prop_pos, prop_rot = np.zeros((steps, nprop, 3)), np.zeros((steps, nprop, 4))
 
     def record(k):
         pos[k] = env.body_pos.numpy()[:m]
         rot[k] = env.body_rot.numpy()[:m]
         err[k] = env.max_relaxed_d.cpu().numpy()[0]
+        if nprop:
+            prop_pos[k] = env.prop_pos.numpy()[0]
+            prop_rot[k] = env.prop_rot.numpy()[0]
 
     record(0)
     obs = env.get_observations()
@@ -234,7 +239,8 @@ def rollout(env, policy, run_dir: Path | None = None) -> dict:
             obs, _, _, _ = env.step(actions)
             record(k)
     env.rollout_mode = False
-    out = {"body_pos_w": pos, "body_rot_w": rot, "max_relaxed_d": err}
+    out = {"body_pos_w": pos, "body_rot_w": rot, "max_relaxed_d": err, "prop_pos_w": prop_pos,
+           "prop_rot_w": prop_rot}
     if run_dir is not None:
         with atomic_path(run_dir / "rollout.npz") as tmp:
             with open(tmp, "wb") as f:
@@ -262,7 +268,15 @@ def refined_clip_from_rollout(clip: Clip, roll: dict, control_hz: float) -> Clip
         for b in range(1, ch.body_count):
             local[:, b] = mul(conj(rot[:, ch.parents[b]]), rot[:, b])
         motion.root_pos_w, motion.root_rot_w, motion.joint_rot_b = pos[:, 0].copy(), rot[:, 0].copy(), continuous(local)
+    for p, prop in enumerate(sim.props):  # what the simulated ball did
+        prop.pos_w, prop.rot_w = roll["prop_pos_w"][:, p].copy(), continuous(roll["prop_rot_w"][:, p])
     out = resample(sim, clip.fps) if abs(control_hz - clip.fps) > 1e-9 else sim
+    for prop in out.props:
+        pad = clip.frames - prop.frames
+        if pad > 0:
+            prop.pos_w = np.concatenate([prop.pos_w, np.repeat(prop.pos_w[-1:], pad, 0)])
+            prop.rot_w = np.concatenate([prop.rot_w, np.repeat(prop.rot_w[-1:], pad, 0)])
+        prop.pos_w, prop.rot_w = prop.pos_w[:clip.frames], prop.rot_w[:clip.frames]
     for motion in out.characters:
         pad = clip.frames - motion.frames
         take = slice(0, clip.frames)
