@@ -118,7 +118,8 @@ def test_launch_modes_agree(device):
 def test_json_has_exactly_the_issue_keys(tmp_path):
     rep = analyze(two_hands(), "cpu")
     d = rep.to_json()
-    assert set(d) == {"clip", "fps", "frames", "characters", "excluded_pairs", "summary", "per_frame"}
+    assert set(d) == {"clip", "fps", "frames", "characters", "excluded_pairs", "summary", "per_frame",
+                      "props"}  # issue 6: the props entry, [] without props
     assert list(d["summary"]) == list(SUMMARY_KEYS)
     assert set(d["per_frame"]) == set(PER_FRAME_KEYS)
     pf = d["per_frame"]

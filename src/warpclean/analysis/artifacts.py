@@ -338,6 +338,10 @@ def analyze(clip: Clip, device: str | None = None, config: AnalysisConfig = Anal
         foot_stance=stance, foot_skate_frames=skate_frames, jitter_m_s2=jitter,
         summary=ArtifactSummary(), skate_speed_m_s=config.skate_speed_m_s)
     report.summary = summarize(report, config)
+    if clip.props:
+        from .props import analyze_props
+
+        report.props = analyze_props(clip, pos, rot, dev, shapes.names, device)
     return report
 
 

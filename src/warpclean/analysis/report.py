@@ -9,7 +9,8 @@ JSON (`ArtifactReport.to_json`), the issue's layout; per-character entries are k
  "per_frame": {"self_penetration_m": {char: [T]}, "inter_penetration_m": [T] | null,
                "worst_pair": {"self": {char: [[char, body, char, body] | null] * T}, "inter": [...] * T | null},
                "lowest_point_m": {char: [T]}, "root_height_m": {char: [T]},
-               "foot_stance": {char: {foot body: [bool] * T}}, "foot_speed_m_s": {char: {foot body: [T]}}}}
+               "foot_stance": {char: {foot body: [bool] * T}}, "foot_speed_m_s": {char: {foot body: [T]}}},
+ "props": [one entry per prop, see `warpclean.analysis.props.analyze_props`; [] when the clip has none]}
 Summary figures pool characters (and feet); null where a figure does not apply (inter penetration of a single
 character, skate without any stance, jitter of fewer than 3 frames).
 """
@@ -17,7 +18,7 @@ character, skate without any stance, jitter of fewer than 3 frames).
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -69,6 +70,7 @@ class ArtifactReport:
     jitter_m_s2: np.ndarray  # [T - 2, C]
     summary: ArtifactSummary
     skate_speed_m_s: float = 0.2  # threshold for "sliding" frames, for plots
+    props: list[dict] = field(default_factory=list)  # `analysis.props.analyze_props` entries
 
     def pair_name(self, index: int) -> list[str] | None:
         return None if index < 0 else list(self.pair_names[index])
@@ -101,7 +103,7 @@ class ArtifactReport:
         }
         return {"clip": self.clip, "fps": float(self.fps), "frames": int(self.frames), "characters": list(names),
                 "excluded_pairs": [dict(e) for e in self.excluded_pairs], "summary": summary,
-                "per_frame": per_frame}
+                "per_frame": per_frame, "props": [dict(p) for p in self.props]}
 
     def write_json(self, path, force: bool = False) -> None:
         """Write `to_json()` atomically; refuses an existing file unless force."""
@@ -134,6 +136,11 @@ class ArtifactReport:
             ("excluded pairs", f"{reasons.count('adjacent')} adjacent, {reasons.count('rest_overlap')} overlapping "
                                f"at rest"),
         ]
+        for p in self.props:
+            d = p["foot_distance_at_launch_m"]
+            launch = "no launch" if p["launch_frame"] is None else f"launch at frame {p['launch_frame']}" + (
+                "" if d is None else f", nearest foot {d * 100:.1f} cm away")
+            rows.append((f"prop {p['name']}", f"{len(p['contact_frames'])} contact frames, {launch}"))
         width = max(len(k) for k, _ in rows)
         return "\n".join([f"artifacts of {self.clip}"] + [f"  {k.ljust(width)}  {v}" for k, v in rows])
 

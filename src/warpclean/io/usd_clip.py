@@ -14,7 +14,14 @@ Layout written by `save_clip` (and read back by `load_clip`)::
                 rotations.timeSamples      pelvis: root rotation in world; others: joint rotation in the parent
                 scales = 1
                 double3 warpclean:rootPosition.timeSamples    the root position in float64 (see below)
-        (/Clip/Props is reserved for props, a later issue; nothing is written there yet)
+    def Xform "Props"                                   # only when the clip has props
+        def Sphere "<prop>" (apiSchemas = [PhysicsRigidBodyAPI, PhysicsMassAPI, PhysicsCollisionAPI,
+                             MaterialBindingAPI])
+            radius (m), extent, physics:mass (kg), rel material:binding:physics = </Clip/Props/Materials/<prop>>
+            xformOp:translate.timeSamples (double3, centre in world, m), xformOp:orient.timeSamples (quatd)
+        def Scope "Materials"
+            def Material "<prop>" (apiSchemas = [PhysicsMaterialAPI])
+                physics:staticFriction = physics:dynamicFriction = friction, physics:restitution
 
 Frame i is time code i. Quaternions are x y z w in memory everywhere in warpclean; USD's quatf is w x y z in its
 API and text (`Gf.Quatf(real, imaginary)`), but its memory layout, which `Vt.QuatfArray.FromNumpy` and
@@ -28,6 +35,9 @@ Choices written down here:
 - `translations` is float3, so a root far from the origin loses precision (at 20 m a float32 step is 2 µm).
   `warpclean:rootPosition` keeps the float64 root position. `load_clip` uses it only where it rounds to the float32
   root translation stored beside it, so an edit by another tool (which will not know our attribute) wins.
+- A prop is read from its world transform at each frame (any xform ops; a uniform constant scale scales the
+  radius); mass and radius must be authored, friction and restitution default to `Prop`'s when no physics material
+  is bound. Only Spheres directly under /Clip/Props are props.
 - Reading accepts stages from other tools as long as the skeleton is ours: every Skeleton bound (directly or
   inherited) to a SkelAnimation is a character, named after the skeleton's parent prim; the animation's joint order
   may differ from ours; `metersPerUnit` and a rigid (optionally uniformly scaled) transform above the skeleton are
@@ -42,18 +52,20 @@ import re
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdSkel, Vt
+from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdPhysics, UsdShade, UsdSkel, Vt
 
 from .. import quat
 from ..atomic import atomic_path, check_output_path
 from ..character import HUMANOID, Character
-from ..clip import MAX_FPS, MIN_FPS, CharacterMotion, Clip
+from ..clip import MAX_FPS, MIN_FPS, CharacterMotion, Clip, Prop
 from ..errors import InputError
 from ..paths import humanoid_asset
 
 FORMAT_VERSION = 1
 CLIP_PRIM = "/Clip"
 PROPS_PRIM = "/Clip/Props"
+MATERIALS_SCOPE = "Materials"  # /Clip/Props/Materials holds the props' physics materials
+PHYSICS_PURPOSE = "physics"  # material binding purpose of physics materials (UsdPhysics)
 ROOT_POSITION_ATTR = "warpclean:rootPosition"
 USD_SUFFIXES = (".usda", ".usdc", ".usd")
 OFFSET_TOLERANCE_M = 1e-4  # non-root joint translations must equal our body offsets this closely
@@ -73,8 +85,12 @@ def save_clip(clip: Clip, path: str | os.PathLike, force: bool = False,
     if path.suffix.lower() not in USD_SUFFIXES:
         raise InputError(path, f"output must end in one of {', '.join(USD_SUFFIXES)}")
     clip.validate()
-    if clip.props:
-        raise InputError(path, "props are not supported by the clip format yet (/Clip/Props is reserved)")
+    for prop in clip.props:
+        if not Sdf.Path.IsValidIdentifier(prop.name) or prop.name == MATERIALS_SCOPE:
+            raise InputError(path, f"prop name {prop.name!r} is not a usable USD prim name "
+                                   f"(letters, digits and _, not starting with a digit; {MATERIALS_SCOPE!r} is reserved)")
+    if len({p.name for p in clip.props}) != len(clip.props):
+        raise InputError(path, f"prop names are not unique: {[p.name for p in clip.props]}")
     for motion in clip.characters:
         if not Sdf.Path.IsValidIdentifier(motion.name) or motion.name == "Props":
             raise InputError(path, f"character name {motion.name!r} is not a usable USD prim name "
@@ -142,6 +158,7 @@ def _author_layer(clip: Clip, ref: str) -> Sdf.Layer:
         samples += [(tr_attr.GetPath(), [Vt.Vec3fArray.FromNumpy(tr[i]) for i in range(t)]),
                     (rot_attr.GetPath(), [Vt.QuatfArray.FromNumpy(rot[i]) for i in range(t)]),
                     (root_attr.GetPath(), [Gf.Vec3d(*map(float, p)) for p in motion.root_pos_w])]
+    samples += author_props(stage, clip.props, PROPS_PRIM)
     with Sdf.ChangeBlock():
         for attr_path, values in samples:
             for i, v in enumerate(values):
@@ -152,6 +169,41 @@ def _author_layer(clip: Clip, ref: str) -> Sdf.Layer:
         spec = layer.GetPrimAtPath(f"{CLIP_PRIM}/{motion.name}")
         spec.referenceList.Prepend(Sdf.Reference(ref))
     return layer
+
+
+def author_props(stage: Usd.Stage, props: list[Prop], parent: str, materials: bool = True) -> list:
+    """Define each prop as a physics Sphere under `parent` (an Xform); returns its (attribute path, per-frame
+    values) samples for the caller to write in a ChangeBlock. materials: also author and bind the physics
+    materials (friction, restitution) under `parent`/Materials."""
+    if not props:
+        return []
+    UsdGeom.Xform.Define(stage, parent)
+    if materials:
+        UsdGeom.Scope.Define(stage, f"{parent}/{MATERIALS_SCOPE}")
+    samples = []
+    for prop in props:
+        sphere = UsdGeom.Sphere.Define(stage, f"{parent}/{prop.name}")
+        r = float(prop.radius)
+        sphere.CreateRadiusAttr(r)
+        sphere.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(-r, -r, -r), Gf.Vec3f(r, r, r)]))
+        prim = sphere.GetPrim()
+        UsdPhysics.RigidBodyAPI.Apply(prim)
+        UsdPhysics.CollisionAPI.Apply(prim)
+        UsdPhysics.MassAPI.Apply(prim).CreateMassAttr(float(prop.mass))
+        if materials:
+            mat = UsdShade.Material.Define(stage, f"{parent}/{MATERIALS_SCOPE}/{prop.name}")
+            api = UsdPhysics.MaterialAPI.Apply(mat.GetPrim())
+            api.CreateStaticFrictionAttr(float(prop.friction))
+            api.CreateDynamicFrictionAttr(float(prop.friction))
+            api.CreateRestitutionAttr(float(prop.restitution))
+            UsdShade.MaterialBindingAPI.Apply(prim).Bind(mat, UsdShade.Tokens.weakerThanDescendants,
+                                                         PHYSICS_PURPOSE)
+        tr = sphere.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble)
+        orient = sphere.AddOrientOp(UsdGeom.XformOp.PrecisionDouble)
+        samples += [(tr.GetAttr().GetPath(), [Gf.Vec3d(*map(float, p)) for p in prop.pos_w]),
+                    (orient.GetAttr().GetPath(), [Gf.Quatd(float(q[3]), float(q[0]), float(q[1]), float(q[2]))
+                                                  for q in quat.normalize(prop.rot_w)])]
+    return samples
 
 
 def _json_default(obj):
@@ -203,12 +255,75 @@ def load_clip(path: str | os.PathLike, character: Character = HUMANOID) -> Clip:
     meta = _read_meta(info, path)
     if info.get("source") and "source" not in meta:
         meta["source"] = info["source"]
-    clip = Clip(fps, motions, name=str(info.get("name", path.stem)), source=str(path), meta=meta)
+    props = [read_prop(path, prim, times, mpu) for prim in prop_prims(stage)]
+    clip = Clip(fps, motions, name=str(info.get("name", path.stem)), source=str(path), props=props, meta=meta)
     clip.validate()
     for m in motions:  # after validation (which refuses non-unit ones): tidy the float32 rounding
         m.root_rot_w[:] = quat.normalize(m.root_rot_w)
         m.joint_rot_b[:] = quat.normalize(m.joint_rot_b)
     return clip
+
+
+def prop_prims(stage: Usd.Stage) -> list[Usd.Prim]:
+    """The Spheres directly under /Clip/Props."""
+    parent = stage.GetPrimAtPath(PROPS_PRIM)
+    return [p for p in parent.GetChildren() if p.IsA(UsdGeom.Sphere)] if parent else []
+
+
+def prop_sample_times(prim: Usd.Prim) -> np.ndarray:
+    """Time codes at which the prop's world transform is sampled (itself and its ancestors); empty if static."""
+    times = set()
+    for p in _ancestors(prim):
+        if p.IsA(UsdGeom.Xformable):
+            times.update(UsdGeom.Xformable(p).GetTimeSamples())
+    return np.array(sorted(times), np.float64)
+
+
+def read_prop(path: Path, prim: Usd.Prim, times: np.ndarray, mpu: float, radius: float | None = None,
+              mass: float | None = None) -> Prop:
+    """The prop of Sphere `prim` at time codes `times` [T] (metres from `mpu` metres per unit).
+
+    radius (m) and mass (kg), when given, replace what the file says; otherwise the file must author both.
+    """
+    where = f"prop {prim.GetPath()}"
+    sphere = UsdGeom.Sphere(prim)
+    mats, pos_w, rot_w = [], np.empty((len(times), 3)), np.empty((len(times), 4))
+    cache = UsdGeom.XformCache()
+    for t in times:
+        cache.SetTime(Usd.TimeCode(t))
+        mats.append(np.array(cache.GetLocalToWorldTransform(prim), np.float64))
+    mats = np.stack(mats) if mats else np.zeros((0, 4, 4))
+    if not np.isfinite(mats).all():
+        f = int(np.argmax(~np.isfinite(mats).all(axis=(1, 2))))
+        raise InputError(path, f"{where}: non-finite transform at time code {times[f]:g}")
+    a = mats[:, :3, :3]
+    scales = np.cbrt(np.linalg.det(a)) if len(times) else np.ones(1)
+    if (scales <= 0).any() or np.ptp(scales) > 1e-6 * scales.max():
+        raise InputError(path, f"{where} has a mirrored or time-varying scale")
+    r = np.swapaxes(a / scales[:, None, None], 1, 2)
+    if len(times) and np.abs(r @ np.swapaxes(r, 1, 2) - np.eye(3)).max() > 1e-5:
+        raise InputError(path, f"{where} has a non-uniform scale or shear")
+    pos_w[:] = mats[:, 3, :3] * mpu
+    rot_w[:] = quat.continuous(quat.from_matrix(r)) if len(times) else rot_w
+    k = float(scales[0]) * mpu
+    if radius is None:
+        attr = sphere.GetRadiusAttr()
+        if not attr.HasAuthoredValue():
+            raise InputError(path, f"{where} has no radius (author radius or pass --prop-radius)")
+        radius = float(attr.Get()) * k
+    if mass is None:
+        attr = UsdPhysics.MassAPI(prim).GetMassAttr() if prim.HasAPI(UsdPhysics.MassAPI) else None
+        if not attr or not attr.HasAuthoredValue() or not float(attr.Get()) > 0:
+            raise InputError(path, f"{where} has no mass (apply MassAPI with physics:mass > 0 or pass --prop-mass)")
+        mass = float(attr.Get())
+    friction, restitution = Prop.friction, Prop.restitution
+    material, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial(PHYSICS_PURPOSE)
+    if material and material.GetPrim().HasAPI(UsdPhysics.MaterialAPI):
+        api = UsdPhysics.MaterialAPI(material.GetPrim())
+        authored = lambda a, default: float(a.Get()) if a and a.HasAuthoredValue() else default  # noqa: E731
+        friction = authored(api.GetDynamicFrictionAttr(), friction)
+        restitution = authored(api.GetRestitutionAttr(), restitution)
+    return Prop(prim.GetName(), float(radius), float(mass), pos_w, rot_w, friction, restitution)
 
 
 def _first_line(e: Exception) -> str:

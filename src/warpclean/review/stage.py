@@ -17,6 +17,7 @@ Layout written by `write_review_stage` (Z up, metres, timeCodesPerSecond = frame
           warpclean:worstPenetrationPairs   string[] their body pairs "body-body"
         <char>_raw_shapes                 Xform: one Xform per body (time-sampled translate + orient from our FK),
           <body>/<shape>                    holding its Sphere / Capsule (axis Z) / Cube (scaled) in displayColor
+        <prop>_raw                        a prop's Sphere (radius) with its time-sampled translate + orient
       Refined                             the same for the refined clip (<char>_refined, teal)
       Camera                              follows the pelvises (smoothed), a three-quarter view from the front right
 
@@ -140,6 +141,9 @@ def _author(raw: Clip, refined: Clip, reports, layout: str, ref: str, device) ->
             samples += metrics
             worst.setdefault(role, {})[motion.name] = Vt.IntArray(frames_list)
             samples += _author_shapes(stage, f"{gpath}/{prim_name}_shapes", motion, (pos_b, rot_b), color)
+        for i, prop in enumerate(clip.props):
+            samples += _author_prop(stage, f"{gpath}/{prop.name}_{role}", prop,
+                                    role_color(role, len(clip.characters) + i))
     samples += _author_camera(stage, f"{REVIEW_PRIM}/Camera", np.mean(pelvis_tracks, axis=0), raw.fps)
     layer.customLayerData = {"warpclean": {
         "kind": "review", "formatVersion": 1, "layout": layout, "raw": raw.name, "refined": refined.name,
@@ -252,6 +256,17 @@ def _author_shapes(stage: Usd.Stage, spath: str, motion, body_pose, color) -> li
             g.AddScaleOp().Set(Gf.Vec3f(*map(float, s.half_extents)))
         g.CreateDisplayColorAttr(display)
     return samples
+
+
+def _author_prop(stage: Usd.Stage, path: str, prop, color) -> list:
+    """A prop as a plain Sphere (no physics schemas: a DCC should not simulate the review) following its track."""
+    g = UsdGeom.Sphere.Define(stage, path)
+    g.CreateRadiusAttr(float(prop.radius))
+    g.CreateExtentAttr(_extent([prop.radius] * 3))
+    g.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(*color)]))
+    tr, orient = g.AddTranslateOp(), g.AddOrientOp()
+    return [(tr.GetAttr().GetPath(), [Gf.Vec3d(*map(float, p)) for p in prop.pos_w]),
+            (orient.GetAttr().GetPath(), [_quatf(q) for q in prop.rot_w])]
 
 
 def _extent(half) -> Vt.Vec3fArray:
