@@ -117,3 +117,16 @@ def test_periodic_evaluation_records_full_play(tmp_path):
     assert (progress.get("first_full_play_s") is not None) == full
     assert json.loads((tmp_path / "eval" / "result.json").read_text())["evaluations"] == evals
     assert result.refined.frames == clip.frames
+
+
+def test_profile_writes_phase_table(tmp_path):
+    from warpclean.demo import DemoConfig
+
+    cfg = small_config(iterations=1)
+    cfg.eval_every_s = None
+    clean(make_demo_clip(DemoConfig(seconds=1.2)), cfg, tmp_path / "prof", quiet=True, profile=True)
+    prof = json.loads((tmp_path / "prof" / "profile.json").read_text())
+    phases = prof["phases_ms_per_step"]
+    assert set(phases) == {"policy", "pd_targets", "physics", "reward_termination", "reset_observe"}
+    assert all(v >= 0 for v in phases.values()) and phases["physics"] > 0
+    assert prof["step_ms"] == pytest.approx(sum(phases.values()), rel=1e-6)
