@@ -107,6 +107,9 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
         body_lin_vel=arr(host.body_lin_vel_w, wp.vec3), body_ang_vel=arr(host.body_ang_vel_w, wp.vec3),
         rho=wp.array(rho.reshape(-1).astype(np.float32), dtype=float, device=dev),
         start_frames=torch.as_tensor(np.flatnonzero(ok), dtype=torch.long),
+        frame_weight=None if frame_weight is None else torch.as_tensor(
+            control_frame_weight(frame_weight, clip.fps, control_hz, f).reshape(-1), dtype=torch.float32,
+            device=wp.device_to_torch(wp.get_device(str(dev)))),
         props=props, num_props=len(props),
         prop_pos=None if pos is None else arr(pos, wp.vec3), prop_rot=None if rot is None else arr(rot, wp.quat),
         prop_vel=None if vel is None else arr(vel, wp.vec3), prop_ang_vel=None if ang is None else arr(ang, wp.vec3),

@@ -43,8 +43,12 @@ def check_trainable(clip: Clip) -> None:
 
 
 def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "runs/clean", resume: bool = False,
-          quiet: bool = False, preview: bool = False, profile: bool = False) -> CleanResult:
-    """Clean `clip` under physics; returns the refined clip (input fps and frame count) and both analyses."""
+          quiet: bool = False, preview: bool = False, profile: bool = False,
+          frame_weight: np.ndarray | None = None) -> CleanResult:
+    """Clean `clip` under physics; returns the refined clip (input fps and frame count) and both analyses.
+
+    frame_weight: optional reward multiplier per character and frame [M, T] (keyed frames, `warpclean reclean`).
+    """
     import warp as wp
 
     from ..analysis.artifacts import analyze
@@ -58,7 +62,8 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     wp_device = "cuda:0" if cfg.device.startswith("cuda") else "cpu"
     t0 = time.monotonic()
     before = analyze(clip, device=wp_device)
-    reference = build_reference(clip, cfg.env.sim.control_hz, wp_device, cfg.env.termination.rsi_max_penetration)
+    reference = build_reference(clip, cfg.env.sim.control_hz, wp_device, cfg.env.termination.rsi_max_penetration,
+                                frame_weight=frame_weight)
     if not quiet:
         eprint(f"reference: {reference.frames} control frames at {reference.fps:g} Hz, "
                f"{reference.start_frames.numel()} start frames for RSI, max rho {reference.rho_host.max():.3f} m")

@@ -1,0 +1,79 @@
+"""`warpclean reclean`: blend an animator's keys into a refined clip and clean it again, warm-started."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+DEFAULT_MAX_MINUTES = 3.0  # a warm start is meant to need a fraction of the 10-minute cleanup (target >= 3x faster)
+
+
+def register(sub) -> None:
+    p = sub.add_parser("reclean", help="clean a refined clip again with animator keys (KEYS.usda), warm-started",
+                       description="Blend the keyed joint rotations into the refined clip (per-joint SLERP with a "
+                                   "raised-cosine window around each key), weight the keyed frames higher in the "
+                                   "reward, and train again starting from the previous run's policy and "
+                                   "normalisers. Prints how close the keyed joints came to their keys, the MPJPE "
+                                   "to the previous refinement outside the windows, and the artifact table.")
+    p.add_argument("clip", metavar="REFINED.usda", help="the previous refinement (output of warpclean clean)")
+    p.add_argument("--keys", required=True, metavar="KEYS.usda", help="key layer (warpclean key)")
+    p.add_argument("--from", dest="previous_run", required=True, metavar="RUN_DIR",
+                   help="run directory of the cleanup that produced REFINED.usda (config and checkpoints)")
+    p.add_argument("-o", "--output", required=True, metavar="REFINED2.usda", help="re-refined clip to write")
+    p.add_argument("--run-dir", help="run directory of the re-clean (default: RUN_DIR_reclean beside RUN_DIR)")
+    p.add_argument("--window", type=float, default=0.5, metavar="SECONDS",
+                   help="blend window width around each key, s (default 0.5)")
+    p.add_argument("--key-weight", type=float, default=3.0, metavar="W",
+                   help="reward multiplier at keyed frames, falling to 1 over the window (default 3)")
+    budget = p.add_mutually_exclusive_group()
+    budget.add_argument("--max-minutes", type=float, help=f"training budget (default {DEFAULT_MAX_MINUTES:g})")
+    budget.add_argument("--max-iterations", type=int, help="stop after K PPO iterations")
+    p.add_argument("--from-scratch", action="store_true", help="do not warm-start (baseline for timing)")
+    p.add_argument("--device", help="cuda:0 or cpu (default: the previous run's, cpu without a GPU)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing output")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..atomic import check_output_path
+    from ..errors import InputError
+    from ..io.usd_clip import load_clip, save_clip
+    from ..keys import check_keys, load_keys
+    from ..train.clean import before_after_table
+    from ..train.reclean import RecleanCfg, reclean, warm_start_config
+    from .clean import _cuda_available
+
+    out = check_output_path(args.output, args.force)
+    clip = load_clip(args.clip)
+    layer = load_keys(args.keys)
+    check_keys(layer, clip)  # before the run directory: bad keys are the likelier mistake
+    previous = Path(args.previous_run)
+    cfg = RecleanCfg(window_s=args.window, key_weight=args.key_weight, warm_start=not args.from_scratch)
+    clean_cfg = warm_start_config(previous, cfg.warm_start)
+    gpu = _cuda_available()
+    if args.device:
+        clean_cfg.device = args.device
+    elif clean_cfg.device.startswith("cuda") and not gpu:
+        clean_cfg.device = "cpu"
+    if clean_cfg.device.startswith("cuda") and not gpu:
+        raise InputError(None, f"--device {clean_cfg.device} asked for, but no CUDA GPU is available")
+    if args.max_iterations is not None:
+        clean_cfg.max_iterations, clean_cfg.max_minutes = args.max_iterations, None
+    else:
+        clean_cfg.max_iterations = None
+        clean_cfg.max_minutes = args.max_minutes if args.max_minutes is not None else DEFAULT_MAX_MINUTES
+    if args.window < 0:
+        raise InputError(None, "--window must be >= 0")
+    if args.key_weight < 1:
+        raise InputError(None, "--key-weight must be >= 1")
+    run_dir = Path(args.run_dir) if args.run_dir else previous.with_name(f"{previous.name}_reclean")
+    result = reclean(clip, layer, previous, run_dir, cfg, clean_cfg, quiet=args.quiet)
+    save_clip(result.refined, out, force=args.force)
+    print(f"re-refined clip: {out}  (run dir {result.run_dir}, {result.iterations} iterations, "
+          f"{result.train_seconds / 60:.1f} min of training, "
+          f"{'warm-started from ' + str(clean_cfg.init_policy) if cfg.warm_start else 'from scratch'})")
+    for line in result.checks.lines():
+        print(line)
+    print("artifacts, previous refinement -> re-refined:")
+    print(before_after_table(result.before, result.after))
+    return 0

@@ -1,0 +1,192 @@
+"""Keyframe-guided re-cleanup: blend an animator's keys into a refined clip and clean it again, warm-started.
+
+refined clip + key layer -> blended reference (`keys.blend_keys`) and per-frame reward weights (keyed frames weigh
+`key_weight`, falling to 1 over the blend window) -> `clean` with the previous run's config, starting from its latest
+checkpoint (actor, critic and their observation normalisers; not the optimiser) -> the re-refined clip, and the
+checks the issue measures (`reclean_checks`): keyed joints within 5 deg of their keys at the keyed frames, MPJPE to
+the previous refinement outside the blend windows <= 2 cm, artifact summary not worse than the previous refinement's.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..atomic import write_text_atomic
+from ..clip import Clip
+from ..errors import InputError
+from ..keys import KeyLayer, blend_keys, check_keys, inside_windows, key_errors_deg, key_frame_weight
+from .config import CleanConfig, config_from_json
+
+
+@dataclass
+class RecleanCfg:
+    window_s: float = 0.5
+    """Width of the blend window around each key, s (raised cosine, 0 at +-window/2): long enough for the physics
+    to lead into and out of the keyed pose (a quarter of a walking cycle either side at 0.5 s)."""
+    key_weight: float = 3.0
+    """Reward multiplier at keyed frames (falling to 1 over the window): the warm-started policy already earns its
+    reward elsewhere, so the changed frames need the larger share of the gradient."""
+    warm_start: bool = True
+    """Start from the previous run's latest checkpoint (False: from scratch, the benchmark's baseline)."""
+    max_key_error_deg: float = 5.0
+    """Check: keyed joints at the keyed frames at most this far from their keys."""
+    max_outside_mpjpe_m: float = 0.02
+    """Check: MPJPE to the previous refinement over the frames outside every blend window."""
+
+
+# Artifact summary figures that are better when lower, and how much worse than before still counts as "not worse":
+# an absolute slack (the noise of one re-simulation) plus 10% of the previous figure.
+WORSE_SLACK = {"self_penetration_max_m": 0.005, "self_penetration_mean_m": 0.001, "self_penetration_frames": 2,
+               "inter_penetration_max_m": 0.005, "ground_penetration_mm": 1.0, "floating_mm": 1.0,
+               "foot_skate_m_s": 0.02, "foot_skate_ratio": 0.02, "jitter_m_s2": 0.5}
+WORSE_RELATIVE = 0.10
+
+
+@dataclass
+class RecleanChecks:
+    key_error_deg: dict[str, float]
+    max_key_error_deg: float
+    outside_frames: int
+    outside_mpjpe_m: float | None  # None when every frame lies in some window
+    worse_artifacts: dict[str, tuple[float, float]] = field(default_factory=dict)  # metric -> (before, after)
+    keys_ok: bool = False
+    outside_ok: bool = False
+    artifacts_ok: bool = False
+
+    @property
+    def passed(self) -> bool:
+        return self.keys_ok and self.outside_ok and self.artifacts_ok
+
+    def to_json(self) -> dict:
+        return dict(asdict(self), passed=self.passed)
+
+    def lines(self) -> list[str]:
+        out = [f"keyed joints: max {self.max_key_error_deg:.2f} deg from their keys "
+               f"({'ok' if self.keys_ok else 'NOT within the limit'})"]
+        if self.outside_mpjpe_m is None:
+            out.append("every frame lies in a blend window: no MPJPE outside the windows")
+        else:
+            out.append(f"outside the blend windows ({self.outside_frames} frames): MPJPE "
+                       f"{100 * self.outside_mpjpe_m:.2f} cm to the previous refinement "
+                       f"({'ok' if self.outside_ok else 'NOT within the limit'})")
+        out.append("artifacts: not worse than the previous refinement" if self.artifacts_ok else
+                   "artifacts worse: " + ", ".join(f"{k} {b:.4g} -> {a:.4g}" for k, (b, a) in
+                                                   self.worse_artifacts.items()))
+        return out
+
+
+def outside_window_mpjpe(clip: Clip, previous: Clip, outside: np.ndarray) -> float | None:
+    """Global MPJPE (m) of `clip` against `previous` over the frames flagged in `outside` [T], mean over characters."""
+    from ..analysis.mpjpe import mpjpe
+    from ..kinematics import body_transforms
+
+    if not outside.any():
+        return None
+    by_name = {c.name: c for c in previous.characters}
+    errs = [mpjpe(body_transforms(m, "cpu")[0][outside], body_transforms(by_name[m.name], "cpu")[0][outside])
+            for m in clip.characters]
+    return float(np.mean(errs))
+
+
+def worse_artifacts(before: dict, after: dict) -> dict[str, tuple[float, float]]:
+    """Summary figures (see WORSE_SLACK) where `after` exceeds `before` by more than the slack."""
+    out = {}
+    for key, slack in WORSE_SLACK.items():
+        b, a = before.get(key), after.get(key)
+        if b is None or a is None:
+            continue
+        if a > b + slack + WORSE_RELATIVE * abs(b):
+            out[key] = (float(b), float(a))
+    return out
+
+
+def reclean_checks(refined: Clip, previous: Clip, layer: KeyLayer, cfg: RecleanCfg, before_summary: dict,
+                   after_summary: dict) -> RecleanChecks:
+    """The issue's measurements of a re-cleanup (`refined`) against the previous refinement and the keys."""
+    errs = key_errors_deg(refined, layer)
+    outside = ~inside_windows(layer, previous, cfg.window_s)
+    mp = outside_window_mpjpe(refined, previous, outside)
+    worse = worse_artifacts(before_summary, after_summary)
+    worst = max(errs.values())
+    return RecleanChecks(errs, worst, int(outside.sum()), mp, worse, keys_ok=worst <= cfg.max_key_error_deg,
+                         outside_ok=mp is None or mp <= cfg.max_outside_mpjpe_m, artifacts_ok=not worse)
+
+
+def warm_start_config(previous_run: str | Path, warm: bool = True) -> CleanConfig:
+    """The previous run's CleanConfig (same network, env and PPO settings), starting from its latest checkpoint."""
+    previous_run = Path(previous_run)
+    if not (previous_run / "config.json").is_file():
+        raise InputError(previous_run, "not a warpclean run directory (no config.json)")
+    cfg = config_from_json(previous_run / "config.json")
+    checkpoint = previous_run / "checkpoints" / "latest.pt"
+    if warm and not checkpoint.is_file():
+        raise InputError(previous_run, "run directory has no checkpoints/latest.pt to warm-start from")
+    cfg.init_policy = str(checkpoint) if warm else None
+    return cfg
+
+
+def check_run_matches(previous_run: Path, clip: Clip) -> None:
+    """Refuse a run whose policy was trained for another number of characters (its networks would not fit)."""
+    roll = previous_run / "rollout.npz"
+    if roll.is_file():
+        with np.load(roll) as z:
+            m = int(z["body_pos_w"].shape[1])
+        if m != len(clip.characters):
+            raise InputError(previous_run, f"the run's policy is for {m} character(s), the clip has "
+                                           f"{len(clip.characters)}")
+
+
+@dataclass
+class RecleanResult:
+    refined: Clip
+    blended: Clip
+    run_dir: Path
+    checks: RecleanChecks
+    before: object  # ArtifactReport of the previous refinement
+    after: object  # ArtifactReport of the re-refined clip
+    iterations: int
+    train_seconds: float
+    wall_seconds: float
+
+
+def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: str | Path,
+            cfg: RecleanCfg | None = None, clean_cfg: CleanConfig | None = None, quiet: bool = False,
+            resume: bool = False) -> RecleanResult:
+    """Re-clean `refined` (a previous refinement) with `layer`'s keys, warm-started from `previous_run`.
+
+    clean_cfg: the config to train with (default `warm_start_config(previous_run, cfg.warm_start)`); its budget is
+    the caller's to set. Writes `reclean.json` (checks, settings) beside clean's files in `run_dir`.
+    """
+    import time
+
+    from ..analysis.artifacts import analyze
+    from .clean import clean
+
+    cfg = cfg or RecleanCfg()
+    previous_run, run_dir = Path(previous_run), Path(run_dir)
+    if run_dir.resolve() == previous_run.resolve():
+        raise InputError(run_dir, "the re-clean needs its own run directory (it would overwrite the previous run)")
+    check_keys(layer, refined)
+    check_run_matches(previous_run, refined)
+    clean_cfg = clean_cfg or warm_start_config(previous_run, cfg.warm_start)
+    t0 = time.monotonic()
+    blended = blend_keys(refined, layer, cfg.window_s)
+    weight = key_frame_weight(layer, refined, cfg.window_s, cfg.key_weight)
+    result = clean(blended, clean_cfg, run_dir, resume=resume, quiet=quiet, frame_weight=weight)
+    out = result.refined
+    out.name = refined.name
+    out.meta = dict(out.meta, refined_by="warpclean reclean", keys=blended.meta.get("keys"))
+    wp_device = "cuda:0" if clean_cfg.device.startswith("cuda") else "cpu"
+    before = analyze(refined, device=wp_device)
+    after = result.after
+    checks = reclean_checks(out, refined, layer, cfg, before.to_json()["summary"], after.to_json()["summary"])
+    wall = time.monotonic() - t0
+    summary = {"previous_run": str(previous_run), "keys": layer.source, "key_count": layer.key_count(),
+               "settings": asdict(cfg), "warm_start_from": clean_cfg.init_policy, "iterations": result.iterations,
+               "train_seconds": result.train_seconds, "wall_seconds": wall, "checks": checks.to_json()}
+    write_text_atomic(run_dir / "reclean.json", json.dumps(summary, indent=1))
+    return RecleanResult(out, blended, run_dir, checks, before, after, result.iterations, result.train_seconds, wall)

@@ -1,0 +1,122 @@
+"""Re-cleanup with keys (CPU plumbing): the keyed-frame reward weight, warm start from a previous run, the CLI."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from warpclean.cli import main
+from warpclean.demo import DemoConfig, make_demo_clip
+from warpclean.errors import InputError
+from warpclean.io.usd_clip import load_clip, save_clip
+from warpclean.keys import keys_from_values
+from warpclean.train.clean import clean
+from warpclean.train.config import CleanConfig
+from warpclean.train.reclean import (RecleanCfg, reclean, reclean_checks, warm_start_config, worse_artifacts)
+
+
+def small_config(iterations=1) -> CleanConfig:
+    cfg = CleanConfig(device="cpu", max_iterations=iterations, max_minutes=None, eval_every_s=None)
+    cfg.env.num_envs = 2
+    cfg.ppo.num_steps_per_env = 4
+    cfg.ppo.hidden_dims = (32, 32)
+    return cfg
+
+
+@pytest.fixture(scope="module")
+def first_run(tmp_path_factory):
+    clip = make_demo_clip(DemoConfig(seconds=1.5))
+    run_dir = tmp_path_factory.mktemp("run")
+    result = clean(clip, small_config(), run_dir, quiet=True)
+    return clip, result.refined, run_dir
+
+
+def test_keyed_frames_weight_the_reward():
+    """reward = frame_weight[frame] * sum_i w_i r_i, against the unweighted terms the kernel reports."""
+    from warpclean.env.config import TrackingEnvCfg
+    from warpclean.env.reference import build_reference
+    from warpclean.env.tracking_env import TrackingEnv
+
+    clip = make_demo_clip(DemoConfig(seconds=1.2))
+    weight = 1.0 + (np.arange(clip.frames) % 3)[None].astype(float)  # 1, 2, 3, 1, ... per frame
+    cfg = TrackingEnvCfg(num_envs=2)
+    env = TrackingEnv(build_reference(clip, 30.0, "cpu", frame_weight=weight), cfg, device="cpu", seed=0)
+    r = cfg.reward
+    w = torch.tensor([r.w_pose, r.w_vel, r.w_pos, r.w_root, r.w_energy])
+    env.reset(torch.ones(env.num_envs, dtype=torch.bool), random_start=False, frame=0)  # no time-out in 3 steps
+    for _ in range(3):
+        _, _, dones, _ = env.step(torch.zeros(env.num_envs, env.num_actions))
+        assert not dones.any()  # a reset would move the frame after the reward
+        frame = env.frame[:, 0]
+        expected = torch.as_tensor(weight[0], dtype=torch.float32)[frame] * (env.terms[:, 0] * w).sum(-1)
+        torch.testing.assert_close(env.rewards_agent[:, 0], expected, rtol=1e-5, atol=1e-6)
+
+
+def test_warm_start_loads_the_previous_policy_and_continues(first_run, tmp_path):
+    clip, refined, run_dir = first_run
+    layer = keys_from_values(refined, [(None, 20, "right_elbow", (60.0,)), (None, 25, "left_knee", (40.0,))])
+    previous = torch.load(run_dir / "checkpoints" / "latest.pt", weights_only=False)
+    # zero iterations: the re-clean's checkpoint is the previous policy, normalisers included
+    cfg0 = warm_start_config(run_dir)
+    cfg0.max_iterations = 0
+    r0 = reclean(refined, layer, run_dir, tmp_path / "warm0", RecleanCfg(window_s=0.4), cfg0, quiet=True)
+    loaded = torch.load(tmp_path / "warm0" / "checkpoints" / "latest.pt", weights_only=False)
+    for part in ("actor_state_dict", "critic_state_dict"):
+        assert any("normalizer" in k for k in previous[part]), previous[part].keys()
+        for k, v in previous[part].items():
+            torch.testing.assert_close(loaded[part][k], v, rtol=0, atol=0)
+    assert r0.iterations == 0
+    # one iteration: training goes on from there (weights move), the result has the clip's timing and the checks
+    cfg1 = warm_start_config(run_dir)
+    r1 = reclean(refined, layer, run_dir, tmp_path / "warm1", RecleanCfg(window_s=0.4), cfg1, quiet=True)
+    assert r1.iterations == 1
+    after = torch.load(tmp_path / "warm1" / "checkpoints" / "latest.pt", weights_only=False)["actor_state_dict"]
+    assert any(not torch.equal(after[k], v) for k, v in previous["actor_state_dict"].items())
+    assert r1.refined.frames == refined.frames and r1.refined.fps == refined.fps
+    summary = json.loads((tmp_path / "warm1" / "reclean.json").read_text())
+    assert summary["warm_start_from"] == str(run_dir / "checkpoints" / "latest.pt")
+    assert set(summary["checks"]["key_error_deg"]) == {"Performer/right_elbow", "Performer/left_knee"}
+    # the blended reference holds the keys at the keyed frames
+    from warpclean.keys import key_errors_deg
+
+    assert max(key_errors_deg(r1.blended, layer).values()) < 1e-6
+    with pytest.raises(InputError, match="its own run directory"):
+        reclean(refined, layer, run_dir, run_dir, RecleanCfg(), cfg1, quiet=True)
+
+
+def test_checks_on_hand_made_results(first_run):
+    _, refined, _ = first_run
+    layer = keys_from_values(refined, [(None, 20, "right_elbow", (60.0,))])
+    from warpclean.keys import blend_keys
+
+    cfg = RecleanCfg(window_s=0.4)
+    exact = blend_keys(refined, layer, cfg.window_s)  # a re-clean that hit the keys and changed nothing else
+    ok = reclean_checks(exact, refined, layer, cfg, {"floating_mm": 3.0}, {"floating_mm": 3.2})
+    assert ok.passed and ok.max_key_error_deg < 1e-6 and ok.outside_mpjpe_m < 1e-9
+    assert ok.outside_frames == refined.frames - 11  # a 0.4 s window at 30 fps spans 11 frames
+    moved = exact.copy()
+    moved.characters[0].root_pos_w[:] += (0.05, 0.0, 0.0)
+    bad = reclean_checks(moved, refined, layer, cfg, {"floating_mm": 3.0}, {"floating_mm": 9.0})
+    assert not bad.outside_ok and not bad.artifacts_ok and bad.keys_ok
+    assert worse_artifacts({"jitter_m_s2": 1.0, "root_height_min_m": 0.9}, {"jitter_m_s2": 1.5,
+                                                                            "root_height_min_m": 0.1}) == {}
+    missed = reclean_checks(refined, refined, layer, cfg, {}, {})
+    assert not missed.keys_ok
+
+
+def test_cli_reclean(first_run, tmp_path):
+    _, refined, run_dir = first_run
+    src = tmp_path / "refined.usda"
+    save_clip(refined, src)
+    keys = tmp_path / "keys.usda"
+    assert main(["key", str(src), "--frame", "20", "--joint", "right_elbow=60", "-o", str(keys)]) == 0
+    out = tmp_path / "refined2.usda"
+    bad = main(["reclean", str(src), "--keys", str(keys), "--from", str(tmp_path), "-o", str(out)])
+    assert bad == 2 and not out.exists()  # not a run directory
+    rc = main(["reclean", str(src), "--keys", str(keys), "--from", str(run_dir), "-o", str(out), "--max-iterations",
+               "1", "--device", "cpu", "--run-dir", str(tmp_path / "re"), "--quiet", "--window", "0.3"])
+    assert rc == 0
+    back = load_clip(out)
+    assert back.frames == refined.frames and back.meta["refined_by"] == "warpclean reclean"
+    assert json.loads((tmp_path / "re" / "reclean.json").read_text())["settings"]["window_s"] == 0.3
