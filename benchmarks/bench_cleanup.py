@@ -19,8 +19,8 @@ start + training + rollout + analyses), training minutes and iterations, cold-st
 and env construction, i.e. time to the first iteration), whether the whole clip played without termination
 (`lost_at_frame` is None), the artifact summaries of the clean original, the corrupted input and the refined clip,
 and MPJPE of the refined clip against the clean original (global and root-relative, `warpclean.analysis.mpjpe`).
-Not measured here: the training time until the policy first plays the whole clip (`clean()` rolls out once, at the
-end).
+The training time until the policy first plays the whole clip comes from `clean()`'s periodic deterministic
+evaluations (`CleanConfig.eval_every_s`, every 30 s of training by default; null when it never did).
 """
 
 from __future__ import annotations
@@ -144,7 +144,8 @@ def one_run(name: str, clean_clip: Clip, kwargs: dict, args, out_dir: Path) -> d
         "iterations": result.iterations, "env_steps": summary.get("env_steps"),
         "cold_start_s": round(summary["cold_start_s"], 2), "whole_clip_played": result.lost_at_frame is None,
         "lost_at_frame": result.lost_at_frame, "max_relaxed_error_m": round(result.max_relaxed_error_m, 4),
-        "first_full_play_train_minutes": None,
+        "first_full_play_train_minutes": (None if summary.get("first_full_play_train_s") is None
+                                          else round(summary["first_full_play_train_s"] / 60.0, 3)),
         "clean": _summary(analyze(clean_clip, device)), "before": _summary(result.before),
         "after": _summary(result.after),
         "mpjpe_refined_m": {k: round(v, 4) for k, v in err.items()},
