@@ -1,0 +1,108 @@
+"""Two-character cleanup benchmark: MAPPO beside the single shared policy on clips with inter-penetration.
+
+Clips: the duo demo (`warpclean demo --duo`), crossing walkers (two shared DeepMimic walks composed face to face with
+their paths crossing) and a punch that lands inside the other's torso (DeepMimic punch beside a standing walk frame
+sequence, placed so the fist goes about 5 cm into the torso). Per clip and algorithm (MAPPO, `--shared-policy`), the
+same budget: wall minutes, whole clip played without a reset, inter-character rho max before/after (target <= 1 cm),
+per character self-penetration, foot skate and MPJPE to the clean originals (for the composed clips: the composed
+clean inputs).
+
+    PYTHONPATH=src python benchmarks/bench_multi.py [--clips duo,cross,punch] [--algos mappo,shared]
+        [--max-minutes 10] [--num-envs 2048] [--device cuda:0|cpu] [--out DIR]
+    CPU smoke check: --clips duo --max-minutes 0.2 --num-envs 2 --device cpu
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import traceback
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared" / "data" / "motions" / "deepmimic"
+sys.path.insert(0, str(ROOT / "src"))
+
+
+def make_clips(names: list[str]):
+    """(name, clip with the artifact, clean reference or None) per requested clip."""
+    from warpclean.compose import Placement, compose_clips
+    from warpclean.demo_duo import CleanDuoConfig, make_duo_clip
+    from warpclean.io.deepmimic import load_deepmimic
+
+    out = []
+    for name in names:
+        if name == "duo":
+            out.append(("duo", make_duo_clip(), make_duo_clip(CleanDuoConfig())))
+        elif name == "cross" and SHARED.exists():
+            walk = load_deepmimic(SHARED / "humanoid3d_walk.txt")
+            # B walks towards A along the same line, offset so that their torsos pass through each other
+            clip = compose_clips([walk, walk], [Placement(), Placement(offset_m=(1.4, 0.05, 0.0), yaw_deg=180.0)])
+            out.append(("cross", clip, None))
+        elif name == "punch" and SHARED.exists():
+            punch = load_deepmimic(SHARED / "humanoid3d_punch.txt")
+            clip = compose_clips([punch, punch], [Placement(), Placement(offset_m=(0.575, 0.0, 0.0), yaw_deg=180.0)])
+            out.append(("punch", clip, None))
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--clips", default="duo,cross,punch")
+    ap.add_argument("--algos", default="mappo,shared")
+    ap.add_argument("--max-minutes", type=float, default=10.0)
+    ap.add_argument("--num-envs", type=int, default=2048)
+    ap.add_argument("--device", default="cuda:0")
+    ap.add_argument("--out", default="benchmarks/results/multi")
+    args = ap.parse_args(argv)
+
+    import warp as wp
+
+    wp.config.log_level = wp.LOG_WARNING
+    from warpclean.analysis.mpjpe import clip_mpjpe
+    from warpclean.train.clean import clean
+    from warpclean.train.config import CleanConfig
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    dev = "cuda:0" if args.device.startswith("cuda") else "cpu"
+    rows = []
+    for name, clip, reference in make_clips(args.clips.split(",")):
+        for algo in args.algos.split(","):
+            cfg = CleanConfig(device=args.device, max_minutes=args.max_minutes, shared_policy=(algo == "shared"))
+            cfg.env.num_envs = args.num_envs
+            if dev == "cpu":
+                cfg.ppo.num_steps_per_env, cfg.ppo.hidden_dims, cfg.eval_every_s = 4, (64, 64), None
+            t0 = time.monotonic()
+            try:
+                res = clean(clip, cfg, out / f"run_{name}_{algo}", quiet=True)
+            except Exception as err:  # a failed run is recorded, the others go on
+                rows.append({"clip": name, "algo": algo, "error": f"{type(err).__name__}: {err}",
+                             "trace": traceback.format_exc(limit=3)})
+                continue
+            before, after = res.before.to_json()["summary"], res.after.to_json()["summary"]
+            row = {"clip": name, "algo": algo, "device": str(wp.get_device(dev)), "date": time.strftime("%Y-%m-%d"),
+                   "wall_minutes": round((time.monotonic() - t0) / 60.0, 3), "iterations": res.iterations,
+                   "whole_clip_played": res.lost_at_frame is None, "lost_at_frame": res.lost_at_frame,
+                   "inter_rho_max_before_m": before["inter_penetration_max_m"],
+                   "inter_rho_max_after_m": after["inter_penetration_max_m"], "before": before, "after": after}
+            if reference is not None:
+                row["mpjpe_to_clean"] = clip_mpjpe(res.refined, reference, dev)
+            row["self_penetration_max_after_m"] = dict(zip(res.after.characters,
+                                                           res.after.self_penetration_m.max(axis=0).tolist()))
+            rows.append(row)
+            (out / f"{name}_{algo}.json").write_text(json.dumps(row, indent=1))
+    (out / "multi.json").write_text(json.dumps(rows, indent=1))
+    for r in rows:
+        if "error" in r:
+            print(f"{r['clip']:>6} {r['algo']:>6}  FAILED {r['error']}")
+        else:
+            print(f"{r['clip']:>6} {r['algo']:>6}  {r['wall_minutes']:.2f} min  played={r['whole_clip_played']}  "
+                  f"inter rho {r['inter_rho_max_before_m']} -> {r['inter_rho_max_after_m']} m")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
