@@ -1,8 +1,9 @@
 """Two-character cleanup benchmark: MAPPO beside the single shared policy on clips with inter-penetration.
 
 Clips: the duo demo (`warpclean demo --duo`), crossing walkers (two shared DeepMimic walks composed face to face with
-their paths crossing) and a punch that lands inside the other's torso (DeepMimic punch beside a standing walk frame
-sequence, placed so the fist goes about 5 cm into the torso). Per clip and algorithm (MAPPO, `--shared-policy`), the
+their paths crossing) and two DeepMimic punchers face to face, 0.68 m apart, whose punching arms meet about 4 cm
+inside each other (measured: 0.5 m apart gives 9 cm thigh-into-thigh, 0.8 m none; the inter-character worst pair is
+the two right upper arms). Per clip and algorithm (MAPPO, `--shared-policy`), the
 same budget: wall minutes, whole clip played without a reset, inter-character rho max before/after (target <= 1 cm),
 per character self-penetration, foot skate and MPJPE to the clean originals (for the composed clips: the composed
 clean inputs).
@@ -43,7 +44,7 @@ def make_clips(names: list[str]):
             out.append(("cross", clip, None))
         elif name == "punch" and SHARED.exists():
             punch = load_deepmimic(SHARED / "humanoid3d_punch.txt")
-            clip = compose_clips([punch, punch], [Placement(), Placement(offset_m=(0.575, 0.0, 0.0), yaw_deg=180.0)])
+            clip = compose_clips([punch, punch], [Placement(), Placement(offset_m=(0.68, 0.0, 0.0), yaw_deg=180.0)])
             out.append(("punch", clip, None))
     return out
 
