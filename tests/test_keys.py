@@ -131,7 +131,8 @@ def test_cli_key_layer_reads_back_as_plain_time_samples(tmp_path):
     save_clip(clip, src)
     out = tmp_path / "keys.usda"
     rc = main(["key", str(src), "--frame", "40", "--joint", "right_shoulder=10,-20,60", "--joint", "right_elbow=45",
-               "--frame", "70", "--joint", "right_knee=30", "--frame", "75", "--joint", "right_knee=50", "-o", str(out)])
+               "--frame", "70", "--joint", "right_knee=30", "--frame", "75", "--joint", "right_knee=50",
+               "-o", str(out)])
     assert rc == 0
     stage = Usd.Stage.Open(str(out))
     assert stage.GetTimeCodesPerSecond() == clip.fps
@@ -228,8 +229,7 @@ def test_other_skeleton_and_out_of_range_keys_are_refused(tmp_path, capsys):
         load_keys(off)
     with pytest.raises(InputError, match="not a warpclean key layer"):
         load_keys(src)
+    root_key = KeyLayer(clip.fps, clip.frames, {"Performer": {"root": JointKeys(np.array([1]), quat.identity((1,)))}})
+    save_keys(root_key, tmp_path / "root.usda")
     with pytest.raises(InputError, match="unknown or unkeyable joint 'root'"):
-        main_keys = KeyLayer(clip.fps, clip.frames, {"Performer": {"root": JointKeys(np.array([1]),
-                                                                                     quat.identity((1,)))}})
-        save_keys(main_keys, tmp_path / "root.usda")
         load_keys(tmp_path / "root.usda")

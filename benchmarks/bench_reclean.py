@@ -1,0 +1,120 @@
+"""Re-cleanup benchmark: keys on a refined clip, re-cleaned warm-started and from scratch, until the checks pass.
+
+    PYTHONPATH=src python benchmarks/bench_reclean.py [--clip demo|CLIP.usda] [--first-minutes 10]
+        [--chunk-minutes 0.5] [--max-minutes 10] [--num-envs 4096] [--device cuda:0|cpu] [--out DIR]
+    CPU smoke check: --first-minutes 0.05 --chunk-minutes 0.05 --max-minutes 0.1 --num-envs 2 --device cpu
+
+1. `clean` the clip (--first-minutes of training): the previous refinement and its run directory.
+2. Keys on it (`default_keys`): the right elbow bent to 70 deg and the right shoulder raised at 40% of the clip, the
+   left knee at 60%; blend window 0.5 s, key weight 3.
+3. `reclean` warm-started from step 1's latest checkpoint, and the same re-clean from scratch (same config, same
+   reference and reward weights, no initial policy). Each trains in chunks of --chunk-minutes (resuming its own
+   run directory) and after each chunk rolls out and runs `reclean_checks`: keyed joints within 5 deg of the keys at
+   the keyed frames, MPJPE <= 2 cm to the previous refinement outside the windows, artifact summary not worse.
+   Recorded per mode: the training seconds (and wall seconds) until all checks first pass, or None within
+   --max-minutes, with the checks after every chunk. The issue's target: warm >= 3x faster than scratch.
+JSON in --out (reclean_<device>.json).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+os.environ.setdefault("WARP_CACHE_PATH", str(ROOT / ".warp_cache"))
+
+import warp as wp  # noqa: E402
+
+wp.config.log_level = wp.LOG_WARNING
+
+from warpclean.keys import keys_from_values  # noqa: E402
+from warpclean.train.clean import clean  # noqa: E402
+from warpclean.train.config import CleanConfig  # noqa: E402
+from warpclean.train.reclean import RecleanCfg, reclean, warm_start_config  # noqa: E402
+
+
+def default_keys(clip):
+    a, b = int(0.4 * clip.frames), int(0.6 * clip.frames)
+    return keys_from_values(clip, [(None, a, "right_elbow", (70.0,)), (None, a, "right_shoulder", (0.0, 0.0, -40.0)),
+                                   (None, b, "left_knee", (60.0,))])
+
+
+def load(clip_arg: str):
+    if clip_arg == "demo":
+        from warpclean.demo import make_demo_clip
+
+        return make_demo_clip()
+    from warpclean.io.usd_clip import load_clip
+
+    return load_clip(clip_arg)
+
+
+def until_pass(refined, layer, first_run: Path, run_dir: Path, warm: bool, args) -> dict:
+    """Train in chunks until the checks pass or the budget is spent; the train/wall seconds at the first pass."""
+    rcfg = RecleanCfg(warm_start=warm)
+    chunks, t0, passed_at = [], time.monotonic(), None
+    minutes = 0.0
+    while minutes < args.max_minutes - 1e-9 and passed_at is None:
+        minutes = min(minutes + args.chunk_minutes, args.max_minutes)
+        cfg = warm_start_config(first_run, warm)
+        cfg.max_minutes, cfg.max_iterations, cfg.device = minutes, None, args.device
+        res = reclean(refined, layer, first_run, run_dir, rcfg, cfg, quiet=True, resume=bool(chunks))
+        c = res.checks
+        chunks.append({"train_s": round(res.train_seconds, 2), "wall_s": round(time.monotonic() - t0, 2),
+                       "iterations": res.iterations, "passed": c.passed, "max_key_error_deg": c.max_key_error_deg,
+                       "outside_mpjpe_m": c.outside_mpjpe_m, "worse_artifacts": c.worse_artifacts})
+        print(f"  {'warm' if warm else 'scratch'} {minutes:.2f} min: " + "; ".join(c.lines()), file=sys.stderr)
+        if c.passed:
+            passed_at = chunks[-1]
+    return {"passed_train_s": passed_at and passed_at["train_s"], "passed_wall_s": passed_at and passed_at["wall_s"],
+            "chunks": chunks}
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--clip", default="demo")
+    p.add_argument("--first-minutes", type=float, default=10.0)
+    p.add_argument("--chunk-minutes", type=float, default=0.5)
+    p.add_argument("--max-minutes", type=float, default=10.0)
+    p.add_argument("--num-envs", type=int, default=4096)
+    p.add_argument("--device", default="cuda:0" if wp.is_cuda_available() else "cpu")
+    p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
+    args = p.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    work = out / "reclean_runs"
+    clip = load(args.clip)
+    cfg = CleanConfig(device=args.device, max_minutes=args.first_minutes, eval_every_s=None)
+    cfg.env.num_envs = args.num_envs
+    if not args.device.startswith("cuda"):
+        cfg.ppo.num_steps_per_env, cfg.ppo.hidden_dims = 4, (64, 64)
+    t0 = time.monotonic()
+    first = clean(clip, cfg, work / "first", quiet=True)
+    first_wall = time.monotonic() - t0
+    layer = default_keys(first.refined)
+    warm = until_pass(first.refined, layer, work / "first", work / "warm", True, args)
+    scratch = until_pass(first.refined, layer, work / "first", work / "scratch", False, args)
+    speedup = (scratch["passed_train_s"] / warm["passed_train_s"]
+               if warm["passed_train_s"] and scratch["passed_train_s"] else None)
+    device = wp.get_device(args.device)
+    result = {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "host": platform.node(),
+              "device": getattr(device, "name", str(device)), "clip": args.clip, "num_envs": args.num_envs,
+              "first_clean": {"train_s": first.train_seconds, "wall_s": first_wall, "iterations": first.iterations},
+              "keys": layer.key_count(), "chunk_minutes": args.chunk_minutes, "max_minutes": args.max_minutes,
+              "warm": warm, "scratch": scratch, "speedup_train_time": speedup}
+    path = out / f"reclean_{'cuda' if device.is_cuda else 'cpu'}.json"
+    path.write_text(json.dumps(result, indent=1))
+    print(json.dumps({k: result[k] for k in ("device", "speedup_train_time")}), f"-> {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
