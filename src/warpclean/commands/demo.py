@@ -14,6 +14,8 @@ def register(sub) -> None:
     p.add_argument("--duo", action="store_true", help="the two-character demo (crossing walkers)")
     p.add_argument("--clean", action="store_true", help="author the motion without the artifacts (--duo: the "
                                                         "walkers pass 0.9 m apart, no push)")
+    p.add_argument("--kick", action="store_true", help="the kick demo: a kick and a ball whose recorded flight "
+                                                       "starts with the foot 10 cm short of it (phantom contact)")
     p.add_argument("--force", action="store_true", help="overwrite an existing output")
     p.set_defaults(func=run)
 
@@ -24,6 +26,15 @@ def run(args) -> int:
     from ..io.usd_clip import save_clip
 
     check_output_path(args.output, args.force)
+    if args.kick:
+        from ..demo_kick import KickConfig, make_kick_clip
+
+        clip = make_kick_clip(KickConfig(fps=args.fps))
+        save_clip(clip, args.output, force=args.force)
+        k = clip.meta["kick"]
+        print(f"wrote {args.output}: {clip.frames} frames at {clip.fps:g} fps ({clip.duration:.1f} s), ball launched "
+              f"at frame {k['launch_frame']} with the foot {k['foot_gap_m'] * 100:.0f} cm short of it")
+        return 0
     if args.duo:
         from ..demo_duo import CleanDuoConfig, DuoConfig, make_duo_clip
 

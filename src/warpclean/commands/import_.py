@@ -35,18 +35,26 @@ def register(sub) -> None:
                    help=f"refuse more files than this (default {DEFAULT_MAX_CHARACTERS})")
     p.add_argument("--force", action="store_true",
                    help="overwrite an existing output, and accept characters that start inside each other")
+    p.add_argument("--prop", metavar="BALL.csv|BALL.usda",
+                   help="add a prop (a ball): a CSV time_s,x,y,z (s, m, Z up) or a USD file with a prop, resampled "
+                        "onto the clip's frames (end values held outside its time range)")
+    p.add_argument("--prop-radius", type=float, metavar="R", help="the prop's radius, m (required for a CSV)")
+    p.add_argument("--prop-mass", type=float, metavar="M", help="the prop's mass, kg (required for a CSV)")
+    p.add_argument("--prop-name", help="the prop's name (default: Ball, or the USD prop's name)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     from ..atomic import check_output_path
     from ..compose import import_sources, placements_from_args
+    from ..io.props import attach_prop
     from ..io.usd_clip import save_clip
 
     check_output_path(args.output, args.force)
     placements = placements_from_args(len(args.src), args.offset, args.yaw, args.shift, args.name)
     clip = import_sources(args.src, placements, args.max_characters, args.force, args.clip_name, units=args.units,
                           joint_map=args.joint_map, start=args.start, end=args.end)
+    clip = attach_prop(clip, args.prop, args.prop_radius, args.prop_mass, args.prop_name)
     for note in clip.meta.get("notes", []):
         print(note)
     save_clip(clip, args.output, force=args.force)
