@@ -70,7 +70,7 @@ def joint_coords(motion: CharacterMotion, layout: JointLayout) -> np.ndarray:
     out = np.zeros((t, layout.num_coords))
     rot = quat.normalize(motion.joint_rot_b)
     for j in range(layout.num_joints):
-        b, s, n = layout.joint_body[j], layout.coord_start[j], layout.coord_count[j]
+        b, s = layout.joint_body[j], layout.coord_start[j]
         if layout.joint_kind[j] == KIND_SPHERICAL:
             prev = np.zeros(3)
             for f in range(t):

@@ -139,25 +139,7 @@ def _author_layer(clip: Clip, ref: str) -> Sdf.Layer:
 
     samples = []  # (attribute path, per-frame values)
     for motion in clip.characters:
-        ch = motion.character
-        base = f"{CLIP_PRIM}/{motion.name}"
-        stage.DefinePrim(base)  # typeless: the referenced asset makes it a SkelRoot
-        anim = UsdSkel.Animation.Define(stage, f"{base}/Animation")
-        anim.CreateJointsAttr(ch.joint_paths)
-        anim.CreateScalesAttr(Vt.Vec3hArray.FromNumpy(np.ones((ch.body_count, 3), np.float16)))
-        tr_attr, rot_attr = anim.CreateTranslationsAttr(), anim.CreateRotationsAttr()
-        root_attr = anim.GetPrim().CreateAttribute(ROOT_POSITION_ATTR, Sdf.ValueTypeNames.Double3, custom=True)
-        skel = stage.OverridePrim(f"{base}/Skeleton")
-        UsdSkel.BindingAPI.Apply(skel).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
-
-        tr = np.empty((t, ch.body_count, 3), np.float32)
-        tr[:] = ch.offsets
-        tr[:, 0] = motion.root_pos_w
-        rot = np.array(motion.joint_rot_b, np.float32)  # x y z w = Gf.Quatf's memory layout
-        rot[:, 0] = motion.root_rot_w
-        samples += [(tr_attr.GetPath(), [Vt.Vec3fArray.FromNumpy(tr[i]) for i in range(t)]),
-                    (rot_attr.GetPath(), [Vt.QuatfArray.FromNumpy(rot[i]) for i in range(t)]),
-                    (root_attr.GetPath(), [Gf.Vec3d(*map(float, p)) for p in motion.root_pos_w])]
+        samples += author_character_animation(stage, f"{CLIP_PRIM}/{motion.name}", motion)
     samples += author_props(stage, clip.props, PROPS_PRIM)
     with Sdf.ChangeBlock():
         for attr_path, values in samples:
@@ -169,6 +151,29 @@ def _author_layer(clip: Clip, ref: str) -> Sdf.Layer:
         spec = layer.GetPrimAtPath(f"{CLIP_PRIM}/{motion.name}")
         spec.referenceList.Prepend(Sdf.Reference(ref))
     return layer
+
+
+def author_character_animation(stage: Usd.Stage, cpath: str, motion) -> list:
+    """The character prim at `cpath` (typeless until the asset reference makes it a SkelRoot), its SkelAnimation
+    bound to its Skeleton; returns the (attribute path, per-frame values) to write as time samples."""
+    ch = motion.character
+    t = motion.frames
+    stage.DefinePrim(cpath)
+    anim = UsdSkel.Animation.Define(stage, f"{cpath}/Animation")
+    anim.CreateJointsAttr(ch.joint_paths)
+    anim.CreateScalesAttr(Vt.Vec3hArray.FromNumpy(np.ones((ch.body_count, 3), np.float16)))
+    tr_attr, rot_attr = anim.CreateTranslationsAttr(), anim.CreateRotationsAttr()
+    root_attr = anim.GetPrim().CreateAttribute(ROOT_POSITION_ATTR, Sdf.ValueTypeNames.Double3, custom=True)
+    skel = stage.OverridePrim(f"{cpath}/Skeleton")
+    UsdSkel.BindingAPI.Apply(skel).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
+    tr = np.empty((t, ch.body_count, 3), np.float32)
+    tr[:] = ch.offsets
+    tr[:, 0] = motion.root_pos_w
+    rot = np.array(motion.joint_rot_b, np.float32)  # x y z w = Gf.Quatf's memory layout
+    rot[:, 0] = motion.root_rot_w
+    return [(tr_attr.GetPath(), [Vt.Vec3fArray.FromNumpy(tr[i]) for i in range(t)]),
+            (rot_attr.GetPath(), [Vt.QuatfArray.FromNumpy(rot[i]) for i in range(t)]),
+            (root_attr.GetPath(), [Gf.Vec3d(*map(float, p)) for p in motion.root_pos_w])]
 
 
 def author_props(stage: Usd.Stage, props: list[Prop], parent: str, materials: bool = True) -> list:
@@ -370,7 +375,6 @@ def _frame_times(stage: Usd.Stage, anims: list[UsdSkel.Animation], path: Path) -
 
 def _read_motion(path: Path, name: str, skel: Usd.Prim, anim: UsdSkel.Animation, times: np.ndarray, mpu: float,
                  character: Character) -> CharacterMotion:
-    nb = character.body_count
     ours = character.joint_paths
     skel_joints = list(UsdSkel.Skeleton(skel).GetJointsAttr().Get() or [])
     if skel_joints != ours:

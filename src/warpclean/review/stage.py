@@ -32,13 +32,13 @@ import os
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
+from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
 from .. import quat
 from ..atomic import atomic_path, check_output_path
 from ..clip import Clip
 from ..errors import InputError
-from ..io.usd_clip import ROOT_POSITION_ATTR, USD_SUFFIXES, asset_reference
+from ..io.usd_clip import USD_SUFFIXES, asset_reference, author_character_animation
 from ..kinematics import body_transforms
 from ..paths import humanoid_asset
 from .colors import role_color
@@ -136,7 +136,7 @@ def _author(raw: Clip, refined: Clip, reports, layout: str, ref: str, device) ->
             color = role_color(role, c)
             pos_b, rot_b = body_transforms(motion, device)
             pelvis_tracks.append(pos_b[:, 0] + offsets[role])
-            samples += _author_animation(stage, cpath, motion)
+            samples += author_character_animation(stage, cpath, motion)
             metrics, frames_list = _author_metrics(stage.GetPrimAtPath(cpath), motion.name, report, c)
             samples += metrics
             worst.setdefault(role, {})[motion.name] = Vt.IntArray(frames_list)
@@ -158,28 +158,6 @@ def _author(raw: Clip, refined: Clip, reports, layout: str, ref: str, device) ->
     for cpath in char_paths:
         layer.GetPrimAtPath(cpath).referenceList.Prepend(Sdf.Reference(ref))
     return layer
-
-
-def _author_animation(stage: Usd.Stage, cpath: str, motion) -> list:
-    """The character prim (typeless until the asset reference makes it a SkelRoot), its SkelAnimation and binding."""
-    ch = motion.character
-    t = motion.frames
-    stage.DefinePrim(cpath)
-    anim = UsdSkel.Animation.Define(stage, f"{cpath}/Animation")
-    anim.CreateJointsAttr(ch.joint_paths)
-    anim.CreateScalesAttr(Vt.Vec3hArray.FromNumpy(np.ones((ch.body_count, 3), np.float16)))
-    tr_attr, rot_attr = anim.CreateTranslationsAttr(), anim.CreateRotationsAttr()
-    root_attr = anim.GetPrim().CreateAttribute(ROOT_POSITION_ATTR, Sdf.ValueTypeNames.Double3, custom=True)
-    skel = stage.OverridePrim(f"{cpath}/Skeleton")
-    UsdSkel.BindingAPI.Apply(skel).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
-    tr = np.empty((t, ch.body_count, 3), np.float32)
-    tr[:] = ch.offsets
-    tr[:, 0] = motion.root_pos_w
-    rot = np.array(motion.joint_rot_b, np.float32)  # x y z w = Gf.Quatf's memory layout
-    rot[:, 0] = motion.root_rot_w
-    return [(tr_attr.GetPath(), [Vt.Vec3fArray.FromNumpy(tr[i]) for i in range(t)]),
-            (rot_attr.GetPath(), [Vt.QuatfArray.FromNumpy(rot[i]) for i in range(t)]),
-            (root_attr.GetPath(), [Gf.Vec3d(*map(float, p)) for p in motion.root_pos_w])]
 
 
 def worst_penetration_frames(report, c: int, count: int = WORST_FRAMES) -> tuple[list[int], list[str]]:
