@@ -119,19 +119,24 @@ def asset_reference(asset: Path, folder: Path) -> str:
     return Path(os.path.relpath(asset, folder)).as_posix()
 
 
-def _author_layer(clip: Clip, ref: str) -> Sdf.Layer:
-    """Build the clip layer in memory: structure through the schema API, samples through Sdf in a ChangeBlock."""
+def new_animation_stage(fps: float, frames: int, default_prim: str) -> tuple[Sdf.Layer, Usd.Stage]:
+    """An anonymous layer and its stage with the metadata DCCs read: Z up, metres, fps, frames 0..T-1, and an Xform
+    default prim."""
     layer = Sdf.Layer.CreateAnonymous(".usda")
     stage = Usd.Stage.Open(layer)
-    t = clip.frames
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
     UsdGeom.SetStageMetersPerUnit(stage, 1.0)
-    stage.SetTimeCodesPerSecond(clip.fps)
-    stage.SetFramesPerSecond(clip.fps)
+    stage.SetTimeCodesPerSecond(fps)
+    stage.SetFramesPerSecond(fps)
     stage.SetStartTimeCode(0)
-    stage.SetEndTimeCode(t - 1)
-    root = UsdGeom.Xform.Define(stage, CLIP_PRIM)
-    stage.SetDefaultPrim(root.GetPrim())
+    stage.SetEndTimeCode(frames - 1)
+    stage.SetDefaultPrim(UsdGeom.Xform.Define(stage, default_prim).GetPrim())
+    return layer, stage
+
+
+def _author_layer(clip: Clip, ref: str) -> Sdf.Layer:
+    """Build the clip layer in memory: structure through the schema API, samples through Sdf in a ChangeBlock."""
+    layer, stage = new_animation_stage(clip.fps, clip.frames, CLIP_PRIM)
     info = {"formatVersion": FORMAT_VERSION, "name": clip.name, "meta": json.dumps(clip.meta, default=_json_default)}
     if clip.source is not None:
         info["source"] = str(clip.source)

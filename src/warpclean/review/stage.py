@@ -38,7 +38,7 @@ from .. import quat
 from ..atomic import atomic_path, check_output_path
 from ..clip import Clip
 from ..errors import InputError
-from ..io.usd_clip import USD_SUFFIXES, asset_reference, author_character_animation
+from ..io.usd_clip import USD_SUFFIXES, asset_reference, author_character_animation, new_animation_stage
 from ..kinematics import body_transforms
 from ..paths import humanoid_asset
 from .colors import role_color
@@ -106,17 +106,7 @@ def side_offset(raw: Clip, refined: Clip, device: str | None = None) -> float:
 
 
 def _author(raw: Clip, refined: Clip, reports, layout: str, ref: str, device) -> Sdf.Layer:
-    layer = Sdf.Layer.CreateAnonymous(".usda")
-    stage = Usd.Stage.Open(layer)
-    t = raw.frames
-    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
-    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
-    stage.SetTimeCodesPerSecond(raw.fps)
-    stage.SetFramesPerSecond(raw.fps)
-    stage.SetStartTimeCode(0)
-    stage.SetEndTimeCode(t - 1)
-    root = UsdGeom.Xform.Define(stage, REVIEW_PRIM)
-    stage.SetDefaultPrim(root.GetPrim())
+    layer, stage = new_animation_stage(raw.fps, raw.frames, REVIEW_PRIM)
 
     offsets = {"raw": np.zeros(3), "refined": np.zeros(3)}
     if layout == "side":
