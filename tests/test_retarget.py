@@ -70,7 +70,6 @@ def foreign_bvh(motion: CharacterMotion, names: dict[str, str] | None = None, pr
     world = {b: quat.mul(w[:, i], quat.conj(o[b])) for i, b in enumerate(NAMES)}
     half = quat.slerp(quat.identity((t,)), motion.joint_rot_b[:, NAMES.index("torso")], 0.5)
     spine = quat.mul(world["pelvis"], half)
-    ident = quat.identity((t,))
     # (name, parent, offset in our axes and metres, world rotation in our axes)
     spec = [("Hips", None, np.zeros(3), world["pelvis"]),
             ("Spine", "Hips", [0, 0, 0.10], spine),
