@@ -55,8 +55,10 @@ def _cuda_available() -> bool:
 
 def run(args) -> int:
     from ..atomic import check_output_path
+    from ..compose import check_characters
     from ..errors import InputError
     from ..io.usd_clip import load_clip, save_clip
+    from ..review.stage import write_review_stage
     from ..train.clean import before_after_table, clean
     from ..train.config import CleanConfig, load_config
     from ..train.runner import eprint
@@ -66,12 +68,7 @@ def run(args) -> int:
     out = Path(args.output) if args.output else clip_path.with_name(f"{clip_path.stem}_refined.usda")
     check_output_path(out, args.force)
     clip = load_clip(clip_path)
-    try:
-        from ..compose import check_characters
-    except ImportError:  # pragma: no cover - the multi-character checks live with compose
-        check_characters = None
-    if check_characters is not None:
-        check_characters(clip, args.max_characters, args.force)
+    check_characters(clip, args.max_characters, args.force)
 
     if args.resume:
         run_dir = Path(args.resume)
@@ -123,12 +120,7 @@ def run(args) -> int:
                    profile=args.profile)
     save_clip(result.refined, out, force=args.force)
     review = out.with_name("review.usda")
-    try:
-        from ..review.stage import write_review_stage
-    except ImportError:
-        write_review_stage = None
-    if write_review_stage is not None:
-        write_review_stage(clip, result.refined, review, force=True)
+    write_review_stage(clip, result.refined, review, force=True)
     print(f"refined clip: {out}  (run dir {result.run_dir}, {result.iterations} iterations, "
           f"{result.train_seconds / 60:.1f} min of training{', PREVIEW' if preview else ''})")
     if result.lost_at_frame is None:

@@ -47,10 +47,6 @@ class Scene:
     num_props: int = 0
     graph: object = None
 
-    @property
-    def frame_dt(self) -> float:
-        return self.cfg.substeps * self.cfg.physics_dt
-
     def simulate(self) -> None:
         """Advance one control step (cfg.substeps physics steps), replaying a captured CUDA graph when there is one."""
         if self.graph is not None:
