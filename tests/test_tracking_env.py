@@ -71,3 +71,12 @@ def test_termination_resets_world(env):
             assert int(env.frame[0, 0]) in set(env.start_frames.tolist())
             break
     assert done_seen
+
+
+def test_reset_clears_the_tracking_error(env):
+    """A world put back on its reference has no error: the flag of the step that ended its last episode is gone
+    (a rollout from frame 0 read it and reported tracking lost at frame 0)."""
+    env.max_relaxed_d.fill_(2.0)  # as after a step that terminated
+    env.reset(torch.tensor([True, False, True]), random_start=False, frame=0)
+    assert float(env.max_relaxed_d[0].max()) == 0.0 and float(env.max_relaxed_d[2].max()) == 0.0
+    assert float(env.max_relaxed_d[1].max()) == 2.0

@@ -18,8 +18,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                                      "runs/<clip name>)")
     p.add_argument("--num-envs", type=int, help="parallel worlds (default 4096 on GPU, 8 on CPU)")
     budget = p.add_mutually_exclusive_group()
-    budget.add_argument("--max-iterations", type=int, help="stop after K PPO iterations")
-    budget.add_argument("--max-minutes", type=float, help="stop after M minutes of training (default 10)")
+    budget.add_argument("--max-iterations", type=int, help="stop after K PPO iterations (with --resume: the new total)")
+    budget.add_argument("--max-minutes", type=float, help="stop after M minutes of training (default 10; with --resume: the new total)")
     p.add_argument("--device", help="cuda:0 or cpu (default: cuda:0 when a GPU is present)")
     p.add_argument("--seed", type=int, help="random seed (default 0)")
     p.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its last checkpoint")
@@ -76,6 +76,11 @@ def run(args) -> int:
             raise InputError(run_dir, "not a warpclean run directory (no config.json)")
         from ..train.config import config_from_json
         cfg = config_from_json(run_dir / "config.json")
+        # a budget given with --resume is the new total (training time and iterations are summed over calls)
+        if args.max_iterations is not None:
+            cfg.max_iterations, cfg.max_minutes = args.max_iterations, None
+        if args.max_minutes is not None:
+            cfg.max_minutes = args.max_minutes
     else:
         run_dir = Path(args.run_dir) if args.run_dir else Path("runs") / clip_path.stem
         cfg = load_config(args.config, CleanConfig())

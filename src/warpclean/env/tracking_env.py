@@ -172,6 +172,9 @@ class TrackingEnv(VecEnv):
             mask = wp.to_torch(self.articulation_mask)
             mask.copy_(worlds.repeat_interleave(self.articulations_per_world))
             newton.eval_fk(s.model, s.state_0.joint_q, s.state_0.joint_qd, s.state_0, mask=self.articulation_mask)
+            # a world put on its reference has no tracking error; without this the flag of the step that ended
+            # the previous episode would still be read (a rollout from frame 0 would look lost at frame 0)
+            self.max_relaxed_d[worlds] = 0.0
             self.reset_world.zero_()
         self._gather()
         self._observe()
