@@ -12,7 +12,8 @@ from pxr import Sdf, Usd, UsdGeom, UsdPhysics, UsdShade
 
 from warpclean import HUMANOID, InputError, quat
 from warpclean.analysis.artifacts import analyze
-from warpclean.analysis.props import prop_trajectory_error, sphere_shape_distance_np
+from warpclean.analysis.props import (compare_props, landing_frame, prop_trajectory_error,
+                                      sphere_shape_distance_np)
 from warpclean.cli import main
 from warpclean.clip import CharacterMotion, Clip, Prop
 from warpclean.demo import make_demo_clip
@@ -293,6 +294,55 @@ def test_prop_trajectory_error():
     b.pos_w[7] += [0.0, 0.3, 0.4]
     err = prop_trajectory_error(b, a)
     assert err["max_m"] == pytest.approx(0.5) and err["mean_m"] == pytest.approx(0.5 / 20) and err["max_frame"] == 7
+
+
+def test_landing_frame_by_hand():
+    """On the ground until frame 3, in the air 4-6, back down at 7; one that never leaves the ground ends at rest."""
+    r = 0.1
+    z = np.array([r, r, r, r, 0.3, 0.5, 0.2, r + 0.005, r, r])
+    pos = np.column_stack([np.arange(10) * 0.5, np.zeros(10), z])
+    prop = Prop("Ball", r, 0.4, pos, quat.identity((10,)))
+    assert landing_frame(prop, 3) == 7
+    assert landing_frame(prop, None) is None
+    rolling = Prop("Ball", r, 0.4, pos * [1.0, 1.0, 0.0] + [0.0, 0.0, r], quat.identity((10,)))
+    assert landing_frame(rolling, 3) == 9
+
+
+def test_kick_demo_landing_matches_its_record(kick):
+    (entry,) = analyze(kick, "cpu").props
+    rec = kick.meta["kick"]
+    assert entry["landing_frame"] == rec["landing_frame"]
+    np.testing.assert_allclose(entry["landing_point_m"][:2], np.asarray(rec["landing_point_m"])[:2], atol=0.1)
+    assert entry["foot_contact_frames"] == []
+
+
+def test_compare_props_landing_and_contact(kick):
+    """A refined ball launched 2 frames later and landing 30 cm further: the landing error and the offset of the
+    foot contact (made by hand here) from the reference's launch."""
+    (ref_e,) = analyze(kick, "cpu").props
+    ball = kick.props[0]
+    moved = ball.copy()
+    moved.pos_w = ball.pos_w + np.where(np.arange(ball.frames)[:, None] >= ref_e["landing_frame"],
+                                        [0.3, 0.0, 0.0], [0.0, 0.0, 0.0])
+    e = dict(ref_e, foot_contact_frames=[ref_e["launch_frame"] + 2, ref_e["launch_frame"] + 3],
+             landing_point_m=list(moved.pos_w[ref_e["landing_frame"]]))
+    (row,) = compare_props([e], [ref_e], [moved], [ball])
+    assert row["landing_error_m"] == pytest.approx(0.3, abs=1e-5)
+    assert row["foot_contact_offset_frames"] == 2 and row["reference_launch_frame"] == ref_e["launch_frame"]
+    assert row["max_m"] == pytest.approx(0.3)
+    (none,) = compare_props([dict(e, foot_contact_frames=[])], [ref_e], [moved], [ball])
+    assert none["foot_contact_offset_frames"] is None
+
+
+def test_analyze_against_reference(tmp_path, capsys):
+    kick_p = tmp_path / "kick.usda"
+    assert main(["demo", "--kick", "-o", str(kick_p)]) == 0
+    out = tmp_path / "r.json"
+    assert main(["analyze", str(kick_p), "--against", str(kick_p), "--json", str(out), "--device", "cpu"]) == 0
+    assert "prop Ball vs reference" in capsys.readouterr().out
+    (row,) = json.loads(out.read_text())["props_vs_reference"]
+    assert row["max_m"] == 0.0 and row["landing_error_m"] == 0.0 and row["foot_contact_offset_frames"] is None
+    assert main(["analyze", str(kick_p), "--against", str(tmp_path / "missing.usda"), "--device", "cpu"]) == 2
 
 
 # --------------------------------------------------------------------------------------------------------- review

@@ -367,8 +367,10 @@ def summarize(report: ArtifactReport, config: AnalysisConfig = AnalysisConfig())
 
 
 def analyze_file(clip_path, json_path=None, plots_dir=None, device: str | None = None, force: bool = False,
-                 config: AnalysisConfig = AnalysisConfig()) -> ArtifactReport:
+                 config: AnalysisConfig = AnalysisConfig(), against=None) -> ArtifactReport:
     """Load a USD clip, analyze it, and write the JSON report and plots if asked (what `warpclean analyze` does).
+
+    against: a reference clip (the raw input of a cleanup) whose props the clip's props are compared with.
 
     Outputs are checked before anything is computed, and written only once the analysis has succeeded.
     """
@@ -394,7 +396,16 @@ def analyze_file(clip_path, json_path=None, plots_dir=None, device: str | None =
         wp_device = wp.get_device(device)
     except Exception as err:  # warp raises RuntimeError/ValueError for unknown or absent devices
         raise InputError(None, f"device {device!r} is not available ({err})") from None
-    report = analyze(load_clip(clip_path), wp_device, config)
+    clip = load_clip(clip_path)
+    reference = load_clip(against) if against is not None else None
+    report = analyze(clip, wp_device, config)
+    if reference is not None:
+        from .props import compare_props
+
+        if reference.fps != clip.fps:
+            raise InputError(against, f"{reference.fps:g} fps, the clip {clip_path} has {clip.fps:g}")
+        report.props_vs_reference = compare_props(report.props, analyze(reference, wp_device, config).props,
+                                                  clip.props, reference.props)
     if json_path is not None:
         report.write_json(json_path, force)
     if plots_dir is not None:

@@ -5,7 +5,11 @@
 - Launch: the first frame whose forward-difference speed |p[t+1] - p[t]| * fps exceeds `launch_speed_m_s`, i.e.
   the last frame the ball is still where it was: the frame a real contact has to happen. The distance between the
   ball and the nearest foot shape there is what a phantom contact shows (the kick demo's is 10 cm on purpose).
-- `prop_trajectory_error(refined, reference)`: mean and max distance of the ball centres over the frames.
+- Landing: after the launch, the first frame the ball is back on the ground (its lowest point within
+  `ground_m` of z = 0) after having been in the air; a ball that never leaves the ground "lands" where it ends.
+- `compare_props(refined, reference)`: per prop, the distance of the ball centres over the frames, the landing
+  points' horizontal distance, and the refined clip's foot contact nearest the reference's launch (the phantom
+  contact made real is a foot touching the ball within a frame or two of the recorded launch).
 
 Z up, metres, seconds.
 """
@@ -28,6 +32,8 @@ class PropAnalysisConfig:
     """A frame is a contact frame when the prop's surface is this close to some body shape (or inside it), m."""
     launch_speed_m_s: float = 1.0
     """The launch is the first frame the prop's speed exceeds this, m/s."""
+    ground_m: float = 0.01
+    """The prop is on the ground when its lowest point is this close to z = 0 (or below), m."""
 
 
 def prop_speed(pos_w: np.ndarray, fps: float) -> np.ndarray:
@@ -42,6 +48,19 @@ def launch_frame(prop: Prop, fps: float, threshold_m_s: float = PropAnalysisConf
     """The first frame whose speed exceeds `threshold_m_s`, None if the prop never moves that fast."""
     fast = np.flatnonzero(prop_speed(prop.pos_w, fps) > threshold_m_s)
     return int(fast[0]) if fast.size else None
+
+
+def landing_frame(prop: Prop, after: int | None, ground_m: float = PropAnalysisConfig.ground_m) -> int | None:
+    """First frame after `after` where the prop is back on the ground having been in the air since; the last
+    frame if it never leaves the ground; None without a launch."""
+    if after is None:
+        return None
+    on_ground = prop.pos_w[:, 2] - prop.radius <= ground_m
+    airborne = np.flatnonzero(~on_ground[after:]) + after
+    if airborne.size == 0:
+        return prop.frames - 1
+    back = np.flatnonzero(on_ground[airborne[0]:]) + airborne[0]
+    return int(back[0]) if back.size else prop.frames - 1
 
 
 def sphere_shape_distance_np(centre: np.ndarray, radius: float, body_pos: np.ndarray, body_rot: np.ndarray,
@@ -95,6 +114,8 @@ def analyze_props(clip: Clip, pos: wp.array, rot: wp.array, dev, shape_names: li
             row = np.where(foot_shapes, gap[launch], np.inf)
             s = int(np.argmin(row))
             foot_d, foot = round(float(row[s]), 6), list(shape_names[s][:2])
+        foot_gap = np.where(foot_shapes[None], gap, np.inf).min(axis=1) if foot_shapes.any() else None
+        land = landing_frame(prop, launch, config.ground_m)
         entries.append({
             "name": prop.name, "radius_m": float(prop.radius), "mass_kg": float(prop.mass),
             "friction": float(prop.friction), "restitution": float(prop.restitution),
@@ -102,6 +123,10 @@ def analyze_props(clip: Clip, pos: wp.array, rot: wp.array, dev, shape_names: li
             "contact_frames": [int(f) for f in np.flatnonzero(nearest <= config.contact_m)],
             "launch_speed_threshold_m_s": config.launch_speed_m_s, "launch_frame": launch,
             "launch_foot": foot, "foot_distance_at_launch_m": foot_d,
+            "foot_contact_frames": ([] if foot_gap is None
+                                    else [int(f) for f in np.flatnonzero(foot_gap <= config.contact_m)]),
+            "landing_frame": land, "landing_point_m": None if land is None else [round(float(x), 6)
+                                                                                 for x in prop.pos_w[land]],
             "per_frame": {"distance_m": [round(float(x), 6) for x in nearest],
                           "speed_m_s": [round(float(x), 6) for x in speed]},
         })
@@ -116,3 +141,32 @@ def prop_trajectory_error(refined: Prop, reference: Prop) -> dict:
     d = np.linalg.norm(refined.pos_w[:n] - reference.pos_w[:n], axis=1)
     return {"name": reference.name, "frames": int(n), "mean_m": float(d.mean()), "max_m": float(d.max()),
             "max_frame": int(np.argmax(d))}
+
+
+def compare_props(refined: list[dict], reference: list[dict], refined_props: list[Prop],
+                  reference_props: list[Prop]) -> list[dict]:
+    """Refined props against the reference's, matched by name: trajectory error, landing point distance
+    (horizontal, m) and the refined foot contact nearest the reference's launch frame (offset in frames).
+
+    refined, reference: the "props" entries of both analyses (`analyze_props`); *_props: the props themselves.
+    """
+    out = []
+    by_name = {e["name"]: (e, p) for e, p in zip(refined, refined_props)}
+    for ref_e, ref_p in zip(reference, reference_props):
+        if ref_e["name"] not in by_name:
+            continue
+        e, p = by_name[ref_e["name"]]
+        row = prop_trajectory_error(p, ref_p)
+        landing = None
+        if e["landing_point_m"] is not None and ref_e["landing_point_m"] is not None:
+            landing = float(np.linalg.norm(np.subtract(e["landing_point_m"], ref_e["landing_point_m"])[:2]))
+        contact, offset = None, None
+        launch = ref_e["launch_frame"]
+        if launch is not None and e["foot_contact_frames"]:
+            frames = np.asarray(e["foot_contact_frames"])
+            contact = int(frames[np.argmin(np.abs(frames - launch))])
+            offset = contact - launch
+        row.update(landing_error_m=landing, reference_launch_frame=launch, foot_contact_nearest_launch=contact,
+                   foot_contact_offset_frames=offset)
+        out.append(row)
+    return out

@@ -10,7 +10,8 @@ JSON (`ArtifactReport.to_json`), the issue's layout; per-character entries are k
                "worst_pair": {"self": {char: [[char, body, char, body] | null] * T}, "inter": [...] * T | null},
                "lowest_point_m": {char: [T]}, "root_height_m": {char: [T]},
                "foot_stance": {char: {foot body: [bool] * T}}, "foot_speed_m_s": {char: {foot body: [T]}}},
- "props": [one entry per prop, see `warpclean.analysis.props.analyze_props`; [] when the clip has none]}
+ "props": [one entry per prop, see `warpclean.analysis.props.analyze_props`; [] when the clip has none],
+ "props_vs_reference": [with `analyze --against`: `warpclean.analysis.props.compare_props` rows]}
 Summary figures pool characters (and feet); null where a figure does not apply (inter penetration of a single
 character, skate without any stance, jitter of fewer than 3 frames).
 """
@@ -71,6 +72,7 @@ class ArtifactReport:
     summary: ArtifactSummary
     skate_speed_m_s: float = 0.2  # threshold for "sliding" frames, for plots
     props: list[dict] = field(default_factory=list)  # `analysis.props.analyze_props` entries
+    props_vs_reference: list[dict] | None = None  # `analysis.props.compare_props` rows (analyze --against)
 
     def pair_name(self, index: int) -> list[str] | None:
         return None if index < 0 else list(self.pair_names[index])
@@ -103,7 +105,8 @@ class ArtifactReport:
         }
         return {"clip": self.clip, "fps": float(self.fps), "frames": int(self.frames), "characters": list(names),
                 "excluded_pairs": [dict(e) for e in self.excluded_pairs], "summary": summary,
-                "per_frame": per_frame, "props": [dict(p) for p in self.props]}
+                "per_frame": per_frame, "props": [dict(p) for p in self.props],
+                **({} if self.props_vs_reference is None else {"props_vs_reference": self.props_vs_reference})}
 
     def write_json(self, path, force: bool = False) -> None:
         """Write `to_json()` atomically; refuses an existing file unless force."""
@@ -141,6 +144,12 @@ class ArtifactReport:
             launch = "no launch" if p["launch_frame"] is None else f"launch at frame {p['launch_frame']}" + (
                 "" if d is None else f", nearest foot {d * 100:.1f} cm away")
             rows.append((f"prop {p['name']}", f"{len(p['contact_frames'])} contact frames, {launch}"))
+        for r in self.props_vs_reference or []:
+            land = "n/a" if r["landing_error_m"] is None else f"{r['landing_error_m'] * 100:.1f} cm"
+            off = r["foot_contact_offset_frames"]
+            rows.append((f"prop {r['name']} vs reference",
+                         f"trajectory mean {r['mean_m'] * 100:.1f} cm, max {r['max_m'] * 100:.1f} cm; landing {land} "
+                         "away; foot contact " + ("none" if off is None else f"{off:+d} frames from its launch")))
         width = max(len(k) for k, _ in rows)
         return "\n".join([f"artifacts of {self.clip}"] + [f"  {k.ljust(width)}  {v}" for k, v in rows])
 

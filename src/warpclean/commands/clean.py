@@ -59,7 +59,7 @@ def run(args) -> int:
     from ..errors import InputError
     from ..io.usd_clip import load_clip, save_clip
     from ..review.stage import write_review_stage
-    from ..train.clean import before_after_table, clean
+    from ..train.clean import before_after_table, clean, props_table
     from ..train.config import CleanConfig, load_config
     from ..train.runner import eprint
     from ..train.shipped import shipped_policy_for
@@ -134,4 +134,6 @@ def run(args) -> int:
         print(f"tracking lost at frame {result.lost_at_frame}: the relaxed joint error first passed "
               f"{cfg.env.termination.threshold} m there")
     print(before_after_table(result.before, result.after))
+    if result.props_vs_input:
+        print(props_table(result.props_vs_input))
     return 0

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +33,7 @@ class CleanResult:
     lost_at_frame: int | None
     max_relaxed_error_m: float
     preview: bool  # True when the budget was too small to call the result a cleanup
+    props_vs_input: list = field(default_factory=list)  # analysis.props.compare_props rows
 
 
 def check_trainable(clip: Clip) -> None:
@@ -52,6 +53,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     import warp as wp
 
     from ..analysis.artifacts import analyze
+    from ..analysis.props import compare_props
     from ..env.reference import build_reference
     from ..env.tracking_env import TrackingEnv
 
@@ -85,6 +87,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     refined.meta = dict(refined.meta, preview=preview, iterations=progress["iterations"],
                         train_seconds=round(progress["train_seconds"], 2))
     after = analyze(refined, device=wp_device)
+    props = compare_props(after.props, before.props, refined.props, clip.props) if clip.props else []
     threshold = cfg.env.termination.threshold
     lost = first_lost_frame(roll, threshold, reference.fps, clip.fps)
     summary = {"clip": clip.source or clip.name, "iterations": progress["iterations"],
@@ -94,10 +97,11 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
                "evaluations": progress.get("evaluations", []),
                "max_relaxed_error_m": float(np.max(roll["max_relaxed_d"])), "preview": preview,
                "before": before.to_json()["summary"], "after": after.to_json()["summary"],
+               "props_vs_input": props,
                "config": config_to_dict(cfg)}
     write_text_atomic(run_dir / "result.json", json.dumps(summary, indent=1))
     return CleanResult(refined, run_dir, before, after, progress["iterations"], progress["train_seconds"], lost,
-                       summary["max_relaxed_error_m"], preview)
+                       summary["max_relaxed_error_m"], preview, props)
 
 
 def before_after_table(before, after) -> str:
@@ -113,3 +117,16 @@ def before_after_table(before, after) -> str:
     widths = [max(len(r[i]) for r in rows) for i in range(4)]
     return "\n".join("  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
                      for r in rows)
+
+
+def props_table(rows: list[dict]) -> str:
+    """One line per prop of `compare_props`: the refined prop against the input's."""
+    lines = []
+    for r in rows:
+        off = r["foot_contact_offset_frames"]
+        land = r["landing_error_m"]
+        lines.append(f"prop {r['name']}: trajectory error mean {r['mean_m']:.3f} m, max {r['max_m']:.3f} m; "
+                     f"landing point {'n/a' if land is None else f'{land:.3f} m'} from the input's; foot contact "
+                     + ("none" if off is None else f"{off:+d} frames from the input's launch (frame "
+                                                   f"{r['reference_launch_frame']})"))
+    return "\n".join(lines)
