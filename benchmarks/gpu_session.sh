@@ -15,7 +15,7 @@ OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/gpu.txt"
 collect_demo() {  # what comes back of /tmp/runs/demo_$1
   local run=/tmp/runs/demo_$1 dst="$OUT/demo_$1"; mkdir -p "$dst"
-  cp "$run"/{progress.json,result.json,config.json,refined.usda,review.usda} "$dst"/ 2>/dev/null || true
+  cp "$run"/{progress.json,result.json,config.json,refined.usda,refined_review.usda} "$dst"/ 2>/dev/null || true
   cp "$run"/logs/train_log.txt "$dst"/ 2>/dev/null || true
   echo "narrowphase overflow lines: $(grep -c overflow /tmp/runs/demo_$1.log || true)" > "$dst/log.txt"
   tr '\r' '\n' < /tmp/runs/demo_$1.log | grep -v overflow | tail -60 >> "$dst/log.txt"

@@ -67,6 +67,8 @@ def run(args) -> int:
     clip_path = Path(args.clip)
     out = Path(args.output) if args.output else clip_path.with_name(f"{clip_path.stem}_refined.usda")
     check_output_path(out, args.force)
+    review = out.with_name(f"{out.stem}_review.usda")  # raw and refined side by side, for usdview or a DCC
+    check_output_path(review, args.force)
     clip = load_clip(clip_path)
     check_characters(clip, args.max_characters, args.force)
 
@@ -124,7 +126,6 @@ def run(args) -> int:
     result = clean(clip, cfg, run_dir, resume=bool(args.resume), quiet=args.quiet, preview=preview,
                    profile=args.profile)
     save_clip(result.refined, out, force=args.force)
-    review = out.with_name("review.usda")
     write_review_stage(clip, result.refined, review, force=True)
     print(f"refined clip: {out}  (run dir {result.run_dir}, {result.iterations} iterations, "
           f"{result.train_seconds / 60:.1f} min of training{', PREVIEW' if preview else ''})")
