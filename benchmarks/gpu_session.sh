@@ -6,6 +6,8 @@
 #   bash benchmarks/gpu_session.sh demo-ab MINUTES           the demo clip trained with two PPO configs side by side
 #                                                            (benchmarks/configs/ppo_*.toml), one GPU shared
 #   bash benchmarks/gpu_session.sh demo-resume NAME TOTAL_MINUTES   continue one of them to a new total budget
+#   bash benchmarks/gpu_session.sh cleanup MINUTES RUN[,RUN...]     bench_cleanup runs side by side on the one GPU
+#                                                            (each reports its own wall time), results in $OUT
 # Runs of demo-ab live under /tmp/runs (kept while the machine is warm: checkpoints are too big to fetch); what comes
 # back under $OUT/demo_NAME is the policy (actor + critic with normalisers), progress, result, refined clip and log.
 set -euo pipefail
@@ -47,14 +49,24 @@ case "$1" in
   demo-ab)
     minutes=${2:-4}; mkdir -p /tmp/runs
     python -m warpclean demo -o /tmp/demo.usda --force
-    for name in defaults wide_noise; do
+    for name in deepmimic_std1 beyondmimic; do
       mkdir -p /tmp/runs/demo_$name
       python scripts/train.py --usd /tmp/demo.usda -o /tmp/runs/demo_$name/refined.usda --force \
         --run-dir /tmp/runs/demo_$name --max-minutes "$minutes" --config benchmarks/configs/ppo_$name.toml \
         > /tmp/runs/demo_$name.log 2>&1 &
     done
     wait || true
-    for name in defaults wide_noise; do collect_demo "$name"; done
+    for name in deepmimic_std1 beyondmimic; do collect_demo "$name"; done
+    ;;
+  cleanup)
+    minutes=$2
+    for run in ${3//,/ }; do
+      python benchmarks/bench_cleanup.py --runs "$run" --max-minutes "$minutes" --out "$OUT/cleanup_$run" \
+        > "$OUT/cleanup_$run.log" 2>&1 &
+    done
+    wait || true
+    rm -rf "$OUT"/cleanup_*/runs/*/checkpoints
+    for run in ${3//,/ }; do tail -5 "$OUT/cleanup_$run.log"; done
     ;;
   demo-resume)
     name=$2; total=$3
