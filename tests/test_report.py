@@ -72,6 +72,27 @@ def test_report_files_and_json(report_dir):
     assert h["change_pct"] == pytest.approx(100 * h["change"] / h["raw"], abs=1e-3)
 
 
+def test_report_compares_the_ball(tmp_path):
+    """A kick whose refined ball flies 0.4 m further: the props section of report.json and report.html."""
+    from warpclean.demo_kick import make_kick_clip
+
+    raw = make_kick_clip()
+    refined = raw.copy()
+    refined.name = "kick_refined"
+    ball = refined.props[0]
+    launch = raw.meta["kick"]["launch_frame"]
+    ball.pos_w = ball.pos_w + np.where(np.arange(ball.frames)[:, None] > launch,
+                                       np.linspace(0.0, 0.4, ball.frames)[:, None] * [1.0, 0.0, 0.0], 0.0)
+    rep = write_report(raw, refined, tmp_path / "r", device="cpu", pictures=False)
+    (row,) = json.loads((rep.out_dir / "report.json").read_text())["props"]
+    assert row["name"] == "Ball" and row["reference_launch_frame"] == launch
+    assert row["landing_error_m"] == pytest.approx(0.4 * raw.meta["kick"]["landing_frame"] / (ball.frames - 1),
+                                                   abs=1e-4)
+    assert row["foot_contact_offset_frames"] is None  # the phantom contact is still phantom
+    page = (rep.out_dir / "report.html").read_text()
+    assert 'id="props"' in page and "landing point cm" in page
+
+
 def test_differences_of_zero_and_missing():
     d = differences({"floating_mm": 0.0, "foot_skate_m_s": None}, {"floating_mm": 2.0, "foot_skate_m_s": 0.1})
     assert d["floating_mm"] == {"raw": 0.0, "refined": 2.0, "change": 2.0, "change_pct": None}

@@ -50,9 +50,10 @@ def _change_class(pct: str) -> str:
 
 
 def report_html(title: str, info: list[tuple[str, str]], rows: list[tuple[str, str, str, str, str]],
-                images: list[tuple[str, Path]]) -> str:
-    """The page: title, info (label, text), the before/after table (metric, unit, raw, refined, change %), and the
-    images (caption, file) embedded in order."""
+                images: list[tuple[str, Path]],
+                tables: list[tuple[str, str, list[str], list[list[str]]]] = ()) -> str:
+    """The page: title, info (label, text), the before/after table (metric, unit, raw, refined, change %), further
+    tables (heading, element id, column names, rows of text), and the images (caption, file) embedded in order."""
     e = html.escape
     out = ["<!DOCTYPE html>", '<html lang="en">', "<head>", '<meta charset="utf-8">',
            f"<title>{e(title)}</title>", f"<style>{_CSS}</style>", f"<script>{_SCRIPT}</script>", "</head>",
@@ -69,6 +70,11 @@ def report_html(title: str, info: list[tuple[str, str]], rows: list[tuple[str, s
         out.append(f"<tr><td>{e(metric)}</td><td>{e(unit)}</td><td>{e(a)}</td><td>{e(b)}</td>"
                    f'<td class="{cls}">{e(pct)}</td></tr>')
     out += ["</tbody>", "</table>"]
+    for heading, table_id, columns, body in tables:
+        out += [f"<h2>{e(heading)}</h2>", f'<table id="{e(table_id)}">',
+                "<thead><tr>" + "".join(f"<th>{e(c)}</th>" for c in columns) + "</tr></thead>", "<tbody>"]
+        out += ["<tr>" + "".join(f"<td>{e(c)}</td>" for c in row) + "</tr>" for row in body]
+        out += ["</tbody>", "</table>"]
     for caption, path in images:
         out += ["<figure>", f'<img src="{data_uri(path)}" alt="{e(caption)}">',
                 f"<figcaption>{e(caption)}</figcaption>", "</figure>"]

@@ -77,6 +77,18 @@ def table_rows(diffs: dict) -> list[tuple[str, str, str, str, str]]:
     return rows
 
 
+def props_table(rows: list[dict]) -> tuple[str, str, list[str], list[list[str]]]:
+    """The report's props section: the refined prop against the raw one (`analysis.props.compare_props`)."""
+    cm = lambda v: "n/a" if v is None else f"{v * 100:.1f}"  # noqa: E731
+    body = [[r["name"], cm(r["mean_m"]), cm(r["max_m"]), cm(r["landing_error_m"]),
+             "n/a" if r["reference_launch_frame"] is None else str(r["reference_launch_frame"]),
+             "none" if r["foot_contact_offset_frames"] is None else f"{r['foot_contact_offset_frames']:+d}"]
+            for r in rows]
+    return ("Props: refined against raw", "props",
+            ["prop", "trajectory mean cm", "trajectory max cm", "landing point cm", "raw launch frame",
+             "foot contact, frames from launch"], body)
+
+
 def check_report_dir(out_dir: str | os.PathLike, force: bool = False) -> Path:
     """The report folder (created later if missing); InputError for a file in the way or outputs that exist."""
     d = Path(out_dir)
@@ -126,9 +138,14 @@ def write_report(raw: Clip, refined: Clip, out_dir: str | os.PathLike, force: bo
     j_raw, j_ref = rep_raw.to_json(), rep_ref.to_json()
     diffs = differences(j_raw["summary"], j_ref["summary"])
     names = ["report.json", "report.html", *files]
+    props = []
+    if raw.props:
+        from ..analysis.props import compare_props
+
+        props = compare_props(rep_ref.props, rep_raw.props, refined.props, raw.props)
     payload = {"raw_clip": raw.name, "refined_clip": refined.name, "raw_source": raw.source,
                "refined_source": refined.source, "raw": j_raw, "refined": j_ref, "differences": diffs,
-               "files": names}
+               "props": props, "files": names}
     write_text_atomic(d / "report.json", json.dumps(payload, indent=1) + "\n")
     files["report.json"] = d / "report.json"
 
@@ -145,7 +162,8 @@ def write_report(raw: Clip, refined: Clip, out_dir: str | os.PathLike, force: bo
             ("refined", f"{refined.name} ({refined.source or 'in memory'})"),
             ("frames", f"{raw.frames} at {raw.fps:g} fps ({raw.frames / raw.fps:.2f} s)"),
             ("characters", ", ".join(m.name for m in raw.characters))]
-    html = report_html(f"warpclean report: {raw.name} vs {refined.name}", info, table_rows(diffs), images)
+    html = report_html(f"warpclean report: {raw.name} vs {refined.name}", info, table_rows(diffs), images,
+                       tables=[props_table(props)] if props else [])
     write_text_atomic(d / "report.html", html)
     files["report.html"] = d / "report.html"
     return Report(d, files, rep_raw, rep_ref, diffs)
