@@ -49,14 +49,14 @@ case "$1" in
   demo-ab)
     minutes=${2:-4}; mkdir -p /tmp/runs
     python -m warpclean demo -o /tmp/demo.usda --force
-    for name in deepmimic_std1 beyondmimic; do
+    for name in defaults beyondmimic; do
       mkdir -p /tmp/runs/demo_$name
       python scripts/train.py --usd /tmp/demo.usda -o /tmp/runs/demo_$name/refined.usda --force \
         --run-dir /tmp/runs/demo_$name --max-minutes "$minutes" --config benchmarks/configs/ppo_$name.toml \
         > /tmp/runs/demo_$name.log 2>&1 &
     done
     wait || true
-    for name in deepmimic_std1 beyondmimic; do collect_demo "$name"; done
+    for name in defaults beyondmimic; do collect_demo "$name"; done
     ;;
   cleanup)
     minutes=$2
