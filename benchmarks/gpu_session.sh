@@ -21,7 +21,8 @@ collect_demo() {  # what comes back of /tmp/runs/demo_$1
   cp "$run"/logs/train_log.txt "$dst"/ 2>/dev/null || true
   echo "narrowphase overflow lines: $(grep -c overflow /tmp/runs/demo_$1.log || true)" > "$dst/log.txt"
   tr '\r' '\n' < /tmp/runs/demo_$1.log | grep -v overflow | tail -60 >> "$dst/log.txt"
-  python -c "import torch,sys; d=torch.load(sys.argv[1],weights_only=False); torch.save({k:d[k] for k in ('actor_state_dict','critic_state_dict')}|{'iter':d['iter']}, sys.argv[2])" "$run"/checkpoints/latest.pt "$dst/policy.pt" || true
+  # the shipped actor is the best evaluated one (what the run's playback used), the critic the last
+  python -c "import torch,sys,os; d=torch.load(sys.argv[1],weights_only=False); b=sys.argv[3]; a=torch.load(b) if os.path.exists(b) else d['actor_state_dict']; torch.save({'actor_state_dict':a,'critic_state_dict':d['critic_state_dict'],'iter':d['iter']}, sys.argv[2])" "$run"/checkpoints/latest.pt "$dst/policy.pt" "$run"/best_actor.pt || true
   tail -25 "$dst/log.txt"
 }
 case "$1" in

@@ -119,6 +119,25 @@ def test_periodic_evaluation_records_full_play(tmp_path):
     assert result.refined.frames == clip.frames
 
 
+def test_playback_uses_the_best_evaluated_policy(first_run, demo, tmp_path):
+    """Fine-tuning from a policy: the starting policy is evaluated too, and the refined clip is the playback of the
+    best evaluation (deterministic: its error is the evaluation's), not necessarily of the last iteration."""
+    _, first_dir = first_run
+    cfg = small_config(iterations=2)
+    cfg.eval_every_s = 0.0
+    cfg.init_policy = str(first_dir / "checkpoints" / "latest.pt")
+    result = clean(demo, cfg, tmp_path / "tune", quiet=True)
+    progress = json.loads((tmp_path / "tune" / "progress.json").read_text())
+    evals, best = progress["evaluations"], progress["best_evaluation"]
+    assert [e["iteration"] for e in evals] == [0, 1, 2]
+    def score(e):
+        return (demo.frames if e["lost_at_step"] is None else e["lost_at_step"], -e["mean_relaxed_d"],
+                e["train_seconds"])
+    assert best == max(evals, key=score)
+    assert result.max_relaxed_error_m == pytest.approx(best["max_relaxed_d"], abs=1e-4)
+    assert (tmp_path / "tune" / "best_actor.pt").is_file()
+
+
 def test_profile_writes_phase_table(tmp_path):
     from warpclean.demo import DemoConfig
 

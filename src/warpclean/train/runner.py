@@ -5,6 +5,7 @@ Run directory layout:
   progress.json      iterations and training seconds so far (what a resumed run continues from)
   checkpoints/       model_<it>.pt and latest.pt (rsl-rl's save format), written atomically
   logs/              TensorBoard events and rsl-rl's console log (train_log.txt)
+  best_actor.pt      the actor(s) of the best deterministic evaluation so far (what the final playback uses)
   rollout.npz        the deterministic playback: body transforms per control step, relaxed errors
 """
 
@@ -120,6 +121,18 @@ def _save_checkpoint(runner, run_dir: Path, progress: dict) -> None:
     write_text_atomic(run_dir / "progress.json", json.dumps(progress, indent=1))
 
 
+def _actor_module(runner) -> torch.nn.Module:
+    """The module holding the policy's weights (and observation normaliser): rsl-rl's actor or MAPPO's actors."""
+    return runner.alg.actors if hasattr(runner.alg, "actors") else runner.alg.actor
+
+
+def evaluation_score(evaluation: dict, steps: int) -> tuple:
+    """Order of deterministic evaluations: more of the clip played before losing tracking, then a smaller mean
+    relaxed joint error; the later one wins a tie (it has trained longer)."""
+    played = steps if evaluation["lost_at_step"] is None else evaluation["lost_at_step"]
+    return (played, -evaluation["mean_relaxed_d"], evaluation["train_seconds"])
+
+
 def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, quiet: bool = False):
     """Train on `env` until the budget is spent; returns (runner, progress dict)."""
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -166,12 +179,21 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
         if hasattr(runner.alg, "train_mode"):
             runner.alg.train_mode()
         lost = first_lost_frame(roll, threshold, 1.0, 1.0)  # in control steps
-        progress.setdefault("evaluations", []).append(
-            {"train_seconds": round(progress["train_seconds"], 2), "iteration": progress["iterations"],
-             "lost_at_step": lost, "max_relaxed_d": round(float(roll["max_relaxed_d"].max()), 4)})
+        ev = {"train_seconds": round(progress["train_seconds"], 2), "iteration": progress["iterations"],
+              "lost_at_step": lost, "max_relaxed_d": round(float(roll["max_relaxed_d"].max()), 4),
+              "mean_relaxed_d": round(float(roll["max_relaxed_d"].mean()), 5)}
+        progress.setdefault("evaluations", []).append(ev)
         if lost is None and progress.get("first_full_play_s") is None:
             progress["first_full_play_s"] = round(progress["train_seconds"], 2)
             progress["first_full_play_iteration"] = progress["iterations"]
+        best = progress.get("best_evaluation")
+        steps = env.reference.frames
+        if best is None or evaluation_score(ev, steps) >= evaluation_score(best, steps):
+            # the playback of a policy is deterministic: keeping the best one keeps its result (a fine-tune on few
+            # worlds can wander off a good shipped policy before it improves on it)
+            with atomic_path(run_dir / "best_actor.pt") as tmp:
+                torch.save(_actor_module(runner).state_dict(), tmp)
+            progress["best_evaluation"] = ev
         env.reset(torch.ones(env.num_envs, dtype=torch.bool, device=env.device), random_start=True)
 
     def on_iteration(it, collect_time, learn_time):
@@ -192,6 +214,8 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
             _save_checkpoint(runner, run_dir, progress)
             last_ck = time.monotonic()
 
+    if cfg.init_policy and ck is None and cfg.eval_every_s is not None:
+        evaluate()  # the starting policy is a candidate too
     try:
         with contextlib.redirect_stdout(log_file):
             runner.learn_budget(cfg.max_iterations, budget_s, on_iteration)
@@ -202,7 +226,12 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
     finally:
         log_file.flush()
     bar.close()
-    _save_checkpoint(runner, run_dir, progress)
+    if cfg.eval_every_s is not None and progress.get("evaluations", [{}])[-1].get("iteration") != progress["iterations"]:
+        evaluate()  # the final policy competes with the evaluated ones
+    _save_checkpoint(runner, run_dir, progress)  # the policy as trained: what a resumed run continues from
+    if cfg.eval_every_s is not None:
+        # play back the best evaluated policy (the latest unless an earlier one played more of the clip)
+        _actor_module(runner).load_state_dict(torch.load(run_dir / "best_actor.pt", map_location=env.device))
     log_file.close()
     return runner, progress
 
