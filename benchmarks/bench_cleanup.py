@@ -49,7 +49,8 @@ from warpclean import quat  # noqa: E402
 from warpclean.clip import CharacterMotion, Clip  # noqa: E402
 from warpclean.corrupt import CorruptConfig, corrupt_clip, smoothstep  # noqa: E402
 
-DEEPMIMIC = ROOT.parent / "shared" / "data" / "motions" / "deepmimic"
+# ../shared beside the checkout; WARPCLEAN_DEEPMIMIC_DIR where it is elsewhere (the GPU machine gets a carried copy)
+DEEPMIMIC = Path(os.environ.get("WARPCLEAN_DEEPMIMIC_DIR", ROOT.parent / "shared" / "data" / "motions" / "deepmimic"))
 ALL = dict(arm_penetration_m=0.05, slide_m_s=0.3, smooth_root_s=0.5, float_m=0.05)
 SUMMARY = ("self_penetration_max_m", "ground_penetration_mm", "floating_mm", "foot_skate_m_s", "foot_skate_ratio",
            "jitter_m_s2")

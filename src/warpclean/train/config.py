@@ -17,7 +17,8 @@ class PPOCfg:
     """Rollout length per iteration: short rollouts over many worlds (GPU trackers use 16–32)."""
     num_learning_epochs: int = 5
     num_mini_batches: int = 4
-    learning_rate: float = 3e-4
+    learning_rate: float = 1e-3
+    """Start of the adaptive schedule (rsl-rl's and BeyondMimic's)."""
     schedule: str = "adaptive"
     """rsl-rl's KL-adaptive learning rate (targets desired_kl): robust across clips without per-clip tuning."""
     desired_kl: float = 0.01
@@ -25,16 +26,20 @@ class PPOCfg:
     """DeepMimic's discount: tracking rewards are dense, a short horizon (about 0.6 s at 30 Hz) is enough."""
     lam: float = 0.95
     clip_param: float = 0.2
-    entropy_coef: float = 0.0
-    """No entropy bonus: the action noise is a learnt std that starts small (init_std)."""
+    entropy_coef: float = 0.005
+    """A small entropy bonus keeps the learnt std from collapsing early (the value of a published rsl-rl motion
+    tracker, BeyondMimic)."""
     value_loss_coef: float = 1.0
     max_grad_norm: float = 1.0
-    init_std: float = 0.5
-    """Initial action std (in units of residual_scale = 0.25 rad): about 7 deg of residual noise, learnt from there
-    (MimicKit fixes 0.05 rad of target noise)."""
-    hidden_dims: tuple[int, ...] = (1024, 512)
-    """DeepMimic's policy and value MLP sizes."""
-    activation: str = "relu"
+    init_std: float = 1.0
+    """Initial action std, in units of residual_scale (0.25 rad): about 14 deg of residual noise, learnt from there.
+    Measured (CPU, demo clip): at std 0.5 one PPO update moves the policy by a KL of about 0.03 even at rsl-rl's lr
+    floor (1e-5), so the adaptive schedule pins the lr there; the KL goes with 1/std^2, and at 1.0 the schedule
+    works in its range. rsl-rl's and BeyondMimic's default is 1.0 too."""
+    hidden_dims: tuple[int, ...] = (512, 256, 128)
+    """Policy and value MLPs (BeyondMimic's). DeepMimic's 1024-512 ReLU learnt slower on the CPU comparison
+    (benchmarks/RESULTS.md) and its update takes a third of an H100 iteration."""
+    activation: str = "elu"
 
 
 @dataclass
