@@ -1,7 +1,7 @@
 """Per-foot lowest point and horizontal speed over many frames.
 
 Z up, metres, quaternions x y z w. A foot is one body with its shapes [foot_shape_start[f], foot_shape_end[f]) in
-the shape table of `penetration.py`. Horizontal speed is that of the foot body's origin, by central differences
+the shape table (`shapes.ShapeArrays`). Horizontal speed is that of the foot body's origin, by central differences
 (one-sided at the clip's ends), in m/s.
 """
 
@@ -9,6 +9,7 @@ import warp as wp
 
 from .ground import shapes_lowest_z
 from .penetration import pose_index
+from .shapes import ShapeArrays
 
 
 @wp.kernel(enable_backward=False)
@@ -21,13 +22,7 @@ def foot_metrics(
     foot_body: wp.array[wp.int32],
     foot_shape_start: wp.array[wp.int32],
     foot_shape_end: wp.array[wp.int32],
-    shape_char: wp.array[wp.int32],
-    shape_body: wp.array[wp.int32],
-    shape_kind: wp.array[wp.int32],
-    shape_p0_b: wp.array[wp.vec3],
-    shape_p1_b: wp.array[wp.vec3],
-    shape_radius: wp.array[float],
-    shape_half_extents: wp.array[wp.vec3],
+    shapes: ShapeArrays,
     frames: int,
     fps: float,
     # outputs
@@ -38,8 +33,7 @@ def foot_metrics(
     t, f = wp.tid()
     c = foot_char[f]
     foot_lowest_z[t, f] = shapes_lowest_z(t, foot_shape_start[f], foot_shape_end[f], body_pos_w, body_rot_w,
-                                          char_base, char_bodies, shape_char, shape_body, shape_kind, shape_p0_b,
-                                          shape_p1_b, shape_radius, shape_half_extents)
+                                          char_base, char_bodies, shapes)
     t0 = wp.max(t - 1, 0)
     t1 = wp.min(t + 1, frames - 1)
     speed = float(0.0)

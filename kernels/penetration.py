@@ -12,12 +12,15 @@ does not fit either: for parallel axes it only tests capsule 1's two end points,
 beside the middle of a long one comes out at 0.906 m instead of 0.1 m (measured, Newton 1.8).
 
 Layout: body poses of every character are flattened into one array; pose index of (character c, frame t, body b) is
-`char_base[c] + t * char_bodies[c] + b`. Shapes are given per index s by (character, body, local segment, radius).
+`char_base[c] + t * char_bodies[c] + b`. Shapes are given per index s by (character, body, local segment, radius)
+in the shape table `shapes.ShapeArrays`.
 Pairs are grouped (self pairs of character 0, of character 1, ..., then the inter-character pairs); group g owns
 pairs [group_start[g], group_start[g + 1]).
 """
 
 import warp as wp
+
+from .shapes import ShapeArrays
 
 SEGMENT_EPS = 1.0e-12  # squared length (m^2) below which a segment is a point (spheres have exactly zero)
 PARALLEL_SIN2 = 1.0e-12  # sin^2 of the angle below which two segments are treated as parallel (error <= L * 1e-6)
@@ -72,21 +75,18 @@ def shape_segments_w(
     body_rot_w: wp.array[wp.quat],
     char_base: wp.array[wp.int32],
     char_bodies: wp.array[wp.int32],
-    shape_char: wp.array[wp.int32],
-    shape_body: wp.array[wp.int32],
-    shape_p0_b: wp.array[wp.vec3],
-    shape_p1_b: wp.array[wp.vec3],
+    shapes: ShapeArrays,
     # outputs
     seg0_w: wp.array2d[wp.vec3],
     seg1_w: wp.array2d[wp.vec3],
 ):
     """One thread per (frame, shape): the shape's segment end points in world, [T, S]."""
     t, s = wp.tid()
-    i = pose_index(char_base, char_bodies, shape_char[s], t, shape_body[s])
+    i = pose_index(char_base, char_bodies, shapes.character[s], t, shapes.body[s])
     p = body_pos_w[i]
     q = body_rot_w[i]
-    seg0_w[t, s] = p + wp.quat_rotate(q, shape_p0_b[s])
-    seg1_w[t, s] = p + wp.quat_rotate(q, shape_p1_b[s])
+    seg0_w[t, s] = p + wp.quat_rotate(q, shapes.p0_b[s])
+    seg1_w[t, s] = p + wp.quat_rotate(q, shapes.p1_b[s])
 
 
 @wp.kernel(enable_backward=False)

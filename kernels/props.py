@@ -6,15 +6,15 @@ centre to the shape's segment, minus both radii. Boxes exactly (not their capsul
 matters for a kick): the centre taken into the box's frame, its distance to the box (or minus the distance to the
 nearest face when inside), minus the prop's radius.
 
-Pose indexing and the shape table are those of `penetration.py` / `ground.py` (p0-p1 the capsule-fit segment in the
-body frame, a box centred at the segment's midpoint and axis-aligned in its body's frame, half_extents zero except
-for boxes).
+Pose indexing is that of `penetration.py`, the shape table `shapes.ShapeArrays` (p0-p1 the capsule-fit segment in
+the body frame, a box centred at the segment's midpoint and axis-aligned in its body's frame, half_extents zero
+except for boxes).
 """
 
 import warp as wp
 
-from .ground import SHAPE_BOX
 from .penetration import pose_index, segment_distance
+from .shapes import SHAPE_BOX, ShapeArrays
 
 
 @wp.func
@@ -45,13 +45,7 @@ def prop_shape_distances(
     body_rot_w: wp.array[wp.quat],
     char_base: wp.array[wp.int32],
     char_bodies: wp.array[wp.int32],
-    shape_char: wp.array[wp.int32],
-    shape_body: wp.array[wp.int32],
-    shape_kind: wp.array[wp.int32],
-    shape_p0_b: wp.array[wp.vec3],
-    shape_p1_b: wp.array[wp.vec3],
-    shape_radius: wp.array[float],
-    shape_half_extents: wp.array[wp.vec3],
+    shapes: ShapeArrays,
     prop_pos_w: wp.array[wp.vec3],
     prop_radius: float,
     # outputs
@@ -59,6 +53,6 @@ def prop_shape_distances(
 ):
     """One thread per (frame, shape): the gap between the prop at that frame and the shape, [T, S], m."""
     t, s = wp.tid()
-    i = pose_index(char_base, char_bodies, shape_char[s], t, shape_body[s])
-    distance[t, s] = sphere_shape_distance(prop_pos_w[t], prop_radius, body_pos_w[i], body_rot_w[i], shape_kind[s],
-                                           shape_p0_b[s], shape_p1_b[s], shape_radius[s], shape_half_extents[s])
+    i = pose_index(char_base, char_bodies, shapes.character[s], t, shapes.body[s])
+    distance[t, s] = sphere_shape_distance(prop_pos_w[t], prop_radius, body_pos_w[i], body_rot_w[i], shapes.kind[s],
+                                           shapes.p0_b[s], shapes.p1_b[s], shapes.radius[s], shapes.half_extents[s])

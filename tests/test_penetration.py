@@ -7,6 +7,7 @@ import warp as wp
 from warpclean import HUMANOID, quat
 from warpclean.analysis.artifacts import AnalysisConfig, build_pairs, build_shape_table, penetration_per_frame
 from warpclean.kernels import penetration as pen_k
+from warpclean.kernels.shapes import shape_arrays
 
 TOL = 2e-5  # m: float32 kernels vs float64 reference on coordinates of order 1 m
 
@@ -149,11 +150,10 @@ def test_shape_segments_match_reference(device):
     shapes = build_shape_table([("a", HUMANOID)])
     p, q, base, bodies = upload_one_character(pos, rot, device)
     s = shapes.char.size
-    i32 = lambda x: wp.array(x, dtype=wp.int32, device=device)  # noqa: E731
-    v3 = lambda x: wp.array(x.astype(np.float32), dtype=wp.vec3, device=device)  # noqa: E731
+    table = shape_arrays(shapes.char, shapes.body, shapes.kind, shapes.p0_b, shapes.p1_b, shapes.radius,
+                         shapes.half_extents, shapes.char_shape_start, device)
     seg0, seg1 = wp.empty((t, s), dtype=wp.vec3, device=device), wp.empty((t, s), dtype=wp.vec3, device=device)
-    wp.launch(pen_k.shape_segments_w, dim=(t, s),
-              inputs=[p, q, base, bodies, i32(shapes.char), i32(shapes.body), v3(shapes.p0_b), v3(shapes.p1_b)],
+    wp.launch(pen_k.shape_segments_w, dim=(t, s), inputs=[p, q, base, bodies, table],
               outputs=[seg0, seg1], device=device)
     ref0, ref1 = shapes_world_ref(shapes, pos, rot)
     np.testing.assert_allclose(seg0.numpy(), ref0, atol=TOL)

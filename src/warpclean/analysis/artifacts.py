@@ -23,6 +23,7 @@ from ..kernels import feet as feet_k
 from ..kernels import ground as ground_k
 from ..kernels import jitter as jitter_k
 from ..kernels import penetration as pen_k
+from ..kernels import shapes as shapes_k
 from ..kinematics import body_transforms_wp
 from .report import ArtifactReport, ArtifactSummary
 
@@ -59,7 +60,7 @@ class ShapeTable:
 
     char: np.ndarray  # [S] int32
     body: np.ndarray  # [S] int32
-    kind: np.ndarray  # [S] int32, ground_k.SHAPE_SEGMENT or SHAPE_BOX
+    kind: np.ndarray  # [S] int32, shapes_k.SHAPE_SEGMENT or SHAPE_BOX
     p0_b: np.ndarray  # [S, 3] m
     p1_b: np.ndarray  # [S, 3] m
     radius: np.ndarray  # [S] m
@@ -96,7 +97,7 @@ def build_shape_table(characters: list[tuple[str, Character]]) -> ShapeTable:
             is_box = shape.kind == "box"
             char.append(c)
             body.append(b)
-            kind.append(ground_k.SHAPE_BOX if is_box else ground_k.SHAPE_SEGMENT)
+            kind.append(shapes_k.SHAPE_BOX if is_box else shapes_k.SHAPE_SEGMENT)
             p0.append(a0)
             p1.append(a1)
             radius.append(r)
@@ -154,30 +155,28 @@ def build_pairs(characters: list[tuple[str, Character]], config: AnalysisConfig 
 
 
 class DeviceShapes:
-    """The shape table and pose layout uploaded once."""
+    """The shape table and pose layout uploaded once; `struct` is the table as the kernels take it."""
 
     def __init__(self, shapes: ShapeTable, char_bodies: np.ndarray, frames: int, device):
         i32 = lambda x: wp.array(np.asarray(x, np.int32), dtype=wp.int32, device=device)  # noqa: E731
-        v3 = lambda x: wp.array(np.asarray(x, np.float32).reshape(-1, 3), dtype=wp.vec3, device=device)  # noqa: E731
         self.char_bodies_np = np.asarray(char_bodies, np.int32)
         self.char_base_np = np.concatenate([[0], np.cumsum(self.char_bodies_np * frames)[:-1]]).astype(np.int32)
         self.char_base, self.char_bodies = i32(self.char_base_np), i32(self.char_bodies_np)
-        self.char_shape_start = i32(shapes.char_shape_start)
-        self.char, self.body, self.kind = i32(shapes.char), i32(shapes.body), i32(shapes.kind)
-        self.p0, self.p1, self.half = v3(shapes.p0_b), v3(shapes.p1_b), v3(shapes.half_extents)
-        self.radius = wp.array(shapes.radius.astype(np.float32), dtype=float, device=device)
+        self.struct = shapes_k.shape_arrays(shapes.char, shapes.body, shapes.kind, shapes.p0_b, shapes.p1_b,
+                                            shapes.radius, shapes.half_extents, shapes.char_shape_start, device)
         self.count = int(shapes.char.size)
 
-    def table(self) -> list:
-        """The per-shape arrays in the order the ground and feet kernels take them."""
-        return [self.char, self.body, self.kind, self.p0, self.p1, self.radius, self.half]
+    @property
+    def radius(self) -> wp.array:
+        """Radius [S] (m) of every shape's capsule fit, for the pair kernels that take it alone."""
+        return self.struct.radius
 
 
 def shape_segments(dev: DeviceShapes, pos: wp.array, rot: wp.array, frames: int, device):
     seg0 = wp.empty((frames, dev.count), dtype=wp.vec3, device=device)
     seg1 = wp.empty((frames, dev.count), dtype=wp.vec3, device=device)
     wp.launch(pen_k.shape_segments_w, dim=(frames, dev.count),
-              inputs=[pos, rot, dev.char_base, dev.char_bodies, dev.char, dev.body, dev.p0, dev.p1],
+              inputs=[pos, rot, dev.char_base, dev.char_bodies, dev.struct],
               outputs=[seg0, seg1], device=device)
     return seg0, seg1
 
@@ -282,7 +281,7 @@ def analyze(clip: Clip, device: str | None = None, config: AnalysisConfig = Anal
     # ground
     lowest = wp.empty((t, n_chars), dtype=float, device=device)
     wp.launch(ground_k.lowest_points, dim=(t, n_chars),
-              inputs=[pos, rot, dev.char_base, dev.char_bodies, dev.char_shape_start, *dev.table()],
+              inputs=[pos, rot, dev.char_base, dev.char_bodies, dev.struct],
               outputs=[lowest], device=device)
 
     # feet
@@ -305,7 +304,7 @@ def analyze(clip: Clip, device: str | None = None, config: AnalysisConfig = Anal
         speed_w = wp.empty((t, n_feet), dtype=float, device=device)
         wp.launch(feet_k.foot_metrics, dim=(t, n_feet),
                   inputs=[pos, rot, dev.char_base, dev.char_bodies, i32(foot_char), i32(foot_body), i32(f_start),
-                          i32(f_end), *dev.table(), t, fps],
+                          i32(f_end), dev.struct, t, fps],
                   outputs=[low_w, speed_w], device=device)
         foot_low, foot_speed = low_w.numpy().astype(np.float64), speed_w.numpy().astype(np.float64)
 
