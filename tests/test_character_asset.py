@@ -187,6 +187,16 @@ def test_add_character_refuses_a_foreign_asset(tmp_path):
     assert str(bad) in str(err.value)
 
 
+@pytest.mark.parametrize("case", ["missing", "malformed"])
+def test_add_character_refuses_an_unloadable_asset(tmp_path, case):
+    bad = tmp_path / "broken.usda"
+    if case == "malformed":
+        bad.write_text("#usda 1.0\n(\n  this is not usd\n")
+    with pytest.raises(InputError, match="not found" if case == "missing" else "Newton cannot load") as err:
+        add_character(newton.ModelBuilder(), bad)
+    assert str(bad) in str(err.value) and "\n" not in str(err.value)
+
+
 # --- FK: Newton's D6 (X, Y, Z) composes as quat.from_euler(a, "xyz") ----------------------------------------
 
 def test_fk_matches_our_kinematics(usd_model):

@@ -80,3 +80,28 @@ def test_reset_clears_the_tracking_error(env):
     env.reset(torch.tensor([True, False, True]), random_start=False, frame=0)
     assert float(env.max_relaxed_d[0].max()) == 0.0 and float(env.max_relaxed_d[2].max()) == 0.0
     assert float(env.max_relaxed_d[1].max()) == 2.0
+
+
+def test_scene_loads_the_asset_the_clip_references(tmp_path):
+    """A clip saved against a copy of the humanoid whose head is 3 kg heavier: the env simulates that copy."""
+    import shutil
+
+    from pxr import Usd, UsdPhysics
+
+    from warpclean.character import HUMANOID
+    from warpclean.io.usd_clip import load_clip, save_clip
+    from warpclean.paths import humanoid_asset
+    from warpclean.usd_character import body_path
+
+    heavy = tmp_path / "heavy_head.usda"
+    shutil.copyfile(humanoid_asset(), heavy)
+    stage = Usd.Stage.Open(str(heavy))
+    mass = UsdPhysics.MassAPI.Apply(stage.GetPrimAtPath(body_path("head"))).CreateMassAttr()
+    mass.Set(8.0)
+    stage.GetRootLayer().Save()
+    clip = load_clip(save_clip(make_demo_clip(), tmp_path / "demo.usda", asset=heavy))
+    assert clip.asset is not None
+    cfg = TrackingEnvCfg(num_envs=1)
+    env = TrackingEnv(build_reference(clip, cfg.sim.control_hz, "cpu"), cfg, device="cpu", seed=0)
+    head = env.scene.indices[0].body[HUMANOID.body_index("head")]
+    assert float(env.scene.model.body_mass.numpy()[head]) == pytest.approx(8.0, rel=1e-5)

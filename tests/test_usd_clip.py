@@ -223,7 +223,12 @@ def test_clip_moved_with_its_asset_still_loads(tmp_path, asset):
     local_asset = author_skeleton_asset(tmp_path / "a" / "assets" / "humanoid.usda")
     save_clip(two_character_clip(), tmp_path / "a" / "clips" / "pair.usda", asset=local_asset)
     (tmp_path / "a").rename(tmp_path / "b")
-    assert len(load_clip(tmp_path / "b" / "clips" / "pair.usda").characters) == 2
+    moved = load_clip(tmp_path / "b" / "clips" / "pair.usda")
+    assert len(moved.characters) == 2
+    # the clip knows the asset it references (what the simulation loads), and a re-save keeps referencing it
+    assert Path(moved.asset) == (tmp_path / "b" / "assets" / "humanoid.usda").resolve()
+    again = save_clip(moved.copy(), tmp_path / "b" / "clips" / "again.usda")
+    assert Path(load_clip(again).asset) == Path(moved.asset)
 
 
 def test_clip_from_another_tool(tmp_path):
@@ -258,6 +263,7 @@ def test_clip_from_another_tool(tmp_path):
 
     clip = load_clip(out)
     assert clip.fps == 50.0 and clip.frames == 6 and [c.name for c in clip.characters] == ["Dancer"]
+    assert clip.asset is None  # the skeleton is defined in the clip itself: warpclean's humanoid is simulated
     rz = quat.from_axis_angle([0.0, 0.0, 1.0], np.pi / 2)
     expected = CharacterMotion("Dancer", quat.rotate(rz, motion.root_pos_w) + (1.0, 2.0, 0.0),
                                quat.mul(rz, motion.root_rot_w), motion.joint_rot_b)

@@ -75,6 +75,7 @@ class Clip:
     source: str | None = None  # the file the clip was read from, for messages
     props: list[Prop] = field(default_factory=list)
     meta: dict = field(default_factory=dict)  # free-form provenance (importer, corruptions applied, ...)
+    asset: str | None = None  # the character asset the clip's characters reference; None: warpclean's humanoid
 
     @property
     def frames(self) -> int:
@@ -86,7 +87,7 @@ class Clip:
 
     def copy(self) -> "Clip":
         return Clip(self.fps, [c.copy() for c in self.characters], self.name, self.source,
-                    [p.copy() for p in self.props], dict(self.meta))
+                    [p.copy() for p in self.props], dict(self.meta), self.asset)
 
     def validate(self) -> "Clip":
         """Raise InputError (naming `source`) on zero frames, absurd fps, bad shapes or non-finite values."""

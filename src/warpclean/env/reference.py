@@ -40,6 +40,7 @@ class Reference:
     start_frames: torch.Tensor  # frames where reference state initialisation may start an episode
     frame_weight: torch.Tensor | None = None  # [M*F] reward multiplier per reference frame (keyed frames), None: 1
     props: list = None  # the control-rate clip's props (radius, mass, material), for the scene
+    asset: str | None = None  # the character asset the clip references (None: warpclean's humanoid)
     num_props: int = 0
     prop_pos: wp.array = None  # [P*F] recorded prop centre, world
     prop_rot: wp.array = None
@@ -98,7 +99,7 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     else:
         pos = rot = vel = ang = None
     return Reference(
-        frames=f, fps=control_hz, num_characters=len(ctrl.characters), host=host, rho_host=rho,
+        frames=f, fps=control_hz, num_characters=len(ctrl.characters), host=host, rho_host=rho, asset=clip.asset,
         root_pos=arr(host.root_pos_w, wp.vec3), root_rot=arr(host.root_rot_w, wp.quat),
         root_lin_vel=arr(host.root_lin_vel_w, wp.vec3), root_ang_vel=arr(host.root_ang_vel_w, wp.vec3),
         q=wp.array(host.q.astype(np.float32), dtype=float, device=dev),

@@ -39,7 +39,8 @@ class TrackingEnv(VecEnv):
         self.num_worlds = self.num_envs = n = cfg.num_envs
         self.num_agents = a = n * m
         self.num_props = reference.num_props
-        self.scene = scene or build_scene(n, m, cfg.sim, device=str(self.wp_device), props=reference.props)
+        self.scene = scene or build_scene(n, m, cfg.sim, device=str(self.wp_device), props=reference.props,
+                                          asset_path=reference.asset)
         self.layout = JointLayout.from_character(self.scene.character).to_device(self.wp_device)
         q = self.layout.num_coords
         self.q_dim = q

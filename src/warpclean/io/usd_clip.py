@@ -78,7 +78,8 @@ def save_clip(clip: Clip, path: str | os.PathLike, force: bool = False,
               asset: str | os.PathLike | None = None) -> Path:
     """Write `clip` as a USD clip stage at `path` (.usda text, .usdc/.usd binary), atomically.
 
-    asset: the character asset each character references (default: warpclean's `assets/usd/humanoid.usda`).
+    asset: the character asset each character references (default: the one the clip was read with, `clip.asset`,
+    else warpclean's `assets/usd/humanoid.usda`).
     Refuses an existing `path` unless `force`. Returns the path written.
     """
     path = check_output_path(path, force)
@@ -95,7 +96,9 @@ def save_clip(clip: Clip, path: str | os.PathLike, force: bool = False,
         if not Sdf.Path.IsValidIdentifier(motion.name) or motion.name == "Props":
             raise InputError(path, f"character name {motion.name!r} is not a usable USD prim name "
                                    "(letters, digits and _, not starting with a digit; 'Props' is reserved)")
-    asset = Path(asset) if asset is not None else humanoid_asset()
+    if asset is None:
+        asset = clip.asset or humanoid_asset()
+    asset = Path(asset)
     if not asset.is_file():
         raise InputError(asset, "character asset not found")
     ref = asset_reference(asset, path.parent)
@@ -266,7 +269,8 @@ def load_clip(path: str | os.PathLike, character: Character = HUMANOID) -> Clip:
     if info.get("source") and "source" not in meta:
         meta["source"] = info["source"]
     props = [read_prop(path, prim, times, mpu) for prim in prop_prims(stage)]
-    clip = Clip(fps, motions, name=str(info.get("name", path.stem)), source=str(path), props=props, meta=meta)
+    clip = Clip(fps, motions, name=str(info.get("name", path.stem)), source=str(path), props=props, meta=meta,
+                asset=_referenced_asset(path, [skel for _, skel, _ in bound]))
     clip.validate()
     for m in motions:  # after validation (which refuses non-unit ones): tidy the float32 rounding
         m.root_rot_w[:] = quat.normalize(m.root_rot_w)
@@ -361,6 +365,17 @@ def _bound_skeletons(stage: Usd.Stage, path: Path) -> list[tuple[str, Usd.Prim, 
         names.add(name)
         found.append((name, prim, UsdSkel.Animation(src)))
     return found
+
+
+def _referenced_asset(path: Path, skeletons: list[Usd.Prim]) -> str | None:
+    """The file that defines the (first) skeleton, i.e. the character asset the clip references; None when the
+    skeleton is defined in the clip itself (then warpclean's humanoid, whose joints it matched, is simulated)."""
+    stack = skeletons[0].GetPrimStack()
+    layer = stack[-1].layer if stack else None  # the weakest opinion: where the prim is defined
+    real = layer.realPath if layer is not None else ""
+    if not real or os.path.abspath(real) == os.path.abspath(path):
+        return None
+    return real
 
 
 def _frame_times(stage: Usd.Stage, anims: list[UsdSkel.Animation], path: Path) -> np.ndarray:

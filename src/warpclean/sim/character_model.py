@@ -86,8 +86,14 @@ def add_character(builder: newton.ModelBuilder, asset_path: str | os.PathLike | 
     Raises InputError if the asset does not hold `character`'s bodies and joints as warpclean authors them.
     """
     path = os.fspath(asset_path if asset_path is not None else humanoid_asset())
+    if not os.path.isfile(path):
+        raise InputError(path, "character asset not found")
     usd_kwargs.setdefault("force_show_colliders", True)
-    result = builder.add_usd(path, xform=xform, **usd_kwargs)
+    try:
+        result = builder.add_usd(path, xform=xform, **usd_kwargs)
+    except Exception as err:  # pxr and Newton raise many types for unreadable or unphysical stages
+        raise InputError(path, f"Newton cannot load this character asset: {str(err).strip().splitlines()[0]}") \
+            from None
     body_map, joint_map, shape_map = result["path_body_map"], result["path_joint_map"], result["path_shape_map"]
 
     nb = character.body_count
