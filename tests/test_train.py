@@ -138,6 +138,23 @@ def test_playback_uses_the_best_evaluated_policy(first_run, demo, tmp_path):
     assert (tmp_path / "tune" / "best_actor.pt").is_file()
 
 
+@pytest.mark.parametrize("case", ["other_networks", "garbage"])
+def test_unfit_init_policy_is_one_clear_error(first_run, demo, tmp_path, case):
+    _, first_dir = first_run
+    cfg = small_config(iterations=1)
+    if case == "other_networks":
+        cfg.init_policy = str(first_dir / "checkpoints" / "latest.pt")
+        cfg.ppo.hidden_dims = (32, 32)
+        match = "does not fit this run's networks"
+    else:
+        bad = tmp_path / "policy.pt"
+        bad.write_bytes(b"not a policy")
+        cfg.init_policy, match = str(bad), "not a readable policy file"
+    with pytest.raises(InputError, match=match) as err:
+        clean(demo, cfg, tmp_path / "unfit", quiet=True)
+    assert "\n" not in str(err.value)
+
+
 def test_profile_writes_phase_table(tmp_path):
     from warpclean.demo import DemoConfig
 

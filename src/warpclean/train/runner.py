@@ -133,6 +133,29 @@ def evaluation_score(evaluation: dict, steps: int) -> tuple:
     return (played, -evaluation["mean_relaxed_d"], evaluation["train_seconds"])
 
 
+def _load_init_policy(runner, path: str, device) -> None:
+    """Start from a policy file: a shipped one (actor and critic with their normalisers, no optimiser state), a
+    run's checkpoint, or a MAPPO policy. A file for other networks or observations is an InputError."""
+    try:
+        loaded = torch.load(path, map_location=device, weights_only=False)
+    except Exception as err:  # a truncated or foreign file: pickle, zip and torch raise many types
+        raise InputError(path, f"not a readable policy file ({str(err).splitlines()[0] if str(err) else err!r})") \
+            from None
+    if not isinstance(loaded, dict) or not ({"actor_state_dict", "actors_state_dict"} & set(loaded)):
+        raise InputError(path, "not a warpclean policy (no actor weights)")
+    try:
+        if "actors_state_dict" in loaded:
+            runner.alg.load_state_dict(loaded, optimizer=False)
+        else:
+            runner.alg.load(loaded, {"actor": True, "critic": "critic_state_dict" in loaded, "optimizer": False,
+                                     "iteration": False}, strict=True)
+    except (RuntimeError, KeyError) as err:  # torch's size / missing-key mismatch
+        first = str(err).strip().splitlines()
+        raise InputError(path, "policy does not fit this run's networks or observations (PPO hidden_dims, "
+                               f"activation, clip's characters): {first[1].strip() if len(first) > 1 else first[0]}"
+                         ) from None
+
+
 def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, quiet: bool = False):
     """Train on `env` until the budget is spent; returns (runner, progress dict)."""
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -155,13 +178,7 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
         progress = dict((infos or {}).get("progress", progress))
         runner.current_learning_iteration = progress["iterations"]
     elif cfg.init_policy:
-        loaded = torch.load(cfg.init_policy, map_location=env.device, weights_only=False)
-        if "actors_state_dict" in loaded:  # a MAPPO policy
-            runner.alg.load_state_dict(loaded, optimizer=False)
-        else:
-            # a shipped policy carries actor and critic (and their normalisers) but no optimiser state
-            runner.alg.load(loaded, {"actor": True, "critic": "critic_state_dict" in loaded, "optimizer": False,
-                                     "iteration": False}, strict=True)
+        _load_init_policy(runner, cfg.init_policy, env.device)
     write_text_atomic(run_dir / "config.json", json.dumps(config_to_dict(cfg), indent=1))
 
     budget_s = None if cfg.max_minutes is None else max(cfg.max_minutes * 60.0 - progress["train_seconds"], 0.0)
