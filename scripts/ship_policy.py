@@ -20,15 +20,16 @@ from warpclean.paths import assets_dir  # noqa: E402
 from warpclean.train.shipped import clip_fingerprint  # noqa: E402
 
 
-def main() -> int:
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("policy")
     ap.add_argument("--clip", required=True)
     ap.add_argument("--name", required=True)
     ap.add_argument("--command", required=True, help="the command that trained it (recorded)")
     ap.add_argument("--result", help="the run's result.json, whose figures are recorded beside the policy")
-    args = ap.parse_args()
-    folder = assets_dir() / "policies"
+    ap.add_argument("--folder", type=Path, help="where to ship it (default: the checkout's assets/policies)")
+    args = ap.parse_args(argv)
+    folder = args.folder or assets_dir() / "policies"
     folder.mkdir(exist_ok=True)
     clip = load_clip(args.clip)
     shutil.copyfile(args.policy, folder / f"{args.name}.pt")
@@ -38,6 +39,9 @@ def main() -> int:
         res = json.loads(Path(args.result).read_text())
         info["training"] = {k: res.get(k) for k in ("iterations", "train_seconds", "env_steps", "lost_at_frame",
                                                     "max_relaxed_error_m")}
+        # the networks the policy was trained with: a fine-tune must build the same ones, whatever the defaults
+        ppo = res.get("config", {}).get("ppo", {})
+        info["ppo"] = {k: ppo[k] for k in ("hidden_dims", "activation") if k in ppo}
     (folder / f"{args.name}.json").write_text(json.dumps(info, indent=1) + "\n")
     print(f"shipped {folder / (args.name + '.pt')} for clip {clip.name} ({info['clip_fingerprint']})")
     return 0

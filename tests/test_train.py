@@ -166,3 +166,41 @@ def test_profile_writes_phase_table(tmp_path):
     assert set(phases) == {"policy", "pd_targets", "physics", "reward_termination", "reset_observe"}
     assert all(v >= 0 for v in phases.values()) and phases["physics"] > 0
     assert prof["step_ms"] == pytest.approx(sum(phases.values()), rel=1e-6)
+
+
+def test_shipped_policy_is_found_by_fingerprint_and_fine_tuned(first_run, demo, tmp_path, monkeypatch, capsys):
+    """ship_policy.py records the clip's fingerprint and the networks; `warpclean clean` on the very same clip (a
+    regenerated copy) starts from it with those networks, whatever the defaults; another clip does not."""
+    import importlib.util
+
+    import torch
+
+    from warpclean.cli import main
+    from warpclean.demo import DemoConfig
+    from warpclean.train import shipped
+
+    result, first_dir = first_run
+    ck = torch.load(first_dir / "checkpoints" / "latest.pt", weights_only=False)
+    policy = tmp_path / "policy.pt"
+    torch.save({k: ck[k] for k in ("actor_state_dict", "critic_state_dict")}, policy)
+    clip_path = save_clip(make_demo_clip(), tmp_path / "demo.usda")
+    spec = importlib.util.spec_from_file_location("ship_policy", "scripts/ship_policy.py")
+    ship = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ship)
+    folder = tmp_path / "assets" / "policies"
+    folder.parent.mkdir()
+    assert ship.main([str(policy), "--clip", str(clip_path), "--name", "demo_test", "--command", "pytest",
+                      "--result", str(first_dir / "result.json"), "--folder", str(folder)]) == 0
+    record = json.loads((folder / "demo_test.json").read_text())
+    assert record["ppo"] == {"hidden_dims": [64, 64], "activation": "elu"}
+    monkeypatch.setattr(shipped, "assets_dir", lambda: folder.parent)
+    info = shipped.shipped_policy_info(load_clip(clip_path))
+    assert info["path"] == str(folder / "demo_test.pt")
+    assert shipped.shipped_policy_info(make_demo_clip(DemoConfig(seconds=2.0))) is None
+    out = tmp_path / "tuned.usda"
+    assert main(["clean", "--usd", str(clip_path), "-o", str(out), "--device", "cpu", "--num-envs", "2",
+                 "--max-iterations", "1", "--run-dir", str(tmp_path / "run"), "--quiet"]) == 0
+    assert "fine-tuning the shipped policy" in capsys.readouterr().err
+    cfg = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert cfg["init_policy"] == info["path"] and cfg["ppo"]["hidden_dims"] == [64, 64]
+    assert load_clip(out).frames == demo.frames

@@ -62,7 +62,7 @@ def run(args) -> int:
     from ..train.clean import before_after_table, clean, props_table
     from ..train.config import CleanConfig, load_config
     from ..train.runner import eprint
-    from ..train.shipped import shipped_policy_for
+    from ..train.shipped import apply_shipped_networks, shipped_policy_info
 
     clip_path = Path(args.clip)
     out = Path(args.output) if args.output else clip_path.with_name(f"{clip_path.stem}_refined.usda")
@@ -113,7 +113,10 @@ def run(args) -> int:
             cfg.shared_policy = True
         cfg.init_policy = args.init_policy or cfg.init_policy
         if cfg.init_policy is None:
-            cfg.init_policy = shipped_policy_for(clip)
+            shipped = shipped_policy_info(clip)
+            if shipped is not None:
+                cfg.init_policy = shipped["path"]
+                apply_shipped_networks(cfg.ppo, shipped)
         if args.init_policy and not Path(args.init_policy).is_file():
             raise InputError(args.init_policy, "policy checkpoint not found")
     preview = on_cpu and cfg.init_policy is None

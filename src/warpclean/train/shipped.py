@@ -27,8 +27,8 @@ def clip_fingerprint(clip: Clip) -> str:
     return h.hexdigest()[:16]
 
 
-def shipped_policy_for(clip: Clip) -> str | None:
-    """Path of a shipped policy trained on this very clip, or None."""
+def shipped_policy_info(clip: Clip) -> dict | None:
+    """The record (`assets/policies/<name>.json`, with "path" added) of a policy shipped for this very clip."""
     folder = assets_dir() / "policies"
     if not folder.is_dir():
         return None
@@ -36,5 +36,17 @@ def shipped_policy_for(clip: Clip) -> str | None:
     for meta in sorted(folder.glob("*.json")):
         info = json.loads(meta.read_text())
         if info.get("clip_fingerprint") == fp and (folder / info["policy"]).is_file():
-            return str(folder / info["policy"])
+            return dict(info, path=str(folder / info["policy"]))
     return None
+
+
+def shipped_policy_for(clip: Clip) -> str | None:
+    """Path of a shipped policy trained on this very clip, or None."""
+    info = shipped_policy_info(clip)
+    return None if info is None else info["path"]
+
+
+def apply_shipped_networks(ppo, info: dict) -> None:
+    """Give a PPO config the network shape the shipped policy was trained with (hidden_dims, activation)."""
+    for key, value in info.get("ppo", {}).items():
+        setattr(ppo, key, tuple(value) if key == "hidden_dims" else value)
