@@ -333,3 +333,4 @@ def test_mass_properties_are_consistent():
         got = np.array([*axes.GetImaginary(), axes.GetReal()])
         assert abs(np.dot(got, mp.principal_axes)) == pytest.approx(1.0, abs=1e-6)
         np.testing.assert_allclose(prim.GetAttribute("physics:diagonalInertia").Get(), mp.diagonal, rtol=1e-6)
+
