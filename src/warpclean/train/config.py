@@ -33,9 +33,9 @@ class PPOCfg:
     max_grad_norm: float = 1.0
     init_std: float = 1.0
     """Initial action std, in units of residual_scale (0.25 rad): about 14 deg of residual noise, learnt from there.
-    Measured (CPU, demo clip): at std 0.5 one PPO update moves the policy by a KL of about 0.03 even at rsl-rl's lr
-    floor (1e-5), so the adaptive schedule pins the lr there; the KL goes with 1/std^2, and at 1.0 the schedule
-    works in its range. rsl-rl's and BeyondMimic's default is 1.0 too."""
+    Measured (CPU, demo clip, benchmarks/bench_ppo_kl.py): at std 0.5 one PPO update at lr 1e-5 moves the policy by
+    a KL of 0.03 (1.0: 0.003; the KL goes with 1/std^2), so the adaptive schedule peaks at 7.6e-5 within an
+    iteration instead of 1.7e-4. rsl-rl's and BeyondMimic's default is 1.0 too."""
     hidden_dims: tuple[int, ...] = (512, 256, 128)
     """Policy and value MLPs (BeyondMimic's). DeepMimic's 1024-512 ReLU learnt slower on the CPU comparison
     (benchmarks/RESULTS.md) and its update takes a third of an H100 iteration."""
