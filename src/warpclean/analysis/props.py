@@ -143,6 +143,15 @@ def prop_trajectory_error(refined: Prop, reference: Prop) -> dict:
             "max_frame": int(np.argmax(d))}
 
 
+def comparison_text(row: dict) -> str:
+    """One `compare_props` row as text: trajectory error, landing point distance, foot contact offset."""
+    land = "n/a" if row["landing_error_m"] is None else f"{row['landing_error_m'] * 100:.1f} cm"
+    off = row["foot_contact_offset_frames"]
+    contact = "none" if off is None else f"{off:+d} frames from its launch (frame {row['reference_launch_frame']})"
+    return (f"trajectory mean {row['mean_m'] * 100:.1f} cm, max {row['max_m'] * 100:.1f} cm; landing {land} away; "
+            f"foot contact {contact}")
+
+
 def compare_props(refined: list[dict], reference: list[dict], refined_props: list[Prop],
                   reference_props: list[Prop]) -> list[dict]:
     """Refined props against the reference's, matched by name: trajectory error, landing point distance

@@ -144,12 +144,10 @@ class ArtifactReport:
             launch = "no launch" if p["launch_frame"] is None else f"launch at frame {p['launch_frame']}" + (
                 "" if d is None else f", nearest foot {d * 100:.1f} cm away")
             rows.append((f"prop {p['name']}", f"{len(p['contact_frames'])} contact frames, {launch}"))
-        for r in self.props_vs_reference or []:
-            land = "n/a" if r["landing_error_m"] is None else f"{r['landing_error_m'] * 100:.1f} cm"
-            off = r["foot_contact_offset_frames"]
-            rows.append((f"prop {r['name']} vs reference",
-                         f"trajectory mean {r['mean_m'] * 100:.1f} cm, max {r['max_m'] * 100:.1f} cm; landing {land} "
-                         "away; foot contact " + ("none" if off is None else f"{off:+d} frames from its launch")))
+        if self.props_vs_reference:
+            from .props import comparison_text
+
+            rows += [(f"prop {r['name']} vs reference", comparison_text(r)) for r in self.props_vs_reference]
         width = max(len(k) for k, _ in rows)
         return "\n".join([f"artifacts of {self.clip}"] + [f"  {k.ljust(width)}  {v}" for k, v in rows])
 

@@ -88,12 +88,9 @@ def clean_one(job: ClipJob) -> dict:
         return dict(entry, status="failed", error=str(err), wall_seconds=round(time.time() - first, 2))
     cfg = copy.deepcopy(job.config)
     if cfg.init_policy is None and job.shipped_policies:
-        from ..train.shipped import apply_shipped_networks, shipped_policy_info
+        from ..train.shipped import use_shipped_policy
 
-        shipped = shipped_policy_info(clip)
-        if shipped is not None:
-            cfg.init_policy = shipped["path"]
-            apply_shipped_networks(cfg.ppo, shipped)
+        use_shipped_policy(cfg, clip)
     preview = not cfg.device.startswith("cuda") and cfg.init_policy is None
     run_dir = out / "run"
     resume = (run_dir / "checkpoints" / "latest.pt").is_file()

@@ -50,22 +50,11 @@ def run(args) -> int:
     from ..batch import BatchConfig, find_clips, run_batch, summary_table
     from ..errors import InputError
     from ..train.config import CleanConfig, load_config
-    from .clean import CPU_NUM_ENVS, CPU_STEPS_PER_ENV
+    from .clean import apply_run_arguments
 
     clips = find_clips(args.clips)
     cfg = load_config(args.config, CleanConfig())
-    if args.num_envs is not None:
-        if args.num_envs < 1:
-            raise InputError(None, "--num-envs must be at least 1")
-        cfg.env.num_envs = args.num_envs
-    elif _on_cpu(args):
-        cfg.env.num_envs, cfg.ppo.num_steps_per_env = CPU_NUM_ENVS, CPU_STEPS_PER_ENV
-    if args.max_iterations is not None:
-        cfg.max_iterations, cfg.max_minutes = args.max_iterations, None
-    if args.max_minutes is not None:
-        cfg.max_minutes = args.max_minutes
-    if args.seed is not None:
-        cfg.seed = args.seed
+    apply_run_arguments(cfg, args, _on_cpu(args))
     if args.retries < 0:
         raise InputError(None, "--retries must be 0 or more")
     config = BatchConfig(clean=cfg, gpus_per_clip=args.gpus_per_clip, cpus_per_clip=args.cpus_per_clip,

@@ -11,6 +11,29 @@ CPU_NUM_ENVS = 8
 CPU_STEPS_PER_ENV = 16
 
 
+def apply_budget(cfg, args) -> None:
+    """--max-iterations / --max-minutes over the config (an iteration limit lifts the time limit)."""
+    if args.max_iterations is not None:
+        cfg.max_iterations, cfg.max_minutes = args.max_iterations, None
+    if args.max_minutes is not None:
+        cfg.max_minutes = args.max_minutes
+
+
+def apply_run_arguments(cfg, args, on_cpu: bool) -> None:
+    """--num-envs (the CPU-sized env when absent on a CPU), the budget and --seed: what clean and batch share."""
+    from ..errors import InputError
+
+    if args.num_envs is not None:
+        if args.num_envs < 1:
+            raise InputError(None, "--num-envs must be at least 1")
+        cfg.env.num_envs = args.num_envs
+    elif on_cpu:
+        cfg.env.num_envs, cfg.ppo.num_steps_per_env = CPU_NUM_ENVS, CPU_STEPS_PER_ENV
+    apply_budget(cfg, args)
+    if args.seed is not None:
+        cfg.seed = args.seed
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--usd", dest="clip", required=True, help="input clip (.usda/.usdc, warpclean's clip format)")
     p.add_argument("-o", "--output", help="refined clip to write (default: <clip>_refined.usda beside the input)")
@@ -62,7 +85,7 @@ def run(args) -> int:
     from ..train.clean import before_after_table, clean, props_table
     from ..train.config import CleanConfig, load_config
     from ..train.runner import eprint
-    from ..train.shipped import apply_shipped_networks, shipped_policy_info
+    from ..train.shipped import use_shipped_policy
 
     clip_path = Path(args.clip)
     out = Path(args.output) if args.output else clip_path.with_name(f"{clip_path.stem}_refined.usda")
@@ -78,11 +101,7 @@ def run(args) -> int:
             raise InputError(run_dir, "not a warpclean run directory (no config.json)")
         from ..train.config import config_from_json
         cfg = config_from_json(run_dir / "config.json")
-        # a budget given with --resume is the new total (training time and iterations are summed over calls)
-        if args.max_iterations is not None:
-            cfg.max_iterations, cfg.max_minutes = args.max_iterations, None
-        if args.max_minutes is not None:
-            cfg.max_minutes = args.max_minutes
+        apply_budget(cfg, args)  # with --resume the new total: training time and iterations are summed over calls
     else:
         run_dir = Path(args.run_dir) if args.run_dir else Path("runs") / clip_path.stem
         cfg = load_config(args.config, CleanConfig())
@@ -95,28 +114,14 @@ def run(args) -> int:
         raise InputError(clip_path, f"--device {cfg.device} asked for, but no CUDA GPU is available")
     on_cpu = not cfg.device.startswith("cuda")
     if not args.resume:
-        if on_cpu and args.num_envs is None:
-            cfg.env.num_envs, cfg.ppo.num_steps_per_env = CPU_NUM_ENVS, CPU_STEPS_PER_ENV
-        if args.num_envs is not None:
-            if args.num_envs < 1:
-                raise InputError(None, "--num-envs must be at least 1")
-            cfg.env.num_envs = args.num_envs
-        if args.max_iterations is not None:
-            cfg.max_iterations, cfg.max_minutes = args.max_iterations, None
-        if args.max_minutes is not None:
-            cfg.max_minutes = args.max_minutes
-        if args.seed is not None:
-            cfg.seed = args.seed
+        apply_run_arguments(cfg, args, on_cpu)
         if args.pd_base:
             cfg.env.action.pd_base = args.pd_base
         if args.shared_policy:
             cfg.shared_policy = True
         cfg.init_policy = args.init_policy or cfg.init_policy
         if cfg.init_policy is None:
-            shipped = shipped_policy_info(clip)
-            if shipped is not None:
-                cfg.init_policy = shipped["path"]
-                apply_shipped_networks(cfg.ppo, shipped)
+            use_shipped_policy(cfg, clip)
         if args.init_policy and not Path(args.init_policy).is_file():
             raise InputError(args.init_policy, "policy checkpoint not found")
     preview = on_cpu and cfg.init_policy is None

@@ -121,12 +121,6 @@ def before_after_table(before, after) -> str:
 
 def props_table(rows: list[dict]) -> str:
     """One line per prop of `compare_props`: the refined prop against the input's."""
-    lines = []
-    for r in rows:
-        off = r["foot_contact_offset_frames"]
-        land = r["landing_error_m"]
-        lines.append(f"prop {r['name']}: trajectory error mean {r['mean_m']:.3f} m, max {r['max_m']:.3f} m; "
-                     f"landing point {'n/a' if land is None else f'{land:.3f} m'} from the input's; foot contact "
-                     + ("none" if off is None else f"{off:+d} frames from the input's launch (frame "
-                                                   f"{r['reference_launch_frame']})"))
-    return "\n".join(lines)
+    from ..analysis.props import comparison_text
+
+    return "\n".join(f"prop {r['name']} vs input: {comparison_text(r)}" for r in rows)

@@ -40,13 +40,13 @@ def shipped_policy_info(clip: Clip) -> dict | None:
     return None
 
 
-def shipped_policy_for(clip: Clip) -> str | None:
-    """Path of a shipped policy trained on this very clip, or None."""
+def use_shipped_policy(cfg, clip: Clip) -> bool:
+    """Start a CleanConfig from the policy shipped for this very clip, with the networks it was trained with
+    (hidden_dims, activation), whatever the defaults are now. False when none is shipped for it."""
     info = shipped_policy_info(clip)
-    return None if info is None else info["path"]
-
-
-def apply_shipped_networks(ppo, info: dict) -> None:
-    """Give a PPO config the network shape the shipped policy was trained with (hidden_dims, activation)."""
+    if info is None:
+        return False
+    cfg.init_policy = info["path"]
     for key, value in info.get("ppo", {}).items():
-        setattr(ppo, key, tuple(value) if key == "hidden_dims" else value)
+        setattr(cfg.ppo, key, tuple(value) if key == "hidden_dims" else value)
+    return True
