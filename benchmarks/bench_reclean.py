@@ -82,6 +82,9 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--clip", default="demo")
     p.add_argument("--first-minutes", type=float, default=10.0)
+    p.add_argument("--first-run", type=Path, help="use this finished run directory (its refined.usda, or "
+                   "--first-refined) as step 1 instead of training one")
+    p.add_argument("--first-refined", type=Path, help="the refined clip of --first-run (default RUN/refined.usda)")
     p.add_argument("--chunk-minutes", type=float, default=0.5)
     p.add_argument("--max-minutes", type=float, default=10.0)
     p.add_argument("--num-envs", type=int, default=4096)
@@ -91,23 +94,34 @@ def main() -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     work = out / "reclean_runs"
-    clip = load(args.clip)
-    cfg = CleanConfig(device=args.device, max_minutes=args.first_minutes, eval_every_s=None)
-    cfg.env.num_envs = args.num_envs
-    if not args.device.startswith("cuda"):
-        cfg.ppo.num_steps_per_env, cfg.ppo.hidden_dims = 4, (64, 64)
-    t0 = time.monotonic()
-    first = clean(clip, cfg, work / "first", quiet=True)
-    first_wall = time.monotonic() - t0
-    layer = default_keys(first.refined)
-    warm = until_pass(first.refined, layer, work / "first", work / "warm", True, args)
-    scratch = until_pass(first.refined, layer, work / "first", work / "scratch", False, args)
+    if args.first_run:  # a run trained elsewhere (e.g. the GPU session's demo run) is step 1
+        from warpclean.io.usd_clip import load_clip
+
+        first_dir = args.first_run
+        refined = load_clip(args.first_refined or first_dir / "refined.usda")
+        progress = json.loads((first_dir / "progress.json").read_text())
+        first_info = {"run_dir": str(first_dir), "train_s": progress.get("train_seconds"),
+                      "iterations": progress.get("iterations")}
+    else:
+        clip = load(args.clip)
+        cfg = CleanConfig(device=args.device, max_minutes=args.first_minutes, eval_every_s=None)
+        cfg.env.num_envs = args.num_envs
+        if not args.device.startswith("cuda"):
+            cfg.ppo.num_steps_per_env, cfg.ppo.hidden_dims = 4, (64, 64)
+        t0 = time.monotonic()
+        first_dir = work / "first"
+        first = clean(clip, cfg, first_dir, quiet=True)
+        refined = first.refined
+        first_info = {"train_s": first.train_seconds, "wall_s": time.monotonic() - t0, "iterations": first.iterations}
+    layer = default_keys(refined)
+    warm = until_pass(refined, layer, first_dir, work / "warm", True, args)
+    scratch = until_pass(refined, layer, first_dir, work / "scratch", False, args)
     speedup = (scratch["passed_train_s"] / warm["passed_train_s"]
                if warm["passed_train_s"] and scratch["passed_train_s"] else None)
     device = wp.get_device(args.device)
     result = {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "host": platform.node(),
               "device": getattr(device, "name", str(device)), "clip": args.clip, "num_envs": args.num_envs,
-              "first_clean": {"train_s": first.train_seconds, "wall_s": first_wall, "iterations": first.iterations},
+              "first_clean": first_info,
               "keys": layer.key_count(), "chunk_minutes": args.chunk_minutes, "max_minutes": args.max_minutes,
               "warm": warm, "scratch": scratch, "speedup_train_time": speedup}
     path = out / f"reclean_{'cuda' if device.is_cuda else 'cpu'}.json"

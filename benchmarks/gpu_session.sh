@@ -8,15 +8,22 @@
 #                         defaults, run dir /tmp/runs/demo[_CONFIG]
 #         kick | duo      the kick demo (a ball) / the duo demo (two characters, MAPPO), run dir /tmp/runs/<job>
 #         cleanup:RUN     one run of benchmarks/bench_cleanup.py (walk_all, run_all, ..., walk_slide, ...)
+#         multi:CLIP:ALGO one run of benchmarks/bench_multi.py (CLIP duo|cross|punch, ALGO mappo|shared)
 #   bash benchmarks/gpu_session.sh resume NAME TOTAL_MINUTES    continue /tmp/runs/NAME to a new total budget
+#   bash benchmarks/gpu_session.sh reclean NAME MAX_MINUTES     bench_reclean.py warm vs scratch on /tmp/runs/NAME
+#   bash benchmarks/gpu_session.sh batch CLIPS MINUTES GPUS_PER_CLIP   bench_batch.py on the one GPU (needs Ray:
+#       .gpu/r1 + .gpu/r2, see benchmarks/RESULTS.md)
+# Modes may be chained in one call: `bash gpu_session.sh resume demo 9 & bash gpu_session.sh bench; wait`.
 # Run dirs live under /tmp/runs, kept while the machine is warm (checkpoints are too big to fetch); what comes back
-# under $OUT/NAME is the policy (best evaluated actor + last critic, with normalisers), progress, result, refined
-# clip, review stage and the log.
+# under NAME/ is the policy (best evaluated actor + last critic, with normalisers), progress, result, refined
+# clip, review stage and the log. At most 8 files come back from a call, so everything is written under /tmp/gpuout
+# and `pack` (run it last in a call) puts it into one $OUT/gpuout.tgz.
 set -euo pipefail
-export PYTHONPATH=/tmp/site:$PWD/src
+RAYSITE=$([ -d /tmp/site-ray ] && echo /tmp/site-ray || true)
+export PYTHONPATH=/tmp/site:$PWD/src${RAYSITE:+:$RAYSITE}
 export WARP_CACHE_PATH=/tmp/warpclean_warp_cache    # kept while the machine stays warm
 if [ -d .gpu/data/deepmimic ]; then export WARPCLEAN_DEEPMIMIC_DIR=$PWD/.gpu/data/deepmimic; fi  # carried: ../shared does not travel
-OUT=${OUT:-/tmp/out}; mkdir -p "$OUT" /tmp/runs
+PACK_TO=${OUT:-/tmp/out}; OUT=/tmp/gpuout; mkdir -p "$OUT" "$PACK_TO" /tmp/runs
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/gpu.txt"
 
 collect() {  # what comes back of /tmp/runs/$1
@@ -39,6 +46,7 @@ train_clip() {  # NAME CLIP MINUTES [CONFIG]
 }
 
 case "$1" in
+  pack) tar -czf "$PACK_TO/gpuout.tgz" -C "$OUT" . && ls -la "$PACK_TO" ;;
   check)
     python -c "import warpclean, warpclean.kernels.tracking, newton, rsl_rl, pxr; print('checkout import ok:', warpclean.__file__)"
     pip install -q --no-deps --no-index --no-build-isolation --target /tmp/wc-inst . 2>&1 | tail -2
@@ -60,6 +68,11 @@ case "$1" in
         demo) train_clip demo /tmp/demo.usda "$minutes" & ;;
         demo:*) train_clip "demo_${job#demo:}" /tmp/demo.usda "$minutes" "${job#demo:}" & ;;
         kick|duo) train_clip "$job" "/tmp/$job.usda" "$minutes" & ;;
+        multi:*)
+          spec=${job#multi:}; clip=${spec%%:*}; algo=${spec#*:}
+          (python benchmarks/bench_multi.py --clips "$clip" --algos "$algo" --max-minutes "$minutes" \
+             --out "$OUT/multi_${clip}_$algo" > "$OUT/multi_${clip}_$algo.log" 2>&1 || true
+           find "$OUT/multi_${clip}_$algo" -name checkpoints -type d -prune -exec rm -rf {} + ; tail -4 "$OUT/multi_${clip}_$algo.log") & ;;
         cleanup:*)
           run=${job#cleanup:}
           (python benchmarks/bench_cleanup.py --runs "$run" --max-minutes "$minutes" --out "$OUT/cleanup_$run" \
@@ -69,6 +82,17 @@ case "$1" in
       esac
     done
     wait
+    ;;
+  reclean)
+    name=$2; max=$3
+    python benchmarks/bench_reclean.py --first-run /tmp/runs/$name --chunk-minutes 0.5 --max-minutes "$max" \
+      --out "$OUT/reclean_$name" > "$OUT/reclean_$name.log" 2>&1 || true
+    rm -rf "$OUT/reclean_$name/reclean_runs"; tail -5 "$OUT/reclean_$name.log"
+    ;;
+  batch)
+    python benchmarks/bench_batch.py --clips "$2" --scale 1 --max-minutes "$3" --gpus-per-clip "$4" \
+      --work /tmp/batch_work --out "$OUT/batch" > "$OUT/batch.log" 2>&1 || true
+    tail -8 "$OUT/batch.log"
     ;;
   resume)
     name=$2; total=$3
