@@ -17,13 +17,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 import traceback
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / "shared" / "data" / "motions" / "deepmimic"
+# WARPCLEAN_DEEPMIMIC_DIR: the GPU machine gets the clips as a carried folder (it has no ../shared)
+SHARED = Path(os.environ.get("WARPCLEAN_DEEPMIMIC_DIR", ROOT.parent / "shared" / "data" / "motions" / "deepmimic"))
 sys.path.insert(0, str(ROOT / "src"))
 
 
