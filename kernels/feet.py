@@ -8,7 +8,7 @@ the shape table (`shapes.ShapeArrays`). Horizontal speed is that of the foot bod
 import warp as wp
 
 from .ground import shapes_lowest_z
-from .penetration import pose_index
+from .pose_layout import PoseLayout, pose_index
 from .shapes import ShapeArrays
 
 
@@ -16,8 +16,7 @@ from .shapes import ShapeArrays
 def foot_metrics(
     body_pos_w: wp.array[wp.vec3],
     body_rot_w: wp.array[wp.quat],
-    char_base: wp.array[wp.int32],
-    char_bodies: wp.array[wp.int32],
+    layout: PoseLayout,
     foot_char: wp.array[wp.int32],
     foot_body: wp.array[wp.int32],
     foot_shape_start: wp.array[wp.int32],
@@ -32,13 +31,12 @@ def foot_metrics(
     """One thread per (frame, foot): the foot's lowest point (m) and horizontal speed (m/s), [T, F]."""
     t, f = wp.tid()
     c = foot_char[f]
-    foot_lowest_z[t, f] = shapes_lowest_z(t, foot_shape_start[f], foot_shape_end[f], body_pos_w, body_rot_w,
-                                          char_base, char_bodies, shapes)
+    foot_lowest_z[t, f] = shapes_lowest_z(t, foot_shape_start[f], foot_shape_end[f], body_pos_w, body_rot_w, layout,
+                                          shapes)
     t0 = wp.max(t - 1, 0)
     t1 = wp.min(t + 1, frames - 1)
     speed = float(0.0)
     if t1 > t0:
-        d = body_pos_w[pose_index(char_base, char_bodies, c, t1, foot_body[f])] - body_pos_w[
-            pose_index(char_base, char_bodies, c, t0, foot_body[f])]
+        d = body_pos_w[pose_index(layout, c, t1, foot_body[f])] - body_pos_w[pose_index(layout, c, t0, foot_body[f])]
         speed = wp.sqrt(d[0] * d[0] + d[1] * d[1]) * fps / float(t1 - t0)
     foot_speed_xy[t, f] = speed

@@ -2,13 +2,13 @@
 
 Z up, metres, quaternions x y z w. Capsules and spheres: lowest end point minus the radius. Boxes exactly: the
 lowest of the eight corners, c_z - sum_i |R[2, i]| h_i (the corner that takes each half extent's downward sign).
-Pose indexing is that of `penetration.py`, the shape table `shapes.ShapeArrays` (p0-p1 the capsule-fit segment of
+Pose indexing is `pose_layout.PoseLayout`, the shape table `shapes.ShapeArrays` (p0-p1 the capsule-fit segment of
 every shape, a box's centre at its midpoint, half_extents zero except for boxes).
 """
 
 import warp as wp
 
-from .penetration import pose_index
+from .pose_layout import PoseLayout, pose_index
 from .shapes import SHAPE_BOX, SHAPE_SEGMENT, ShapeArrays  # noqa: F401 (SHAPE_SEGMENT: re-exported for callers)
 
 
@@ -29,11 +29,11 @@ def shape_lowest_z(p: wp.vec3, q: wp.quat, kind: int, p0_b: wp.vec3, p1_b: wp.ve
 
 @wp.func
 def shapes_lowest_z(t: int, s_begin: int, s_end: int, body_pos_w: wp.array[wp.vec3], body_rot_w: wp.array[wp.quat],
-                    char_base: wp.array[wp.int32], char_bodies: wp.array[wp.int32], shapes: ShapeArrays) -> float:
+                    layout: PoseLayout, shapes: ShapeArrays) -> float:
     """Lowest point (m) over shapes [s_begin, s_end) at frame t."""
     lowest = float(1.0e30)
     for s in range(s_begin, s_end):
-        i = pose_index(char_base, char_bodies, shapes.character[s], t, shapes.body[s])
+        i = pose_index(layout, shapes.character[s], t, shapes.body[s])
         z = shape_lowest_z(body_pos_w[i], body_rot_w[i], shapes.kind[s], shapes.p0_b[s], shapes.p1_b[s],
                            shapes.radius[s], shapes.half_extents[s])
         lowest = wp.min(lowest, z)
@@ -44,8 +44,7 @@ def shapes_lowest_z(t: int, s_begin: int, s_end: int, body_pos_w: wp.array[wp.ve
 def lowest_points(
     body_pos_w: wp.array[wp.vec3],
     body_rot_w: wp.array[wp.quat],
-    char_base: wp.array[wp.int32],
-    char_bodies: wp.array[wp.int32],
+    layout: PoseLayout,
     shapes: ShapeArrays,
     # outputs
     lowest_z: wp.array2d[float],
@@ -53,4 +52,4 @@ def lowest_points(
     """One thread per (frame, character): the character's lowest collision point h_t, [T, C]."""
     t, c = wp.tid()
     lowest_z[t, c] = shapes_lowest_z(t, shapes.char_shape_start[c], shapes.char_shape_start[c + 1], body_pos_w,
-                                     body_rot_w, char_base, char_bodies, shapes)
+                                     body_rot_w, layout, shapes)

@@ -11,24 +11,19 @@ tests/test_penetration.py); here it comes from |d1 x d2|^2, which does not. Newt
 does not fit either: for parallel axes it only tests capsule 1's two end points, so a short capsule lying parallel
 beside the middle of a long one comes out at 0.906 m instead of 0.1 m (measured, Newton 1.8).
 
-Layout: body poses of every character are flattened into one array; pose index of (character c, frame t, body b) is
-`char_base[c] + t * char_bodies[c] + b`. Shapes are given per index s by (character, body, local segment, radius)
-in the shape table `shapes.ShapeArrays`.
+Body poses are indexed by the flattened layout `pose_layout.PoseLayout`. Shapes are given per index s by
+(character, body, local segment, radius) in the shape table `shapes.ShapeArrays`.
 Pairs are grouped (self pairs of character 0, of character 1, ..., then the inter-character pairs); group g owns
 pairs [group_start[g], group_start[g + 1]).
 """
 
 import warp as wp
 
+from .pose_layout import PoseLayout, pose_index
 from .shapes import ShapeArrays
 
 SEGMENT_EPS = 1.0e-12  # squared length (m^2) below which a segment is a point (spheres have exactly zero)
 PARALLEL_SIN2 = 1.0e-12  # sin^2 of the angle below which two segments are treated as parallel (error <= L * 1e-6)
-
-
-@wp.func
-def pose_index(char_base: wp.array[wp.int32], char_bodies: wp.array[wp.int32], c: int, t: int, b: int) -> int:
-    return char_base[c] + t * char_bodies[c] + b
 
 
 @wp.func
@@ -73,8 +68,7 @@ def capsule_depth(a0: wp.vec3, a1: wp.vec3, ra: float, b0: wp.vec3, b1: wp.vec3,
 def shape_segments_w(
     body_pos_w: wp.array[wp.vec3],
     body_rot_w: wp.array[wp.quat],
-    char_base: wp.array[wp.int32],
-    char_bodies: wp.array[wp.int32],
+    layout: PoseLayout,
     shapes: ShapeArrays,
     # outputs
     seg0_w: wp.array2d[wp.vec3],
@@ -82,7 +76,7 @@ def shape_segments_w(
 ):
     """One thread per (frame, shape): the shape's segment end points in world, [T, S]."""
     t, s = wp.tid()
-    i = pose_index(char_base, char_bodies, shapes.character[s], t, shapes.body[s])
+    i = pose_index(layout, shapes.character[s], t, shapes.body[s])
     p = body_pos_w[i]
     q = body_rot_w[i]
     seg0_w[t, s] = p + wp.quat_rotate(q, shapes.p0_b[s])

@@ -6,14 +6,15 @@ centre to the shape's segment, minus both radii. Boxes exactly (not their capsul
 matters for a kick): the centre taken into the box's frame, its distance to the box (or minus the distance to the
 nearest face when inside), minus the prop's radius.
 
-Pose indexing is that of `penetration.py`, the shape table `shapes.ShapeArrays` (p0-p1 the capsule-fit segment in
+Pose indexing is `pose_layout.PoseLayout`, the shape table `shapes.ShapeArrays` (p0-p1 the capsule-fit segment in
 the body frame, a box centred at the segment's midpoint and axis-aligned in its body's frame, half_extents zero
 except for boxes).
 """
 
 import warp as wp
 
-from .penetration import pose_index, segment_distance
+from .penetration import segment_distance
+from .pose_layout import PoseLayout, pose_index
 from .shapes import SHAPE_BOX, ShapeArrays
 
 
@@ -43,8 +44,7 @@ def sphere_shape_distance(centre: wp.vec3, radius: float, p: wp.vec3, q: wp.quat
 def prop_shape_distances(
     body_pos_w: wp.array[wp.vec3],
     body_rot_w: wp.array[wp.quat],
-    char_base: wp.array[wp.int32],
-    char_bodies: wp.array[wp.int32],
+    layout: PoseLayout,
     shapes: ShapeArrays,
     prop_pos_w: wp.array[wp.vec3],
     prop_radius: float,
@@ -53,6 +53,6 @@ def prop_shape_distances(
 ):
     """One thread per (frame, shape): the gap between the prop at that frame and the shape, [T, S], m."""
     t, s = wp.tid()
-    i = pose_index(char_base, char_bodies, shapes.character[s], t, shapes.body[s])
+    i = pose_index(layout, shapes.character[s], t, shapes.body[s])
     distance[t, s] = sphere_shape_distance(prop_pos_w[t], prop_radius, body_pos_w[i], body_rot_w[i], shapes.kind[s],
                                            shapes.p0_b[s], shapes.p1_b[s], shapes.radius[s], shapes.half_extents[s])

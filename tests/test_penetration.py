@@ -7,6 +7,7 @@ import warp as wp
 from warpclean import HUMANOID, quat
 from warpclean.analysis.artifacts import AnalysisConfig, build_pairs, build_shape_table, penetration_per_frame
 from warpclean.kernels import penetration as pen_k
+from warpclean.kernels.pose_layout import pose_layout
 from warpclean.kernels.shapes import shape_arrays
 
 TOL = 2e-5  # m: float32 kernels vs float64 reference on coordinates of order 1 m
@@ -138,9 +139,7 @@ def upload_one_character(pos, rot, device):
     t, nb = pos.shape[:2]
     p = wp.array(pos.reshape(-1, 3).astype(np.float32), dtype=wp.vec3, device=device)
     q = wp.array(rot.reshape(-1, 4).astype(np.float32), dtype=wp.quat, device=device)
-    base = wp.array(np.array([0], np.int32), dtype=wp.int32, device=device)
-    bodies = wp.array(np.array([nb], np.int32), dtype=wp.int32, device=device)
-    return p, q, base, bodies
+    return p, q, pose_layout([nb], t, device)
 
 
 def test_shape_segments_match_reference(device):
@@ -148,12 +147,12 @@ def test_shape_segments_match_reference(device):
     t, nb = 50, HUMANOID.body_count
     pos, rot = random_poses(rng, t, nb)
     shapes = build_shape_table([("a", HUMANOID)])
-    p, q, base, bodies = upload_one_character(pos, rot, device)
+    p, q, layout = upload_one_character(pos, rot, device)
     s = shapes.char.size
     table = shape_arrays(shapes.char, shapes.body, shapes.kind, shapes.p0_b, shapes.p1_b, shapes.radius,
                          shapes.half_extents, shapes.char_shape_start, device)
     seg0, seg1 = wp.empty((t, s), dtype=wp.vec3, device=device), wp.empty((t, s), dtype=wp.vec3, device=device)
-    wp.launch(pen_k.shape_segments_w, dim=(t, s), inputs=[p, q, base, bodies, table],
+    wp.launch(pen_k.shape_segments_w, dim=(t, s), inputs=[p, q, layout, table],
               outputs=[seg0, seg1], device=device)
     ref0, ref1 = shapes_world_ref(shapes, pos, rot)
     np.testing.assert_allclose(seg0.numpy(), ref0, atol=TOL)

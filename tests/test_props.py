@@ -24,6 +24,7 @@ from warpclean.io.props import load_prop
 from warpclean.io.usd_clip import load_clip, save_clip
 from warpclean.kernels import ground as ground_k
 from warpclean.kernels import props as props_k
+from warpclean.kernels.pose_layout import pose_layout
 from warpclean.kernels.shapes import shape_arrays
 
 
@@ -69,13 +70,12 @@ def test_prop_shape_distance_kernel_matches_numpy(device):
     want = sphere_shape_distance_np(centre[:, None], ball_r, body_pos, body_rot, kind, p0, p1, radius, half)
 
     v3 = lambda x: wp.array(np.asarray(x, np.float32).reshape(-1, 3), dtype=wp.vec3, device=device)  # noqa: E731
-    i32 = lambda x: wp.array(np.asarray(x, np.int32), dtype=wp.int32, device=device)  # noqa: E731
     table = shape_arrays(np.zeros(n), np.arange(n), kind, p0, p1, radius, half, [0, n], device)
     out = wp.empty((t, n), dtype=float, device=device)
     wp.launch(props_k.prop_shape_distances, dim=(t, n),
               inputs=[v3(body_pos), wp.array(body_rot.reshape(-1, 4).astype(np.float32), dtype=wp.quat,
                                              device=device),
-                      i32([0]), i32([n]), table, v3(centre), ball_r],
+                      pose_layout([n], t, device), table, v3(centre), ball_r],
               outputs=[out], device=device)
     np.testing.assert_allclose(out.numpy(), want, atol=2e-6, rtol=0)
     box = kind == ground_k.SHAPE_BOX

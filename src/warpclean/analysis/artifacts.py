@@ -23,6 +23,7 @@ from ..kernels import feet as feet_k
 from ..kernels import ground as ground_k
 from ..kernels import jitter as jitter_k
 from ..kernels import penetration as pen_k
+from ..kernels import pose_layout as pose_k
 from ..kernels import shapes as shapes_k
 from ..kinematics import body_transforms_wp
 from .report import ArtifactReport, ArtifactSummary
@@ -155,13 +156,10 @@ def build_pairs(characters: list[tuple[str, Character]], config: AnalysisConfig 
 
 
 class DeviceShapes:
-    """The shape table and pose layout uploaded once; `struct` is the table as the kernels take it."""
+    """The shape table and pose layout uploaded once; `struct` and `layout` are them as the kernels take them."""
 
     def __init__(self, shapes: ShapeTable, char_bodies: np.ndarray, frames: int, device):
-        i32 = lambda x: wp.array(np.asarray(x, np.int32), dtype=wp.int32, device=device)  # noqa: E731
-        self.char_bodies_np = np.asarray(char_bodies, np.int32)
-        self.char_base_np = np.concatenate([[0], np.cumsum(self.char_bodies_np * frames)[:-1]]).astype(np.int32)
-        self.char_base, self.char_bodies = i32(self.char_base_np), i32(self.char_bodies_np)
+        self.layout = pose_k.pose_layout(char_bodies, frames, device)
         self.struct = shapes_k.shape_arrays(shapes.char, shapes.body, shapes.kind, shapes.p0_b, shapes.p1_b,
                                             shapes.radius, shapes.half_extents, shapes.char_shape_start, device)
         self.count = int(shapes.char.size)
@@ -176,7 +174,7 @@ def shape_segments(dev: DeviceShapes, pos: wp.array, rot: wp.array, frames: int,
     seg0 = wp.empty((frames, dev.count), dtype=wp.vec3, device=device)
     seg1 = wp.empty((frames, dev.count), dtype=wp.vec3, device=device)
     wp.launch(pen_k.shape_segments_w, dim=(frames, dev.count),
-              inputs=[pos, rot, dev.char_base, dev.char_bodies, dev.struct],
+              inputs=[pos, rot, dev.layout, dev.struct],
               outputs=[seg0, seg1], device=device)
     return seg0, seg1
 
@@ -281,7 +279,7 @@ def analyze(clip: Clip, device: str | None = None, config: AnalysisConfig = Anal
     # ground
     lowest = wp.empty((t, n_chars), dtype=float, device=device)
     wp.launch(ground_k.lowest_points, dim=(t, n_chars),
-              inputs=[pos, rot, dev.char_base, dev.char_bodies, dev.struct],
+              inputs=[pos, rot, dev.layout, dev.struct],
               outputs=[lowest], device=device)
 
     # feet
@@ -303,8 +301,8 @@ def analyze(clip: Clip, device: str | None = None, config: AnalysisConfig = Anal
         low_w = wp.empty((t, n_feet), dtype=float, device=device)
         speed_w = wp.empty((t, n_feet), dtype=float, device=device)
         wp.launch(feet_k.foot_metrics, dim=(t, n_feet),
-                  inputs=[pos, rot, dev.char_base, dev.char_bodies, i32(foot_char), i32(foot_body), i32(f_start),
-                          i32(f_end), dev.struct, t, fps],
+                  inputs=[pos, rot, dev.layout, i32(foot_char), i32(foot_body), i32(f_start), i32(f_end), dev.struct,
+                          t, fps],
                   outputs=[low_w, speed_w], device=device)
         foot_low, foot_speed = low_w.numpy().astype(np.float64), speed_w.numpy().astype(np.float64)
 
@@ -312,7 +310,7 @@ def analyze(clip: Clip, device: str | None = None, config: AnalysisConfig = Anal
     jitter = np.zeros((max(t - 2, 0), n_chars))
     if t >= 3:
         jit_w = wp.empty((t - 2, n_chars), dtype=float, device=device)
-        wp.launch(jitter_k.body_jitter, dim=(t - 2, n_chars), inputs=[pos, dev.char_base, dev.char_bodies, fps],
+        wp.launch(jitter_k.body_jitter, dim=(t - 2, n_chars), inputs=[pos, dev.layout, fps],
                   outputs=[jit_w], device=device)
         jitter = jit_w.numpy().astype(np.float64)
 

@@ -89,7 +89,7 @@ def shape_distances(prop: Prop, pos: wp.array, rot: wp.array, dev, device) -> np
     out = wp.empty((t, dev.count), dtype=float, device=device)
     centre = wp.array(prop.pos_w.astype(np.float32), dtype=wp.vec3, device=device)
     wp.launch(props_k.prop_shape_distances, dim=(t, dev.count),
-              inputs=[pos, rot, dev.char_base, dev.char_bodies, dev.struct, centre, float(prop.radius)],
+              inputs=[pos, rot, dev.layout, dev.struct, centre, float(prop.radius)],
               outputs=[out], device=device)
     return out.numpy().astype(np.float64)
 
