@@ -1,6 +1,7 @@
 """Env throughput: the full tracking env step (our kernels + physics + resets) beside raw Newton stepping.
 
-    python benchmarks/bench_env.py [--num-envs 4096] [--steps 200] [--device cuda:0] [--out FILE.json]
+    python benchmarks/bench_env.py [--num-envs 4096] [--steps 200] [--device cuda:0] [--physics auto|mujoco-warp|mujoco-c]
+        [--out FILE.json]
 
 Raw stepping = the same scene's captured substep loop alone (scene.simulate()), the same substeps per control step.
 With policy inference included (--policy), an MLP of the training size acts on the observations too.
@@ -39,6 +40,8 @@ def main(argv=None) -> int:
     ap.add_argument("--policy", action="store_true", help="include a 1024-512 MLP forward pass per step")
     ap.add_argument("--characters", type=int, default=1, help="characters per world (copies of the demo performer "
                                                                "0.6 m apart, close enough to touch)")
+    ap.add_argument("--physics", choices=["auto", "mujoco-warp", "mujoco-c"], default="auto",
+                    help="auto: MuJoCo C on the CPU device, mujoco-warp on CUDA")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
 
@@ -59,6 +62,7 @@ def main(argv=None) -> int:
             c.name, c.root_pos_w = f"P{i}", c.root_pos_w + np.array([0.0, 0.6 * i, 0.0])
             clip.characters.append(c)
     cfg = TrackingEnvCfg(num_envs=args.num_envs)
+    cfg.sim.use_mujoco_cpu = {"auto": None, "mujoco-warp": False, "mujoco-c": True}[args.physics]
     ref = build_reference(clip, cfg.sim.control_hz, args.device)
     env = TrackingEnv(ref, cfg, device=args.device, seed=0)
     build_s = time.perf_counter() - t0
@@ -103,7 +107,7 @@ def main(argv=None) -> int:
         "gpu": torch.cuda.get_device_name(0) if str(args.device).startswith("cuda") else platform.processor(),
         "date": time.strftime("%Y-%m-%d"),
         "num_envs": n, "characters_per_world": args.characters, "steps": args.steps, "substeps": cfg.sim.substeps, "physics_hz": 1.0 / cfg.sim.physics_dt,
-        "policy_in_loop": bool(args.policy), "cuda_graph": scene.graph is not None,
+        "policy_in_loop": bool(args.policy), "mujoco_c": cfg.sim.mujoco_cpu_on(args.device), "cuda_graph": scene.graph is not None,
         "build_s": round(build_s, 2),
         "env_steps_per_s": round(n * args.steps / env_s),
         "agent_steps_per_s": round(n * args.characters * args.steps / env_s),

@@ -2,6 +2,8 @@
 
 An agent is one character in one world: a = world * M + m. Newton stores world w's entities at
 w * (entities per world) + local index; the maps give, per character m, the local indices in HUMANOID order.
+World w may sit at world_offset[w] in the simulation (MuJoCo C simulates all worlds as copies in one world, apart):
+agent-major positions are always relative to the world's own origin, so everything downstream sees one layout.
 Z up, metres, quaternions x y z w. Newton's body_qd is (COM linear velocity, angular velocity), both world frame.
 """
 
@@ -20,6 +22,7 @@ def gather_agent_state(
     bodies_per_world: int,
     coords_per_world: int,
     dofs_per_world: int,
+    world_offset: wp.array[wp.vec3],
     # outputs
     body_pos_w: wp.array2d[wp.vec3],
     body_rot_w: wp.array2d[wp.quat],
@@ -35,7 +38,7 @@ def gather_agent_state(
     for b in range(body_map.shape[1]):
         i = w * bodies_per_world + body_map[m, b]
         x = body_q[i]
-        body_pos_w[a, b] = wp.transform_get_translation(x)
+        body_pos_w[a, b] = wp.transform_get_translation(x) - world_offset[w]
         body_rot_w[a, b] = wp.transform_get_rotation(x)
         v = body_qd[i]
         body_lin_vel_w[a, b] = wp.spatial_top(v)
@@ -72,6 +75,7 @@ def write_reset_state(
     root_dof: wp.array[wp.int32],
     coords_per_world: int,
     dofs_per_world: int,
+    world_offset: wp.array[wp.vec3],
     # outputs
     joint_q: wp.array[float],
     joint_qd: wp.array[float],
@@ -88,7 +92,9 @@ def write_reset_state(
         return
     c0 = w * coords_per_world + root_coord[m]
     d0 = w * dofs_per_world + root_dof[m]
-    for k in range(7):
+    for k in range(3):
+        joint_q[c0 + k] = agent_q[a, k] + world_offset[w][k]
+    for k in range(3, 7):
         joint_q[c0 + k] = agent_q[a, k]
     for k in range(6):
         joint_qd[d0 + k] = agent_qd[a, k]

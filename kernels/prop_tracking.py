@@ -2,7 +2,8 @@
 
 Each world holds P free prop bodies after its characters. Reference prop arrays are stacked [P * F]: row
 p * F + frame. Newton's FREE joint: q = (position, quaternion x y z w), qd = (COM linear velocity, angular
-velocity), world frame; a ball's COM is its centre. Z up, metres, seconds.
+velocity), world frame; a ball's COM is its centre. Z up, metres, seconds. Prop positions are relative to the
+world's origin (world_offset[w] in the simulation, as in `agents.py`).
 """
 
 import warp as wp
@@ -14,6 +15,7 @@ def gather_props(
     body_qd: wp.array[wp.spatial_vector],
     prop_body: wp.array[wp.int32],
     bodies_per_world: int,
+    world_offset: wp.array[wp.vec3],
     # outputs
     prop_pos_w: wp.array2d[wp.vec3],
     prop_rot_w: wp.array2d[wp.quat],
@@ -21,7 +23,7 @@ def gather_props(
 ):
     w, p = wp.tid()
     i = w * bodies_per_world + prop_body[p]
-    prop_pos_w[w, p] = wp.transform_get_translation(body_q[i])
+    prop_pos_w[w, p] = wp.transform_get_translation(body_q[i]) - world_offset[w]
     prop_rot_w[w, p] = wp.transform_get_rotation(body_q[i])
     prop_vel_w[w, p] = wp.spatial_top(body_qd[i])
 
@@ -39,6 +41,7 @@ def write_prop_reset(
     coords_per_world: int,
     dofs_per_world: int,
     num_frames: int,
+    world_offset: wp.array[wp.vec3],
     # outputs
     joint_q: wp.array[float],
     joint_qd: wp.array[float],
@@ -50,7 +53,7 @@ def write_prop_reset(
     row = p * num_frames + wp.clamp(world_frame[w, 0], 0, num_frames - 1)
     c = w * coords_per_world + prop_coord[p]
     d = w * dofs_per_world + prop_dof[p]
-    x = ref_pos_w[row]
+    x = ref_pos_w[row] + world_offset[w]
     q = wp.normalize(ref_rot_w[row])
     v = ref_vel_w[row]
     om = ref_ang_vel_w[row]

@@ -105,14 +105,16 @@ def _crowd(m: int):
     return clip.validate()
 
 
+@pytest.mark.parametrize("mujoco_c", [False, True], ids=["mujoco_warp", "mujoco_c"])
 @pytest.mark.parametrize("m", [2, 3])
-def test_env_shapes_with_several_characters(m):
+def test_env_shapes_with_several_characters(m, mujoco_c):
     from warpclean.env.config import TrackingEnvCfg
     from warpclean.env.reference import build_reference
     from warpclean.env.tracking_env import TrackingEnv
     from warpclean.kernels.tracking import observation_dim
 
     cfg = TrackingEnvCfg(num_envs=2)
+    cfg.sim.use_mujoco_cpu = mujoco_c
     env = TrackingEnv(build_reference(_crowd(m), 30.0, "cpu"), cfg, device="cpu")
     d = observation_dim(15, 28, 3) + (m - 1) * 45
     assert env.obs_dim_per_agent == d and env.get_observations()["policy"].shape == (2, m * d)

@@ -21,9 +21,11 @@ def clip_with_ball(roll_speed: float = 0.0):
     return clip.validate()
 
 
-@pytest.fixture(scope="module")
-def env():
+# both physics backends: MuJoCo C places its world copies apart, and the ball's reset and gather must undo that
+@pytest.fixture(scope="module", params=[False, True], ids=["mujoco_warp", "mujoco_c"])
+def env(request):
     cfg = TrackingEnvCfg(num_envs=2)
+    cfg.sim.use_mujoco_cpu = request.param
     return TrackingEnv(build_reference(clip_with_ball(), cfg.sim.control_hz, "cpu"), cfg, device="cpu")
 
 

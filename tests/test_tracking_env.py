@@ -1,4 +1,5 @@
-"""The tracking env on Warp's CPU device (mujoco-warp), few worlds: resets, steps, shapes and values."""
+"""The tracking env on Warp's CPU device, few worlds: resets, steps, shapes and values, with both physics backends
+(mujoco-warp's separate worlds, and MuJoCo C's copies placed apart in one world)."""
 
 import numpy as np
 import pytest
@@ -12,12 +13,40 @@ from warpclean.env.tracking_env import TrackingEnv
 from warpclean.kernels.tracking import observation_dim
 
 
-@pytest.fixture(scope="module")
-def env():
+def make_env(num_envs: int, mujoco_cpu: bool) -> TrackingEnv:
     clip = make_demo_clip()
-    cfg = TrackingEnvCfg(num_envs=3)
+    cfg = TrackingEnvCfg(num_envs=num_envs)
+    cfg.sim.use_mujoco_cpu = mujoco_cpu
     ref = build_reference(clip, cfg.sim.control_hz, "cpu")
     return TrackingEnv(ref, cfg, device="cpu", seed=0)
+
+
+# mujoco-warp is what runs on the GPU; MuJoCo C is the CPU default (SimCfg.use_mujoco_cpu=None)
+@pytest.fixture(scope="module", params=[False, True], ids=["mujoco_warp", "mujoco_c"])
+def env(request):
+    return make_env(3, request.param)
+
+
+def test_mujoco_c_worlds_are_apart_and_independent():
+    """MuJoCo C's world copies sit world_offset apart in the simulation, yet the env sees each at its own origin:
+    three worlds started on the same frame with the same actions move alike, and as mujoco-warp's separate world."""
+    c_env, w_env = make_env(3, True), make_env(1, False)
+    offsets = c_env.scene.world_offset.numpy()
+    assert np.linalg.norm(offsets[1] - offsets[0]) > 3.0  # further than a body reaches
+    for e in (c_env, w_env):
+        e.reset(torch.ones(e.num_envs, dtype=torch.bool), random_start=False, frame=10)
+    root_sim = c_env.scene.state_0.body_q.numpy()[::c_env.scene.bodies_per_world, :3]
+    np.testing.assert_allclose(root_sim - root_sim[0], offsets - offsets[0], atol=1e-4)
+    gen = torch.Generator().manual_seed(1)
+    for _ in range(6):
+        a = 0.3 * torch.randn(1, c_env.num_actions, generator=gen)
+        c_env.step(a.expand(3, -1).clone())
+        w_env.step(a)
+    pos = c_env.body_pos.numpy()
+    np.testing.assert_allclose(pos[1], pos[0], atol=1e-4)
+    np.testing.assert_allclose(pos[2], pos[0], atol=1e-4)
+    # the same MuJoCo model in two implementations: 2e-7 m apart after 6 control steps (48 substeps) here
+    np.testing.assert_allclose(pos[0], w_env.body_pos.numpy()[0], atol=1e-3)
 
 
 def test_shapes(env):

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import warp as wp
+
 
 @dataclass
 class SimCfg:
@@ -31,8 +33,17 @@ class SimCfg:
     """Contacts per world: feet boxes plus self- and inter-character contacts. 64 overflowed mujoco-warp's
     narrowphase on the H100 with self-collision on (contacts dropped); its own estimate overflowed on the CPU."""
     njmax_per_world: int | None = 256
-    use_mujoco_cpu: bool = False
-    """MuJoCo C instead of mujoco-warp (CPU only, simulates world 0 only when worlds are separate: tests only)."""
+    use_mujoco_cpu: bool | None = None
+    """MuJoCo C instead of mujoco-warp; None picks MuJoCo C on the CPU device and mujoco-warp on CUDA. On the CPU
+    MuJoCo C gives about 18x the control steps/s of mujoco-warp on Warp's CPU device (1.2-1.4 k vs 60-80, 2-core
+    CPU, `bench_env.py`) and the same motion (2e-7 m apart after 48 substeps, tests/test_tracking_env.py); its
+    worlds become copies placed apart in one simulated world (see `scene.py`)."""
+
+    def mujoco_cpu_on(self, device) -> bool:
+        """Whether the scene on this device runs MuJoCo C (the `use_mujoco_cpu` choice resolved)."""
+        if self.use_mujoco_cpu is not None:
+            return bool(self.use_mujoco_cpu)
+        return not wp.get_device(device).is_cuda
     cuda_graph: bool = True
     """Capture the substep loop in a CUDA graph on GPU."""
 

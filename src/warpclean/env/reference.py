@@ -50,6 +50,14 @@ class Reference:
     def q_torch(self) -> torch.Tensor:
         return wp.to_torch(self.q)
 
+    def extent_xy(self) -> tuple[float, float]:
+        """How far the reference's bodies and props reach over the clip along world X and Y, m."""
+        pts = self.host.body_pos_w.reshape(-1, 3)
+        if self.num_props:
+            pts = np.concatenate([pts, self.prop_pos.numpy().reshape(-1, 3)])
+        span = pts.max(axis=0) - pts.min(axis=0)
+        return float(span[0]), float(span[1])
+
 
 def character_penetration(clip: Clip, device: str | None = None) -> np.ndarray:
     """rho_t per character [M, T]: the max of its self-penetration and its inter-character penetration."""

@@ -3,6 +3,11 @@
 Characters of one world collide with each other and with themselves (non-adjacent bodies, minus the pairs that
 overlap in the rest pose); worlds never interact. Every world is a copy of one template, so world w's entities sit
 at w * (entities per world) + local index: the index maps below are per world and local.
+
+mujoco-warp simulates Newton's worlds as separate MuJoCo worlds, all at the origin. MuJoCo C (`use_mujoco_cpu`,
+about 15x faster than mujoco-warp on Warp's CPU device) simulates only one world, so there the copies share one
+Newton world, placed `world_offset[w]` apart (further than the clip reaches) so they never touch; the env's gather
+and reset kernels remove and add that offset, and nothing else sees it.
 """
 
 from __future__ import annotations
@@ -45,6 +50,7 @@ class Scene:
     prop_coord: wp.array = None
     prop_dof: wp.array = None
     num_props: int = 0
+    world_offset: wp.array = None  # [N] vec3, where world w's origin sits in the simulation (zero for mujoco-warp)
     graph: object = None
 
     def simulate(self) -> None:
@@ -88,9 +94,19 @@ def rest_overlap_filter_pairs(indices: CharacterIndices) -> list[tuple[int, int]
     return pairs
 
 
+def world_spacing_for(extent_xy: tuple[float, float], margin: float = 4.0) -> tuple[float, float, float]:
+    """Offset between neighbouring world copies sharing one simulated world (MuJoCo C): along the axis the clip
+    travels least, by its reach plus a margin (a body's reach around its root, and a ball rolling a little)."""
+    ex, ey = extent_xy
+    return (0.0, ey + margin, 0.0) if ey <= ex else (ex + margin, 0.0, 0.0)
+
+
 def build_scene(num_worlds: int, num_characters: int = 1, cfg: SimCfg | None = None, device: str | None = None,
                 asset_path: str | os.PathLike | None = None, character: Character = HUMANOID,
-                spacing: float = 2.0, props: list | None = None) -> Scene:
+                spacing: float = 2.0, props: list | None = None,
+                world_spacing: tuple[float, float, float] = (0.0, 20.0, 0.0)) -> Scene:
+    """spacing: between the template's characters (they start there; resets move them). world_spacing: between
+    world copies when they share one simulated world (MuJoCo C), see `world_spacing_for`."""
     cfg = cfg or SimCfg()
     template = newton.ModelBuilder()
     newton.solvers.SolverMuJoCo.register_custom_attributes(template)
@@ -119,15 +135,27 @@ def build_scene(num_worlds: int, num_characters: int = 1, cfg: SimCfg | None = N
 
     builder = newton.ModelBuilder()
     newton.solvers.SolverMuJoCo.register_custom_attributes(builder)
-    builder.replicate(template, num_worlds)
+    mujoco_c = cfg.mujoco_cpu_on(device)
+    one_world = mujoco_c and num_worlds > 1
+    offsets = np.zeros((num_worlds, 3))
+    if one_world:  # MuJoCo C: copies in one world, apart
+        offsets = np.arange(num_worlds)[:, None] * np.asarray(world_spacing, np.float64)[None]
+        builder.begin_world()
+        builder.replicate(template, num_worlds, separate_worlds=False,
+                          xforms=[wp.transform(wp.vec3(*o), wp.quat_identity()) for o in offsets])
+        builder.end_world()
+    else:
+        builder.replicate(template, num_worlds)
     builder.default_shape_cfg.mu = cfg.friction
     builder.add_ground_plane()
     model = builder.finalize(device=device)
 
+    per_sim_world = num_worlds if one_world else 1  # contact and constraint capacity of one simulated world
     solver = newton.solvers.SolverMuJoCo(
-        model, use_mujoco_cpu=cfg.use_mujoco_cpu, solver=cfg.solver, integrator=cfg.integrator, cone=cfg.cone,
+        model, use_mujoco_cpu=mujoco_c, solver=cfg.solver, integrator=cfg.integrator, cone=cfg.cone,
         iterations=cfg.iterations, ls_iterations=cfg.ls_iterations, impratio=cfg.impratio,
-        nconmax=cfg.nconmax_per_world, njmax=cfg.njmax_per_world)
+        nconmax=None if cfg.nconmax_per_world is None else cfg.nconmax_per_world * per_sim_world,
+        njmax=None if cfg.njmax_per_world is None else cfg.njmax_per_world * per_sim_world)
 
     q = len(indices[0].target_q)
     body_map = np.stack([i.body for i in indices]).astype(np.int32)
@@ -150,6 +178,7 @@ def build_scene(num_worlds: int, num_characters: int = 1, cfg: SimCfg | None = N
         prop_coord=wp.array(np.asarray(prop_coord, np.int32), dtype=wp.int32, device=model.device),
         prop_dof=wp.array(np.asarray(prop_dof, np.int32), dtype=wp.int32, device=model.device),
         num_props=len(prop_body),
+        world_offset=wp.array(offsets.astype(np.float32), dtype=wp.vec3, device=model.device),
     )
     assert model.body_count == num_worlds * scene.bodies_per_world
     assert model.joint_coord_count == num_worlds * scene.coords_per_world

@@ -20,7 +20,7 @@ from ..kernels import tracking as tk
 from .config import TrackingEnvCfg
 from .layout import JointLayout
 from .reference import Reference
-from .scene import Scene, build_scene
+from .scene import Scene, build_scene, world_spacing_for
 
 try:  # rsl-rl is the training dependency; the env also runs without it (rollouts, tests)
     from rsl_rl.env import VecEnv
@@ -40,7 +40,8 @@ class TrackingEnv(VecEnv):
         self.num_agents = a = n * m
         self.num_props = reference.num_props
         self.scene = scene or build_scene(n, m, cfg.sim, device=str(self.wp_device), props=reference.props,
-                                          asset_path=reference.asset)
+                                          asset_path=reference.asset,
+                                          world_spacing=world_spacing_for(reference.extent_xy()))
         self.layout = JointLayout.from_character(self.scene.character).to_device(self.wp_device)
         q = self.layout.num_coords
         self.q_dim = q
@@ -160,7 +161,7 @@ class TrackingEnv(VecEnv):
             for state in (s.state_0, s.state_1):
                 wp.launch(agent_kernels.write_reset_state, dim=self.num_agents,
                           inputs=[self.reset_world_wp, self.reset_q_wp, self.reset_qd_wp, s.coord_map, s.dof_map,
-                                  s.root_coord, s.root_dof, s.coords_per_world, s.dofs_per_world],
+                                  s.root_coord, s.root_dof, s.coords_per_world, s.dofs_per_world, s.world_offset],
                           outputs=[state.joint_q, state.joint_qd, s.control.joint_target_q], device=self.wp_device)
             if self.num_props:
                 frame_world = self.frame_wp.reshape((self.num_worlds, self.num_characters))
@@ -168,7 +169,7 @@ class TrackingEnv(VecEnv):
                     wp.launch(prop_kernels.write_prop_reset, dim=(self.num_worlds, self.num_props),
                               inputs=[self.reset_world_wp, frame_world, ref.prop_pos, ref.prop_rot, ref.prop_vel,
                                       ref.prop_ang_vel, s.prop_coord, s.prop_dof, s.coords_per_world,
-                                      s.dofs_per_world, ref.frames],
+                                      s.dofs_per_world, ref.frames, s.world_offset],
                               outputs=[state.joint_q, state.joint_qd], device=self.wp_device)
             mask = wp.to_torch(self.articulation_mask)
             mask.copy_(worlds.repeat_interleave(self.articulations_per_world))
@@ -187,12 +188,13 @@ class TrackingEnv(VecEnv):
         s = self.scene
         wp.launch(agent_kernels.gather_agent_state, dim=self.num_agents,
                   inputs=[s.state_0.body_q, s.state_0.body_qd, s.state_0.joint_q, s.state_0.joint_qd, s.body_map,
-                          s.coord_map, s.dof_map, s.bodies_per_world, s.coords_per_world, s.dofs_per_world],
+                          s.coord_map, s.dof_map, s.bodies_per_world, s.coords_per_world, s.dofs_per_world,
+                          s.world_offset],
                   outputs=[self.body_pos, self.body_rot, self.body_lin_vel, self.body_ang_vel, self.q, self.qd],
                   device=self.wp_device)
         if self.num_props:
             wp.launch(prop_kernels.gather_props, dim=(self.num_worlds, self.num_props),
-                      inputs=[s.state_0.body_q, s.state_0.body_qd, s.prop_body, s.bodies_per_world],
+                      inputs=[s.state_0.body_q, s.state_0.body_qd, s.prop_body, s.bodies_per_world, s.world_offset],
                       outputs=[self.prop_pos, self.prop_rot, self.prop_vel], device=self.wp_device)
 
     def _apply_actions(self, actions_wp: wp.array) -> None:

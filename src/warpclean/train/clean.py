@@ -69,8 +69,6 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     if not quiet:
         eprint(f"reference: {reference.frames} control frames at {reference.fps:g} Hz, "
                f"{reference.start_frames.numel()} start frames for RSI, max rho {reference.rho_host.max():.3f} m")
-    if cfg.env.sim.use_mujoco_cpu and cfg.env.num_envs > 1:
-        raise InputError(None, "use_mujoco_cpu simulates only world 0 of separate worlds: use one env")
     env = TrackingEnv(reference, cfg.env, device=wp_device, seed=cfg.seed)
     cold_start_s = time.monotonic() - t0
     if not quiet:
