@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-# Settings for a CPU run: mujoco-warp on Warp's CPU device steps some 60–80 control steps/s in total, so few
-# worlds and short rollouts; a real cleanup on CPU needs the shipped policy to start from.
-CPU_NUM_ENVS = 8
-CPU_STEPS_PER_ENV = 16
+# Settings for a CPU run: MuJoCo C steps some 1.2-1.4 k control steps/s on two cores whatever the world count
+# (16-64 measured), so a moderate world count keeps PPO's batches varied without slowing the rollout.
+CPU_NUM_ENVS = 32
+CPU_STEPS_PER_ENV = 24
 
 
 def apply_budget(cfg, args) -> None:
