@@ -193,6 +193,13 @@ def test_shipped_policy_is_found_by_fingerprint_and_fine_tuned(first_run, demo, 
                       "--result", str(first_dir / "result.json"), "--folder", str(folder)]) == 0
     record = json.loads((folder / "demo_test.json").read_text())
     assert record["ppo"] == {"hidden_dims": [64, 64], "activation": "elu"}
+    # from a run directory: its best evaluated actor (or last) with its critic, and its result's figures
+    other = tmp_path / "other_policies"
+    assert ship.main(["--run", str(first_dir), "--clip", str(clip_path), "--name", "demo_run", "--command", "pytest",
+                      "--folder", str(other)]) == 0
+    from_run = torch.load(other / "demo_run.pt", weights_only=False)
+    assert set(from_run) >= {"actor_state_dict", "critic_state_dict"}
+    assert json.loads((other / "demo_run.json").read_text())["training"]["device"] == "cpu"
     monkeypatch.setattr(shipped, "assets_dir", lambda: folder.parent)
     info = shipped.shipped_policy_info(load_clip(clip_path))
     assert info["path"] == str(folder / "demo_test.pt")
