@@ -193,6 +193,9 @@ def test_shipped_policy_is_found_by_fingerprint_and_fine_tuned(first_run, demo, 
                       "--result", str(first_dir / "result.json"), "--folder", str(folder)]) == 0
     record = json.loads((folder / "demo_test.json").read_text())
     assert record["ppo"] == {"hidden_dims": [64, 64], "activation": "elu"}
+    from warpclean.env.config import ActionCfg
+
+    assert record["action"] == {"residual_scale": ActionCfg().residual_scale, "pd_base": "hybrid"}
     # from a run directory: its best evaluated actor (or last) with its critic, and its result's figures
     other = tmp_path / "other_policies"
     assert ship.main(["--run", str(first_dir), "--clip", str(clip_path), "--name", "demo_run", "--command", "pytest",

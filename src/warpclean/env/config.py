@@ -54,8 +54,11 @@ class SimCfg:
 
 @dataclass
 class ActionCfg:
-    residual_scale: float = 0.25
-    """rad per unit of policy output for the residual rotation (about 14 deg at one standard deviation)."""
+    residual_scale: float = 0.1
+    """rad per unit of policy output for the residual rotation: 5.7 deg at PPO's initial std of 1. With 0.25
+    (14 deg of noise per joint at 30 Hz) the demo's CPU training plateaued at a mean episode of 29 steps and the
+    angular-velocity reward stayed at 0; with 0.1 the deterministic playback held the whole clip after 6 minutes
+    (benchmarks/RESULTS.md, session 3)."""
     pd_base: str = "hybrid"
     """"hybrid": SLERP(q_t, q_ref_{t+1}, alpha) (+) residual, the paper's base; "next": q_ref_{t+1} (+) residual."""
 

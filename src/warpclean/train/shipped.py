@@ -42,11 +42,14 @@ def shipped_policy_info(clip: Clip) -> dict | None:
 
 def use_shipped_policy(cfg, clip: Clip) -> bool:
     """Start a CleanConfig from the policy shipped for this very clip, with the networks it was trained with
-    (hidden_dims, activation), whatever the defaults are now. False when none is shipped for it."""
+    (hidden_dims, activation) and the action it was trained to output (residual scale, PD base), whatever the
+    defaults are now. False when none is shipped for it."""
     info = shipped_policy_info(clip)
     if info is None:
         return False
     cfg.init_policy = info["path"]
     for key, value in info.get("ppo", {}).items():
         setattr(cfg.ppo, key, tuple(value) if key == "hidden_dims" else value)
+    for key, value in info.get("action", {}).items():
+        setattr(cfg.env.action, key, value)
     return True
