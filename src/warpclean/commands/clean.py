@@ -127,7 +127,7 @@ def run(args) -> int:
     preview = on_cpu and cfg.init_policy is None
     if preview:
         eprint("warpclean: no GPU and no trained policy for this clip: this CPU run is a PREVIEW (a short training "
-               "from scratch cannot learn the clip; the result shows the pipeline, not a cleanup)")
+               "from scratch may not learn the clip: check the tracking line and the table before using the result)")
     elif on_cpu:
         eprint(f"warpclean: CPU run fine-tuning the shipped policy {cfg.init_policy}")
 
