@@ -33,7 +33,7 @@ collect() {  # what comes back of /tmp/runs/$1
   cp "$run"/logs/train_log.txt "$dst"/ 2>/dev/null || true
   echo "narrowphase overflow lines: $(grep -c overflow /tmp/runs/$1.log || true)" > "$dst/log.txt"
   tr '\r' '\n' < /tmp/runs/$1.log | grep -v overflow | tail -60 >> "$dst/log.txt"
-  python -c "import torch,sys,os; d=torch.load(sys.argv[1],weights_only=False); b=sys.argv[3]; a=torch.load(b) if os.path.exists(b) else d['actor_state_dict']; torch.save({'actor_state_dict':a,'critic_state_dict':d['critic_state_dict'],'iter':d['iter']}, sys.argv[2])" "$run"/checkpoints/latest.pt "$dst/policy.pt" "$run"/best_actor.pt || true
+  python -c "import sys; sys.path.insert(0, 'scripts'); from pathlib import Path; from ship_policy import write_run_policy; write_run_policy(Path(sys.argv[1]), Path(sys.argv[2]))" "$run" "$dst/policy.pt" || true
   tail -14 "$dst/log.txt"
 }
 

@@ -38,18 +38,18 @@ class SimCfg:
     MuJoCo C gives about 18x the control steps/s of mujoco-warp on Warp's CPU device (1.2-1.4 k vs 60-80, 2-core
     CPU, `bench_env.py`) and the same motion (2e-7 m apart after 48 substeps, tests/test_tracking_env.py); its
     worlds become copies placed apart in one simulated world (see `scene.py`)."""
-
-    def mujoco_cpu_on(self, device) -> bool:
-        """Whether the scene on this device runs MuJoCo C (the `use_mujoco_cpu` choice resolved)."""
-        if self.use_mujoco_cpu is not None:
-            return bool(self.use_mujoco_cpu)
-        return not wp.get_device(device).is_cuda
     cuda_graph: bool = True
     """Capture the substep loop in a CUDA graph on GPU."""
 
     @property
     def physics_dt(self) -> float:
         return 1.0 / (self.control_hz * self.substeps)
+
+    def mujoco_cpu_on(self, device) -> bool:
+        """Whether the scene on this device runs MuJoCo C (the `use_mujoco_cpu` choice resolved)."""
+        if self.use_mujoco_cpu is not None:
+            return bool(self.use_mujoco_cpu)
+        return not wp.get_device(device).is_cuda
 
 
 @dataclass

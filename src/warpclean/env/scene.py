@@ -5,7 +5,7 @@ overlap in the rest pose); worlds never interact. Every world is a copy of one t
 at w * (entities per world) + local index: the index maps below are per world and local.
 
 mujoco-warp simulates Newton's worlds as separate MuJoCo worlds, all at the origin. MuJoCo C (`use_mujoco_cpu`,
-about 15x faster than mujoco-warp on Warp's CPU device) simulates only one world, so there the copies share one
+about 18x faster than mujoco-warp on Warp's CPU device) simulates only one world, so there the copies share one
 Newton world, placed `world_offset[w]` apart (further than the clip reaches) so they never touch; the env's gather
 and reset kernels remove and add that offset, and nothing else sees it.
 """

@@ -32,7 +32,7 @@ class PPOCfg:
     value_loss_coef: float = 1.0
     max_grad_norm: float = 1.0
     init_std: float = 1.0
-    """Initial action std, in units of residual_scale (0.25 rad): about 14 deg of residual noise, learnt from there.
+    """Initial action std, in units of residual_scale (0.1 rad): about 5.7 deg of residual noise, learnt from there.
     Measured (CPU, demo clip, benchmarks/bench_ppo_kl.py): at std 0.5 one PPO update at lr 1e-5 moves the policy by
     a KL of 0.03 (1.0: 0.003; the KL goes with 1/std^2), so the adaptive schedule peaks at 7.6e-5 within an
     iteration instead of 1.7e-4. rsl-rl's and BeyondMimic's default is 1.0 too."""
