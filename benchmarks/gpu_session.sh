@@ -7,7 +7,8 @@
 #       its own wall time; a JOB is
 #         demo[:CONFIG]   the demo clip (`warpclean demo`), trained with benchmarks/configs/ppo_CONFIG.toml or the
 #                         defaults, run dir /tmp/runs/demo[_CONFIG]
-#         kick | duo      the kick demo (a ball) / the duo demo (two characters, MAPPO), run dir /tmp/runs/<job>
+#         kick[:CONFIG] | duo[:CONFIG]
+#                         the kick demo (a ball) / the duo demo (two characters, MAPPO), run dir /tmp/runs/<job>
 #         cleanup:RUN     one run of benchmarks/bench_cleanup.py (walk_all, run_all, ..., walk_slide, ...)
 #         multi:CLIP:ALGO one run of benchmarks/bench_multi.py (CLIP duo|cross|punch, ALGO mappo|shared)
 #   bash benchmarks/gpu_session.sh resume NAME TOTAL_MINUTES    continue /tmp/runs/NAME to a new total budget
@@ -41,8 +42,9 @@ train_clip() {  # NAME CLIP MINUTES [CONFIG]
   local name=$1 clip=$2 minutes=$3 extra=()
   [ -n "${4:-}" ] && extra=(--config "benchmarks/configs/ppo_$4.toml")
   mkdir -p /tmp/runs/$name
+  # from scratch: the GPU makes the policy that is shipped for the demo clip, it does not fine-tune it
   python scripts/train.py --usd "$clip" -o /tmp/runs/$name/refined.usda --force --run-dir /tmp/runs/$name \
-    --max-minutes "$minutes" "${extra[@]}" > /tmp/runs/$name.log 2>&1 || true
+    --max-minutes "$minutes" --from-scratch "${extra[@]}" > /tmp/runs/$name.log 2>&1 || true
   collect "$name"
 }
 
@@ -73,6 +75,7 @@ case "$1" in
         demo) train_clip demo /tmp/demo.usda "$minutes" & ;;
         demo:*) train_clip "demo_${job#demo:}" /tmp/demo.usda "$minutes" "${job#demo:}" & ;;
         kick|duo) train_clip "$job" "/tmp/$job.usda" "$minutes" & ;;
+        kick:*|duo:*) train_clip "${job%%:*}_${job#*:}" "/tmp/${job%%:*}.usda" "$minutes" "${job#*:}" & ;;
         multi:*)
           spec=${job#multi:}; clip=${spec%%:*}; algo=${spec#*:}
           (python benchmarks/bench_multi.py --clips "$clip" --algos "$algo" --max-minutes "$minutes" \

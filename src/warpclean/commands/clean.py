@@ -51,6 +51,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                                                                   "alpha) (default) or the next reference frame")
     p.add_argument("--init-policy", help="start from this policy checkpoint (default: the shipped policy when the "
                                          "clip is the bundled demo)")
+    p.add_argument("--from-scratch", action="store_true", help="train from random networks even where a policy is "
+                                                               "shipped for the clip")
     p.add_argument("--profile", action="store_true", help="time the phases and kernels of one env step; write "
                                                           "profile.json in the run directory")
     p.add_argument("--shared-policy", action="store_true", help="several characters: one policy for all of them "
@@ -120,7 +122,7 @@ def run(args) -> int:
         if args.shared_policy:
             cfg.shared_policy = True
         cfg.init_policy = args.init_policy or cfg.init_policy
-        if cfg.init_policy is None:
+        if cfg.init_policy is None and not args.from_scratch:
             use_shipped_policy(cfg, clip)
         if args.init_policy and not Path(args.init_policy).is_file():
             raise InputError(args.init_policy, "policy checkpoint not found")
