@@ -33,7 +33,8 @@ def first_run(tmp_path_factory):
 
 
 def test_keyed_frames_weight_the_reward():
-    """reward = frame_weight[frame] * sum_i w_i r_i, against the unweighted terms the kernel reports."""
+    """reward = frame_weight[frame] * sum_i w_i r_i, against the unweighted terms the kernels report."""
+    import warp as wp
     from warpclean.env.config import TrackingEnvCfg
     from warpclean.env.reference import build_reference
     from warpclean.env.tracking_env import TrackingEnv
@@ -49,7 +50,9 @@ def test_keyed_frames_weight_the_reward():
         _, _, dones, _ = env.step(torch.zeros(env.num_envs, env.num_actions))
         assert not dones.any()  # a reset would move the frame after the reward
         frame = env.frame[:, 0]
-        expected = torch.as_tensor(weight[0], dtype=torch.float32)[frame] * (env.terms[:, 0] * w).sum(-1)
+        unweighted = ((env.terms[:, 0] * w).sum(-1) + r.w_foot_slip * wp.to_torch(env.foot_slip_term_wp)
+                      + r.w_action_rate * wp.to_torch(env.action_rate_term_wp))
+        expected = torch.as_tensor(weight[0], dtype=torch.float32)[frame] * unweighted
         torch.testing.assert_close(env.rewards_agent[:, 0], expected, rtol=1e-5, atol=1e-6)
 
 

@@ -15,6 +15,7 @@ import warp as wp
 from tensordict import TensorDict
 
 from ..kernels import agents as agent_kernels
+from ..kernels import contact_reward as contact_kernels
 from ..kernels import prop_tracking as prop_kernels
 from ..kernels import tracking as tk
 from .config import TrackingEnvCfg
@@ -80,6 +81,9 @@ class TrackingEnv(VecEnv):
         p = max(self.num_props, 1)
         self.prop_pos, self.prop_rot, self.prop_vel = z((n, p), wp.vec3), z((n, p), wp.quat), z((n, p), wp.vec3)
         self.prop_term_wp = z(a)
+        self.foot_slip_term_wp, self.action_rate_term_wp = z(a), z(a)
+        self.prev_actions_wp, self.has_prev_action_wp = z((a, q + 1)), z(a, wp.int32)
+        self._feet = _FootShapes(self.scene.character, dev)
         self.future_offsets = wp.array(np.asarray(cfg.obs.future_offsets, np.int32), dtype=wp.int32, device=dev)
         # torch views (shared memory)
         self.obs = wp.to_torch(self.obs_wp).view(n, m * self.obs_dim_per_agent)
@@ -112,7 +116,7 @@ class TrackingEnv(VecEnv):
         self.frame += 1
         self.episode_length_buf += 1
         self._gather()
-        self._reward_and_termination()
+        self._reward_and_termination(actions_wp)
         rewards = self.rewards_agent.sum(dim=1) if self.num_characters > 1 else self.rewards_agent[:, 0].clone()
         terminated = self.terminated_agent.any(dim=1)  # synchronized: any character failing ends the world
         time_out = (self.frame >= self.reference.frames - 1).any(dim=1)
@@ -127,6 +131,8 @@ class TrackingEnv(VecEnv):
                 "/reward/pos": self.terms[..., 2].mean(), "/reward/root": self.terms[..., 3].mean(),
                 "/reward/energy": self.terms[..., 4].mean(), "/track/max_relaxed_d": self.max_relaxed_d.mean(),
                 "/track/alpha": self.alpha_t.mean(), "/track/terminated": terminated.float().mean(),
+                "/reward/foot_slip": wp.to_torch(self.foot_slip_term_wp).mean(),
+                "/reward/action_rate": wp.to_torch(self.action_rate_term_wp).mean(),
                 **({"/reward/object": wp.to_torch(self.prop_term_wp).mean()} if self.num_props else {}),
             },
             "terminated_agents": self.terminated_agent.clone(),
@@ -177,6 +183,8 @@ class TrackingEnv(VecEnv):
             # a world put on its reference has no tracking error; without this the flag of the step that ended
             # the previous episode would still be read (a rollout from frame 0 would look lost at frame 0)
             self.max_relaxed_d[worlds] = 0.0
+            # a new episode's first action is not compared with the last one of the episode before
+            wp.to_torch(self.has_prev_action_wp).view(self.num_worlds, self.num_characters)[worlds] = 0
             self.reset_world.zero_()
         self._gather()
         self._observe()
@@ -213,7 +221,7 @@ class TrackingEnv(VecEnv):
                   inputs=[self.target_q, s.coord_map, s.coords_per_world], outputs=[s.control.joint_target_q],
                   device=self.wp_device)
 
-    def _reward_and_termination(self) -> None:
+    def _reward_and_termination(self, actions_wp: wp.array) -> None:
         ref, lay = self.reference, self.layout
         wp.launch(agent_kernels.pd_torques, dim=(self.num_agents, self.q_dim),
                   inputs=[self.target_q, self.q, self.qd, lay.stiffness, lay.damping, lay.effort],
@@ -224,8 +232,17 @@ class TrackingEnv(VecEnv):
                           self.reward_params, ref.frames],
                   outputs=[self.reward_wp, self.terminated_wp, self.terms_wp, self.max_relaxed_d_wp],
                   device=self.wp_device)
+        rc = self.cfg.reward
+        f = self._feet
+        wp.launch(contact_kernels.foot_slip_reward, dim=self.num_agents,
+                  inputs=[self.body_pos, self.body_rot, self.body_lin_vel, f.body, f.shape_start, f.shape_end,
+                          f.shapes, rc.foot_contact_height, rc.w_foot_slip, rc.k_foot_slip],
+                  outputs=[self.reward_wp, self.foot_slip_term_wp], device=self.wp_device)
+        wp.launch(contact_kernels.action_rate_reward, dim=self.num_agents,
+                  inputs=[actions_wp, rc.w_action_rate, rc.k_action_rate],
+                  outputs=[self.prev_actions_wp, self.has_prev_action_wp, self.reward_wp, self.action_rate_term_wp],
+                  device=self.wp_device)
         if self.num_props:
-            rc = self.cfg.reward
             wp.launch(prop_kernels.prop_tracking_reward, dim=self.num_agents,
                       inputs=[self.prop_pos, self.prop_vel, ref.prop_pos, ref.prop_vel, self.frame_wp,
                               self.num_characters, ref.frames, rc.w_object, rc.k_object_pos, rc.k_object_vel],
@@ -251,3 +268,21 @@ class TrackingEnv(VecEnv):
                       inputs=[self.body_pos, self.body_rot, self.prop_pos, self.prop_vel, ref.prop_pos, self.frame_wp,
                               self.num_characters, ref.frames, self.own_obs_dim + self.others_obs_dim],
                       outputs=[self.obs_wp], device=self.wp_device)
+
+
+class _FootShapes:
+    """The character's foot bodies and their collision shapes, as `contact_reward.foot_slip_reward` takes them."""
+
+    def __init__(self, character, device):
+        from ..analysis.artifacts import build_shape_table
+        from ..kernels import shapes as shapes_k
+
+        table = build_shape_table([("c", character)])
+        self.shapes = shapes_k.shape_arrays(table.char, table.body, table.kind, table.p0_b, table.p1_b, table.radius,
+                                            table.half_extents, table.char_shape_start, device)
+        bodies = [character.body_index(name) for name in character.foot_bodies]
+        ranges = [table.body_shape_range(0, b) for b in bodies]
+        i32 = lambda x: wp.array(np.asarray(x, np.int32).reshape(-1), dtype=wp.int32, device=device)  # noqa: E731
+        self.body = i32(bodies)
+        self.shape_start = i32([r[0] for r in ranges])
+        self.shape_end = i32([r[1] for r in ranges])

@@ -49,7 +49,7 @@ def profile_env_step(env, policy, run_dir: Path, steps: int = 20) -> dict:
         env.frame += 1
         env.episode_length_buf += 1
         env._gather()
-        env._reward_and_termination()
+        env._reward_and_termination(actions_wp)
         _sync(env)
         t4 = time.perf_counter()
         phases["reward_termination"] += t4 - t3
