@@ -8,6 +8,7 @@ run's, keeps a jump's crouch and flight partly), +5 cm float; no jitter.
     PYTHONPATH=src python benchmarks/bench_cleanup.py [--clips walk,run,jump,kick] [--only all|single|both]
         [--max-minutes 10] [--num-envs 4096] [--device cuda:0|cpu] [--loop-seconds 4] [--out DIR]
     CPU smoke check: --clips walk --only all --max-minutes 0.2 --num-envs 2 --device cpu
+    CPU figures: --device cpu (warpclean clean's CPU settings: MuJoCo C, 32 worlds x 24 steps)
 
 Clips: DeepMimic's looping clips ("Loop": "wrap": walk, run, jump) are tiled, cycle after cycle with the cycle's
 root displacement and turn carried on and a 0.1 s blend over each seam's pose jump, to at least --loop-seconds
@@ -126,10 +127,12 @@ def one_run(name: str, clean_clip: Clip, kwargs: dict, args, out_dir: Path) -> d
     cfg = CleanConfig()
     cfg.device, cfg.seed = args.device, args.seed
     cfg.max_minutes, cfg.max_iterations = args.max_minutes, None
+    if device == "cpu":  # what `warpclean clean` runs on the CPU (MuJoCo C): few worlds, longer rollouts
+        from warpclean.commands.clean import CPU_NUM_ENVS, CPU_STEPS_PER_ENV
+
+        cfg.env.num_envs, cfg.ppo.num_steps_per_env = CPU_NUM_ENVS, CPU_STEPS_PER_ENV
     if args.num_envs:
         cfg.env.num_envs = args.num_envs
-    if device == "cpu":
-        cfg.ppo.num_steps_per_env = 8  # a smoke check: short rollouts over few worlds
     run_dir = out_dir / "runs" / name
     t0 = time.monotonic()
     result = clean(bad, cfg, run_dir, quiet=not args.progress)
@@ -195,7 +198,8 @@ def main(argv=None) -> int:
     p.add_argument("--only", choices=["all", "single", "both"], default="both",
                    help="all: each clip with all artifacts; single: the walk with each artifact alone; both")
     p.add_argument("--max-minutes", type=float, default=10.0, help="training budget per run, minutes")
-    p.add_argument("--num-envs", type=int, default=None, help="parallel worlds (default: the env config's 4096)")
+    p.add_argument("--num-envs", type=int, default=None, help="parallel worlds (default: the env config's 4096; "
+                   "on the CPU, warpclean clean's 32)")
     p.add_argument("--device", default="cuda:0" if torch.cuda.is_available() else "cpu")
     p.add_argument("--loop-seconds", type=float, default=4.0, help="tile looping clips to at least this long (s)")
     p.add_argument("--seed", type=int, default=0)

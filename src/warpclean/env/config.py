@@ -93,11 +93,11 @@ class RewardCfg:
     every character's reward; what makes a missed contact (phantom contact) real."""
     k_object_pos: float = 10.0
     k_object_vel: float = 0.1
-    w_foot_slip: float = 0.1
+    w_foot_slip: float = 0.15
     """Feet that touch the ground stay put: exp(-k_foot_slip sum |v_xy|^2 over feet in contact). Not in the paper;
     the tracking terms alone let the demo's fine-tune skate more than its input (benchmarks/RESULTS.md), and on a
     clip whose reference slides they pull the foot along."""
-    k_foot_slip: float = 10.0
+    k_foot_slip: float = 40.0
     foot_contact_height: float = 0.03
     """A simulated foot is in contact while its lowest point is below this, m (the analysis' stance height, 2.5 cm,
     plus a little for the solver's contact margin)."""
