@@ -1,7 +1,5 @@
 """The foot-slip and action-rate reward kernels against float64 NumPy references, and in the env."""
 
-import itertools
-
 import numpy as np
 import pytest
 import warp as wp
@@ -10,29 +8,15 @@ from warpclean import HUMANOID, quat
 from warpclean.env.tracking_env import _FootShapes
 from warpclean.kernels import contact_reward
 
+from test_ground_feet import lowest_ref  # the float64 lowest point of a set of bodies' shapes
+
 FEET = [HUMANOID.body_index(n) for n in HUMANOID.foot_bodies]
-
-
-def foot_lowest_ref(pos, rot, b):
-    """Lowest point [A] of body b's shapes (boxes by their 8 corners, capsules by their end spheres)."""
-    low = np.full(pos.shape[0], np.inf)
-    for sb, shape in HUMANOID.shapes:
-        if sb != b:
-            continue
-        if shape.kind == "box":
-            corners = np.array(list(itertools.product(*[(-h, h) for h in shape.half_extents]))) + shape.p0
-            z = (pos[:, b, None] + quat.rotate(rot[:, b, None], corners))[..., 2].min(1)
-        else:
-            p0, p1, r = shape.capsule_fit()
-            z = np.minimum(quat.rotate(rot[:, b], p0)[:, 2], quat.rotate(rot[:, b], p1)[:, 2]) + pos[:, b, 2] - r
-        low = np.minimum(low, z)
-    return low
 
 
 def slip_ref(pos, rot, vel, height, w, k):
     err = np.zeros(pos.shape[0])
     for b in FEET:
-        contact = foot_lowest_ref(pos, rot, b) < height
+        contact = lowest_ref(pos, rot, {b}) < height
         err += contact * (vel[:, b, 0] ** 2 + vel[:, b, 1] ** 2)
     term = np.exp(-k * err)
     return w * term, term
@@ -55,7 +39,7 @@ def test_foot_slip_matches_numpy(device):
                       feet.shape_start, feet.shape_end, feet.shapes, 0.05, 0.1, 10.0],
               outputs=[reward, term], device=device)
     want_r, want_t = slip_ref(pos, rot, vel, 0.05, 0.1, 10.0)
-    contact = np.stack([foot_lowest_ref(pos, rot, b) < 0.05 for b in FEET], 1)
+    contact = np.stack([lowest_ref(pos, rot, {b}) < 0.05 for b in FEET], 1)
     assert 0 < contact.sum() < contact.size  # both cases are exercised
     np.testing.assert_allclose(term.numpy(), want_t, rtol=1e-4, atol=1e-6)
     np.testing.assert_allclose(reward.numpy(), 0.25 + want_r, rtol=1e-4, atol=1e-6)
