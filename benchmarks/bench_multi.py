@@ -11,6 +11,7 @@ clean inputs).
     PYTHONPATH=src python benchmarks/bench_multi.py [--clips duo,cross,punch] [--algos mappo,shared]
         [--max-minutes 10] [--num-envs 2048] [--device cuda:0|cpu] [--out DIR]
     CPU smoke check: --clips duo --max-minutes 0.2 --num-envs 2 --device cpu
+    CPU figures: --device cpu (warpclean clean's CPU settings: MuJoCo C, 32 worlds x 24 steps)
 """
 
 from __future__ import annotations
@@ -56,8 +57,8 @@ def main(argv=None) -> int:
     ap.add_argument("--clips", default="duo,cross,punch")
     ap.add_argument("--algos", default="mappo,shared")
     ap.add_argument("--max-minutes", type=float, default=10.0)
-    ap.add_argument("--num-envs", type=int, default=2048)
-    ap.add_argument("--device", default="cuda:0")
+    ap.add_argument("--num-envs", type=int, help="worlds (default 2048 on a GPU, warpclean clean's 32 on the CPU)")
+    ap.add_argument("--device", default="cuda:0", help="cuda:0 or cpu")
     ap.add_argument("--out", default="benchmarks/results/multi")
     args = ap.parse_args(argv)
 
@@ -75,9 +76,14 @@ def main(argv=None) -> int:
     for name, clip, reference in make_clips(args.clips.split(",")):
         for algo in args.algos.split(","):
             cfg = CleanConfig(device=args.device, max_minutes=args.max_minutes, shared_policy=(algo == "shared"))
-            cfg.env.num_envs = args.num_envs
-            if dev == "cpu":
-                cfg.ppo.num_steps_per_env, cfg.ppo.hidden_dims, cfg.eval_every_s = 4, (64, 64), None
+            if dev == "cpu":  # what `warpclean clean` runs on the CPU (MuJoCo C): few worlds, longer rollouts
+                from warpclean.commands.clean import CPU_NUM_ENVS, CPU_STEPS_PER_ENV
+
+                cfg.env.num_envs, cfg.ppo.num_steps_per_env = CPU_NUM_ENVS, CPU_STEPS_PER_ENV
+            else:
+                cfg.env.num_envs = 2048
+            if args.num_envs:
+                cfg.env.num_envs = args.num_envs
             t0 = time.monotonic()
             try:
                 res = clean(clip, cfg, out / f"run_{name}_{algo}", quiet=True)
