@@ -116,6 +116,12 @@ class TerminationCfg:
     rsi_max_penetration: float = 0.02
     """Reference state initialisation skips frames where the reference interpenetrates deeper than this, m:
     starting bodies inside each other makes contacts explode."""
+    settle_above: float = 0.005
+    """The deterministic playback starts at frame 0 whatever it holds; where the reference interpenetrates deeper
+    than this there (m), the start pose settles first (`TrackingEnv.settle_start`), or the refined clip would
+    record the input's penetration in its first frames."""
+    settle_control_steps: int = 10
+    """Control steps the settling takes (root held at its reference pose, joints driven to the reference)."""
 
 
 @dataclass

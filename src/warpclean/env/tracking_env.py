@@ -189,6 +189,50 @@ class TrackingEnv(VecEnv):
         self._gather()
         self._observe()
 
+    def settle_start(self, control_steps: int) -> None:
+        """Push apart the bodies of every world's start pose (after `reset`, all worlds at a reference frame).
+
+        The worlds step `control_steps` times with each root put back at its reference pose after every step and
+        the joints driven to the reference coordinates, so the contacts move interpenetrating limbs out of each
+        other while the rest of the pose stays; the joints keep where they ended, with the reference's velocities.
+        """
+        s, ref = self.scene, self.reference
+        self.reset_world.fill_(1)
+        mask = self._agent_reset_mask()
+        wp.launch(tk.reset_coords, dim=self.num_agents,
+                  inputs=[mask, self.ref_index_wp, self.frame_wp, ref.root_pos, ref.root_rot, ref.root_lin_vel,
+                          ref.root_ang_vel, ref.q, ref.qd, ref.frames],
+                  outputs=[self.reset_q_wp, self.reset_qd_wp], device=self.wp_device)
+        reset_q, reset_qd = wp.to_torch(self.reset_q_wp), wp.to_torch(self.reset_qd_wp)
+        ref_coords, ref_rates = reset_q[:, 7:].clone(), reset_qd.clone()
+        wp.to_torch(self.target_q).copy_(ref_coords)
+
+        def write(rates):
+            reset_qd.copy_(rates)
+            for state in (s.state_0, s.state_1):
+                wp.launch(agent_kernels.write_reset_state, dim=self.num_agents,
+                          inputs=[self.reset_world_wp, self.reset_q_wp, self.reset_qd_wp, s.coord_map, s.dof_map,
+                                  s.root_coord, s.root_dof, s.coords_per_world, s.dofs_per_world, s.world_offset],
+                          outputs=[state.joint_q, state.joint_qd, s.control.joint_target_q], device=self.wp_device)
+            # write_reset_state also sets the drive targets to the written pose; drive to the reference instead
+            wp.launch(agent_kernels.scatter_joint_targets, dim=self.num_agents,
+                      inputs=[self.target_q, s.coord_map, s.coords_per_world], outputs=[s.control.joint_target_q],
+                      device=self.wp_device)
+            newton.eval_fk(s.model, s.state_0.joint_q, s.state_0.joint_qd, s.state_0)
+
+        still = torch.zeros_like(ref_rates)
+        for _ in range(control_steps):
+            self.scene.simulate()
+            self._gather()
+            reset_q[:, 7:] = wp.to_torch(self.q)  # the joints where the contacts left them, the root as it was
+            write(still)
+        write(ref_rates)
+        self.reset_world.zero_()
+        self.max_relaxed_d.zero_()
+        wp.to_torch(self.has_prev_action_wp).zero_()
+        self._gather()
+        self._observe()
+
     def _agent_reset_mask(self) -> wp.array:
         return wp.from_torch(self.reset_world.repeat_interleave(self.num_characters).contiguous())
 

@@ -261,6 +261,9 @@ def rollout(env, policy, run_dir: Path | None = None) -> dict:
     n = env.num_worlds
     env.rollout_mode = True
     env.reset(torch.ones(n, dtype=torch.bool, device=env.device), random_start=False, frame=0)
+    term = env.cfg.termination
+    if float(env.reference.rho_host[:, 0].max()) > term.settle_above:
+        env.settle_start(term.settle_control_steps)  # frame 0 interpenetrates: do not record that as the result
     steps = env.reference.frames
     m = env.num_characters
     pos = np.zeros((steps, m, env.scene.character.body_count, 3))
