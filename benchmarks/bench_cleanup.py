@@ -134,12 +134,25 @@ def one_run(name: str, clean_clip: Clip, kwargs: dict, args, out_dir: Path) -> d
     if args.num_envs:
         cfg.env.num_envs = args.num_envs
     run_dir = out_dir / "runs" / name
+    previous = out_dir / f"{name}.json"
+    if args.replay:  # no training: the run's policy played back again with today's playback
+        progress = json.loads((run_dir / "progress.json").read_text())
+        cfg.max_iterations = progress["iterations"]
+        old = json.loads(previous.read_text())
     t0 = time.monotonic()
-    result = clean(bad, cfg, run_dir, quiet=not args.progress)
+    result = clean(bad, cfg, run_dir, quiet=not args.progress, resume=args.replay)
     wall = time.monotonic() - t0
     summary = json.loads((run_dir / "result.json").read_text())
     err = clip_mpjpe(result.refined, clean_clip, device)
     err_input = clip_mpjpe(bad, clean_clip, device)
+    if args.replay:
+        old.update(whole_clip_played=result.lost_at_frame is None, lost_at_frame=result.lost_at_frame,
+                   max_relaxed_error_m=round(result.max_relaxed_error_m, 4), after=_summary(result.after),
+                   mpjpe_refined_m={k: round(v, 4) for k, v in err.items()},
+                   replayed={"date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                             "after_before_replay": old["after"], "whole_clip_played_before_replay":
+                             old["whole_clip_played"], "mpjpe_refined_before_replay": old["mpjpe_refined_m"]})
+        return old
     return {
         "run": name, "clip": clean_clip.name, "frames": clean_clip.frames, "fps": clean_clip.fps,
         "seconds": round(clean_clip.duration, 3), "looped": clean_clip.meta.get("looped"), "artifacts": kwargs,
@@ -206,6 +219,8 @@ def main(argv=None) -> int:
     p.add_argument("--runs", help="comma-separated run names to do (default: the whole plan)")
     p.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "cleanup")
     p.add_argument("--progress", action="store_true", help="show clean()'s progress bar")
+    p.add_argument("--replay", action="store_true", help="no training: play the policies of the runs already in "
+                   "--out back again (after a change to the playback) and update their rows")
     args = p.parse_args(argv)
 
     args.out.mkdir(parents=True, exist_ok=True)
@@ -226,8 +241,9 @@ def main(argv=None) -> int:
         except Exception as err:  # one failed run must not lose the others' figures
             traceback.print_exc()
             row = {"run": name, "error": f"{type(err).__name__}: {err}".splitlines()[0]}
-        row.update(date=datetime.now(timezone.utc).isoformat(timespec="seconds"), card=device_name,
-                   command=" ".join([Path(sys.argv[0]).name] + (argv if argv is not None else sys.argv[1:])))
+        if not args.replay:
+            row.update(date=datetime.now(timezone.utc).isoformat(timespec="seconds"), card=device_name,
+                       command=" ".join([Path(sys.argv[0]).name] + (argv if argv is not None else sys.argv[1:])))
         write_text_atomic(args.out / f"{name}.json", json.dumps(row, indent=1) + "\n")
         rows.append(row)
         if "error" not in row:
