@@ -164,11 +164,7 @@ class TrackingEnv(VecEnv):
                               ref.root_lin_vel, ref.root_ang_vel, ref.q, ref.qd, ref.frames],
                       outputs=[self.reset_q_wp, self.reset_qd_wp], device=self.wp_device)
             s = self.scene
-            for state in (s.state_0, s.state_1):
-                wp.launch(agent_kernels.write_reset_state, dim=self.num_agents,
-                          inputs=[self.reset_world_wp, self.reset_q_wp, self.reset_qd_wp, s.coord_map, s.dof_map,
-                                  s.root_coord, s.root_dof, s.coords_per_world, s.dofs_per_world, s.world_offset],
-                          outputs=[state.joint_q, state.joint_qd, s.control.joint_target_q], device=self.wp_device)
+            self._write_reset_states()
             if self.num_props:
                 frame_world = self.frame_wp.reshape((self.num_worlds, self.num_characters))
                 for state in (s.state_0, s.state_1):
@@ -209,12 +205,8 @@ class TrackingEnv(VecEnv):
 
         def write(rates):
             reset_qd.copy_(rates)
-            for state in (s.state_0, s.state_1):
-                wp.launch(agent_kernels.write_reset_state, dim=self.num_agents,
-                          inputs=[self.reset_world_wp, self.reset_q_wp, self.reset_qd_wp, s.coord_map, s.dof_map,
-                                  s.root_coord, s.root_dof, s.coords_per_world, s.dofs_per_world, s.world_offset],
-                          outputs=[state.joint_q, state.joint_qd, s.control.joint_target_q], device=self.wp_device)
-            # write_reset_state also sets the drive targets to the written pose; drive to the reference instead
+            self._write_reset_states()
+            # that also set the drive targets to the written pose; drive to the reference instead
             wp.launch(agent_kernels.scatter_joint_targets, dim=self.num_agents,
                       inputs=[self.target_q, s.coord_map, s.coords_per_world], outputs=[s.control.joint_target_q],
                       device=self.wp_device)
@@ -232,6 +224,16 @@ class TrackingEnv(VecEnv):
         wp.to_torch(self.has_prev_action_wp).zero_()
         self._gather()
         self._observe()
+
+    def _write_reset_states(self) -> None:
+        """reset_q / reset_qd of the worlds flagged in reset_world into both simulation states (and the drive
+        targets: the written pose)."""
+        s = self.scene
+        for state in (s.state_0, s.state_1):
+            wp.launch(agent_kernels.write_reset_state, dim=self.num_agents,
+                      inputs=[self.reset_world_wp, self.reset_q_wp, self.reset_qd_wp, s.coord_map, s.dof_map,
+                              s.root_coord, s.root_dof, s.coords_per_world, s.dofs_per_world, s.world_offset],
+                      outputs=[state.joint_q, state.joint_qd, s.control.joint_target_q], device=self.wp_device)
 
     def _agent_reset_mask(self) -> wp.array:
         return wp.from_torch(self.reset_world.repeat_interleave(self.num_characters).contiguous())
