@@ -127,10 +127,10 @@ def one_run(name: str, clean_clip: Clip, kwargs: dict, args, out_dir: Path) -> d
     cfg = CleanConfig()
     cfg.device, cfg.seed = args.device, args.seed
     cfg.max_minutes, cfg.max_iterations = args.max_minutes, None
-    if device == "cpu":  # what `warpclean clean` runs on the CPU (MuJoCo C): few worlds, longer rollouts
-        from warpclean.commands.clean import CPU_NUM_ENVS, CPU_STEPS_PER_ENV
+    if device == "cpu":  # what `warpclean clean` runs on the CPU
+        from warpclean.commands.clean import use_cpu_size
 
-        cfg.env.num_envs, cfg.ppo.num_steps_per_env = CPU_NUM_ENVS, CPU_STEPS_PER_ENV
+        use_cpu_size(cfg)
     if args.num_envs:
         cfg.env.num_envs = args.num_envs
     run_dir = out_dir / "runs" / name

@@ -76,10 +76,10 @@ def main(argv=None) -> int:
     for name, clip, reference in make_clips(args.clips.split(",")):
         for algo in args.algos.split(","):
             cfg = CleanConfig(device=args.device, max_minutes=args.max_minutes, shared_policy=(algo == "shared"))
-            if dev == "cpu":  # what `warpclean clean` runs on the CPU (MuJoCo C): few worlds, longer rollouts
-                from warpclean.commands.clean import CPU_NUM_ENVS, CPU_STEPS_PER_ENV
+            if dev == "cpu":  # what `warpclean clean` runs on the CPU
+                from warpclean.commands.clean import use_cpu_size
 
-                cfg.env.num_envs, cfg.ppo.num_steps_per_env = CPU_NUM_ENVS, CPU_STEPS_PER_ENV
+                use_cpu_size(cfg)
             else:
                 cfg.env.num_envs = 2048
             if args.num_envs:

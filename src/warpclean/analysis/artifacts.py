@@ -69,6 +69,11 @@ class ShapeTable:
     names: list[tuple[str, str, str]]  # (character, body, shape)
     char_shape_start: np.ndarray  # [C + 1] int32
 
+    def to_device(self, device) -> shapes_k.ShapeArrays:
+        """The table as the kernels take it."""
+        return shapes_k.shape_arrays(self.char, self.body, self.kind, self.p0_b, self.p1_b, self.radius,
+                                     self.half_extents, self.char_shape_start, device)
+
     def body_shape_range(self, c: int, b: int) -> tuple[int, int]:
         idx = np.flatnonzero((self.char == c) & (self.body == b))
         return (int(idx[0]), int(idx[-1]) + 1) if idx.size else (0, 0)
@@ -160,8 +165,7 @@ class DeviceShapes:
 
     def __init__(self, shapes: ShapeTable, char_bodies: np.ndarray, frames: int, device):
         self.layout = pose_k.pose_layout(char_bodies, frames, device)
-        self.struct = shapes_k.shape_arrays(shapes.char, shapes.body, shapes.kind, shapes.p0_b, shapes.p1_b,
-                                            shapes.radius, shapes.half_extents, shapes.char_shape_start, device)
+        self.struct = shapes.to_device(device)
         self.count = int(shapes.char.size)
 
     @property

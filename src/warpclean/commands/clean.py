@@ -19,6 +19,11 @@ def apply_budget(cfg, args) -> None:
         cfg.max_minutes = args.max_minutes
 
 
+def use_cpu_size(cfg) -> None:
+    """The env and rollout size a CPU run trains with (MuJoCo C): few worlds, longer rollouts."""
+    cfg.env.num_envs, cfg.ppo.num_steps_per_env = CPU_NUM_ENVS, CPU_STEPS_PER_ENV
+
+
 def apply_run_arguments(cfg, args, on_cpu: bool) -> None:
     """--num-envs (the CPU-sized env when absent on a CPU), the budget and --seed: what clean and batch share."""
     from ..errors import InputError
@@ -28,7 +33,7 @@ def apply_run_arguments(cfg, args, on_cpu: bool) -> None:
             raise InputError(None, "--num-envs must be at least 1")
         cfg.env.num_envs = args.num_envs
     elif on_cpu:
-        cfg.env.num_envs, cfg.ppo.num_steps_per_env = CPU_NUM_ENVS, CPU_STEPS_PER_ENV
+        use_cpu_size(cfg)
     apply_budget(cfg, args)
     if args.seed is not None:
         cfg.seed = args.seed

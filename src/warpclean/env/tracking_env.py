@@ -158,13 +158,9 @@ class TrackingEnv(VecEnv):
             self.frame[worlds] = starts[:, None].expand(-1, self.num_characters)
             self.episode_length_buf[worlds] = 0
             self.reset_world.copy_(worlds.to(torch.int32))
-            ref = self.reference
-            wp.launch(tk.reset_coords, dim=self.num_agents,
-                      inputs=[self._agent_reset_mask(), self.ref_index_wp, self.frame_wp, ref.root_pos, ref.root_rot,
-                              ref.root_lin_vel, ref.root_ang_vel, ref.q, ref.qd, ref.frames],
-                      outputs=[self.reset_q_wp, self.reset_qd_wp], device=self.wp_device)
-            s = self.scene
+            self._reference_reset_coords()
             self._write_reset_states()
+            ref, s = self.reference, self.scene
             if self.num_props:
                 frame_world = self.frame_wp.reshape((self.num_worlds, self.num_characters))
                 for state in (s.state_0, s.state_1):
@@ -192,13 +188,9 @@ class TrackingEnv(VecEnv):
         the joints driven to the reference coordinates, so the contacts move interpenetrating limbs out of each
         other while the rest of the pose stays; the joints keep where they ended, with the reference's velocities.
         """
-        s, ref = self.scene, self.reference
+        s = self.scene
         self.reset_world.fill_(1)
-        mask = self._agent_reset_mask()
-        wp.launch(tk.reset_coords, dim=self.num_agents,
-                  inputs=[mask, self.ref_index_wp, self.frame_wp, ref.root_pos, ref.root_rot, ref.root_lin_vel,
-                          ref.root_ang_vel, ref.q, ref.qd, ref.frames],
-                  outputs=[self.reset_q_wp, self.reset_qd_wp], device=self.wp_device)
+        self._reference_reset_coords()
         reset_q, reset_qd = wp.to_torch(self.reset_q_wp), wp.to_torch(self.reset_qd_wp)
         ref_coords, ref_rates = reset_q[:, 7:].clone(), reset_qd.clone()
         wp.to_torch(self.target_q).copy_(ref_coords)
@@ -224,6 +216,14 @@ class TrackingEnv(VecEnv):
         wp.to_torch(self.has_prev_action_wp).zero_()
         self._gather()
         self._observe()
+
+    def _reference_reset_coords(self) -> None:
+        """reset_q / reset_qd of the agents of the worlds flagged in reset_world: the reference at their frame."""
+        ref = self.reference
+        wp.launch(tk.reset_coords, dim=self.num_agents,
+                  inputs=[self._agent_reset_mask(), self.ref_index_wp, self.frame_wp, ref.root_pos, ref.root_rot,
+                          ref.root_lin_vel, ref.root_ang_vel, ref.q, ref.qd, ref.frames],
+                  outputs=[self.reset_q_wp, self.reset_qd_wp], device=self.wp_device)
 
     def _write_reset_states(self) -> None:
         """reset_q / reset_qd of the worlds flagged in reset_world into both simulation states (and the drive
@@ -321,11 +321,9 @@ class _FootShapes:
 
     def __init__(self, character, device):
         from ..analysis.artifacts import build_shape_table
-        from ..kernels import shapes as shapes_k
 
         table = build_shape_table([("c", character)])
-        self.shapes = shapes_k.shape_arrays(table.char, table.body, table.kind, table.p0_b, table.p1_b, table.radius,
-                                            table.half_extents, table.char_shape_start, device)
+        self.shapes = table.to_device(device)
         bodies = [character.body_index(name) for name in character.foot_bodies]
         ranges = [table.body_shape_range(0, b) for b in bodies]
         i32 = lambda x: wp.array(np.asarray(x, np.int32).reshape(-1), dtype=wp.int32, device=device)  # noqa: E731
