@@ -186,6 +186,7 @@ def reward_and_termination(
     ref_index: wp.array[wp.int32],
     frame: wp.array[wp.int32],
     rho: wp.array[float],
+    pose_weight: wp.array2d[float],
     joint_torque: wp.array2d[float],
     joint_qd: wp.array2d[float],
     params: RewardParams,
@@ -201,8 +202,9 @@ def reward_and_termination(
     Against the reference at the agent's frame (row ref_index * F + frame):
     d_j = |p_j - p_ref_j| (world, body origins), relaxed d~_j = max(d_j - kappa rho, 0); terminated if any
     d~_j > threshold; max_relaxed_d [A] = max_j d~_j.
-    r_pose = exp(-k_pose sum_{j>0} theta_j^2), theta_j the angle of q_ref_j^-1 q_j of the LOCAL rotations (body
-    relative to parent; the root's orientation is in r_root). r_vel = exp(-k_vel sum_j |w_ref_j - w_j|^2) (world
+    r_pose = exp(-k_pose sum_{j>0} w_j theta_j^2), theta_j the angle of q_ref_j^-1 q_j of the LOCAL rotations (body
+    relative to parent; the root's orientation is in r_root), w_j = pose_weight[row, j] (1, or more on the joints an
+    animator keyed: `warpclean reclean`). r_vel = exp(-k_vel sum_j |w_ref_j - w_j|^2) (world
     angular velocities). r_pos = exp(-k_pos sum_j d~_j^2 / B). r_root = exp(-k_root (dz_root^2 + theta_root^2)).
     r_energy = exp(-k_energy sum_q |tau_q qd_q| / total_mass) (mechanical power per kg, W/kg).
     reward = sum of w_i r_i (not zeroed on termination: the env decides).
@@ -226,7 +228,7 @@ def reward_and_termination(
             local = wp.quat_inverse(body_rot_w[a, p]) * body_rot_w[a, b]
             ref_local = wp.quat_inverse(ref_body_rot_w[row, p]) * ref_body_rot_w[row, b]
             th = quat_angle(wp.quat_inverse(wp.normalize(ref_local)) * wp.normalize(local))
-            pose_err += th * th
+            pose_err += pose_weight[row, b] * th * th
     dz = body_pos_w[a, 0][2] - ref_body_pos_w[row, 0][2]
     th_root = quat_angle(wp.quat_inverse(wp.normalize(ref_body_rot_w[row, 0])) * wp.normalize(body_rot_w[a, 0]))
     power = float(0.0)

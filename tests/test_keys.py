@@ -13,7 +13,7 @@ from warpclean.demo import make_demo_clip
 from warpclean.errors import InputError
 from warpclean.io.usd_clip import save_clip
 from warpclean.keys import (JointKeys, KeyLayer, blend_keys, check_keys, inside_windows, key_frame_weight,
-                            keyable_joints, load_keys, save_keys)
+                            key_pose_weight, keyable_joints, load_keys, save_keys)
 
 BODY = keyable_joints()
 TOL = 1e-9  # float64 blend vs the reference: rotation angle, rad
@@ -115,6 +115,24 @@ def test_frame_weights_and_windows():
     np.testing.assert_array_equal(np.flatnonzero(inside), np.r_[5:20, 25:46])  # half width 6 frames
 
 
+def test_pose_weights_only_on_keyed_joints_about_their_keys():
+    clip = random_clip()
+    layer = random_layer(clip)
+    w = key_pose_weight(layer, clip, 0.4, 5.0)
+    assert w.shape == (1, clip.frames, HUMANOID.body_count)
+    sh, kn = BODY["right_shoulder"], BODY["left_knee"]
+    np.testing.assert_allclose(w[0, [10, 14, 40], sh], 5.0)
+    np.testing.assert_allclose(w[0, 30, kn], 5.0)
+    others = np.setdiff1d(np.arange(HUMANOID.body_count), [sh, kn])
+    np.testing.assert_array_equal(w[0][:, others], 1.0)  # joints nobody keyed: the plain pose term
+    # each keyed joint's weight follows its own raised-cosine window (half width 6 frames)
+    np.testing.assert_array_equal(np.flatnonzero(w[0, :, kn] > 1.0), np.r_[25:36])
+    np.testing.assert_array_equal(np.flatnonzero(w[0, :, sh] > 1.0), np.r_[5:20, 35:46])
+    np.testing.assert_allclose(w[0, 27, kn], 1.0 + 4.0 * 0.5 * (1 + np.cos(np.pi * 3 / 6)))
+    with pytest.raises(InputError):
+        key_pose_weight(layer, clip, 0.4, 0.5)
+
+
 def test_control_rate_frame_weight_keeps_single_keyed_frames():
     from warpclean.env.reference import control_frame_weight
 
@@ -123,6 +141,10 @@ def test_control_rate_frame_weight_keeps_single_keyed_frames():
     out = control_frame_weight(w, 60.0, 30.0, 61)
     assert out.shape == (1, 61) and out[0].max() == 4.0 and (out[0] > 1).sum() == 1
     np.testing.assert_array_equal(control_frame_weight(w, 30.0, 30.0, 121), w)
+    per_body = np.ones((1, 121, 3))
+    per_body[0, 41, 2] = 4.0  # per-body weights [M, T, B] resample the same way, body by body
+    out = control_frame_weight(per_body, 60.0, 30.0, 61)
+    assert out.shape == (1, 61, 3) and out[0, :, 2].max() == 4.0 and (out > 1).sum() == 1
 
 
 def test_cli_key_layer_reads_back_as_plain_time_samples(tmp_path):

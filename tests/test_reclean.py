@@ -56,6 +56,26 @@ def test_keyed_frames_weight_the_reward():
         torch.testing.assert_close(env.rewards_agent[:, 0], expected, rtol=1e-5, atol=1e-6)
 
 
+def test_keyed_joint_weights_reach_the_pose_term():
+    """A per-body pose weight given to build_reference enters the env's pose term: r_pose = exp(-k sum w_j th_j^2)."""
+    from warpclean.env.config import TrackingEnvCfg
+    from warpclean.env.reference import build_reference
+    from warpclean.env.tracking_env import TrackingEnv
+
+    clip = make_demo_clip(DemoConfig(seconds=1.2))
+    cfg = TrackingEnvCfg(num_envs=2)
+    weight = np.ones((1, clip.frames, clip.characters[0].character.body_count))
+    weight[0, :, 1:] = 4.0  # every joint's error counted four times: log r_pose scales by 4
+    terms = []
+    for w in (None, weight):
+        env = TrackingEnv(build_reference(clip, 30.0, "cpu", pose_weight=w), cfg, device="cpu", seed=0)
+        env.reset(torch.ones(env.num_envs, dtype=torch.bool), random_start=False, frame=0)
+        env.step(torch.full((env.num_envs, env.num_actions), 0.3))  # a residual: the pose error is not zero
+        terms.append(env.terms[:, 0, 0].clone())
+    assert (terms[0] < 0.999).all()
+    torch.testing.assert_close(torch.log(terms[1]), 4.0 * torch.log(terms[0]), rtol=1e-4, atol=1e-6)
+
+
 def test_warm_start_loads_the_previous_policy_and_continues(first_run, tmp_path):
     clip, refined, run_dir = first_run
     layer = keys_from_values(refined, [(None, 20, "right_elbow", (60.0,)), (None, 25, "left_knee", (40.0,))])
@@ -70,6 +90,13 @@ def test_warm_start_loads_the_previous_policy_and_continues(first_run, tmp_path)
         for k, v in previous[part].items():
             torch.testing.assert_close(loaded[part][k], v, rtol=0, atol=0)
     assert r0.iterations == 0
+    # and the optimiser's moments and learning rate: a fresh Adam would move every weight by ~lr at first
+    prev_opt, got_opt = previous["optimizer_state_dict"], loaded["optimizer_state_dict"]
+    assert prev_opt["state"] and prev_opt["state"].keys() == got_opt["state"].keys()
+    for k, st in prev_opt["state"].items():
+        for name, v in st.items():
+            torch.testing.assert_close(got_opt["state"][k][name], v, rtol=0, atol=0)
+    assert got_opt["param_groups"][0]["lr"] == prev_opt["param_groups"][0]["lr"]
     # one iteration: training goes on from there (weights move), the result has the clip's timing and the checks
     cfg1 = warm_start_config(run_dir)
     r1 = reclean(refined, layer, run_dir, tmp_path / "warm1", RecleanCfg(window_s=0.4), cfg1, quiet=True)

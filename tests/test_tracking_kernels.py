@@ -254,9 +254,11 @@ def test_observations_of_a_pose_against_itself(device):
 
 # ---------------------------------------------------------------- reward and termination
 
-def reward_reference(pos, rot, ang, ref_pos, ref_rot, ref_ang, ref_index, frame, rho, tau, qd, cfg, term, mass, nf):
+def reward_reference(pos, rot, ang, ref_pos, ref_rot, ref_ang, ref_index, frame, rho, tau, qd, cfg, term, mass, nf,
+                     pose_weight=None):
     parents = HUMANOID.parents
     n = len(pos)
+    pose_weight = np.ones((len(ref_pos), B)) if pose_weight is None else pose_weight
     out = {"reward": np.zeros(n), "terminated": np.zeros(n, int), "terms": np.zeros((n, 5)), "dmax": np.zeros(n)}
     for a in range(n):
         row = ref_index[a] * nf + min(max(frame[a], 0), nf - 1)
@@ -266,7 +268,7 @@ def reward_reference(pos, rot, ang, ref_pos, ref_rot, ref_ang, ref_index, frame,
         theta = quat.angle(quat.mul(quat.conj(ref_local), local))
         th_root = quat.angle(quat.mul(quat.conj(ref_rot[row, 0]), rot[a, 0]))
         dz = pos[a, 0, 2] - ref_pos[row, 0, 2]
-        r = np.array([np.exp(-cfg.k_pose * np.sum(theta**2)),
+        r = np.array([np.exp(-cfg.k_pose * np.sum(pose_weight[row, 1:] * theta**2)),
                       np.exp(-cfg.k_vel * np.sum((ref_ang[row] - ang[a]) ** 2)),
                       np.exp(-cfg.k_pos * np.sum(d**2) / B),
                       np.exp(-cfg.k_root * (dz**2 + th_root**2)),
@@ -277,16 +279,18 @@ def reward_reference(pos, rot, ang, ref_pos, ref_rot, ref_ang, ref_index, frame,
     return out
 
 
-def run_reward(pos, rot, ang, ref_pos, ref_rot, ref_ang, ref_index, frame, rho, tau, qd, cfg, term, mass, nf, device):
+def run_reward(pos, rot, ang, ref_pos, ref_rot, ref_ang, ref_index, frame, rho, tau, qd, cfg, term, mass, nf, device,
+               pose_weight=None):
     n = len(pos)
+    pose_weight = np.ones((len(ref_pos), B)) if pose_weight is None else pose_weight
     outs = [wp.zeros(n, dtype=float, device=device), wp.zeros(n, dtype=wp.int32, device=device),
             wp.zeros((n, 5), dtype=float, device=device), wp.zeros(n, dtype=float, device=device)]
     wp.launch(tracking.reward_and_termination, dim=n,
               inputs=[i32(HUMANOID.parents, device), f32(pos, wp.vec3, device), f32(rot, wp.quat, device),
                       f32(ang, wp.vec3, device), f32(ref_pos, wp.vec3, device), f32(ref_rot, wp.quat, device),
                       f32(ref_ang, wp.vec3, device), i32(ref_index, device), i32(frame, device),
-                      f32(rho, device=device), f32(tau, device=device), f32(qd, device=device),
-                      tracking.reward_params(cfg, term, mass), nf],
+                      f32(rho, device=device), f32(pose_weight, device=device), f32(tau, device=device),
+                      f32(qd, device=device), tracking.reward_params(cfg, term, mass), nf],
               outputs=outs, device=device)
     return {"reward": outs[0].numpy(), "terminated": outs[1].numpy(), "terms": outs[2].numpy(),
             "dmax": outs[3].numpy()}
@@ -314,6 +318,13 @@ def test_reward_matches_numpy(device):
     np.testing.assert_allclose(got["dmax"], want["dmax"], atol=1e-5)
     np.testing.assert_array_equal(got["terminated"], want["terminated"])
     assert 0 < want["terminated"].sum() < n  # the threshold splits this batch
+    # per-joint pose weights (the joints an animator keyed weigh more) change only the pose term
+    weight = rng.uniform(1.0, 6.0, (m * nf, B))
+    got_w, want_w = run_reward(*args, device, pose_weight=weight), reward_reference(*args, pose_weight=weight)
+    np.testing.assert_allclose(got_w["terms"], want_w["terms"], rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(got_w["reward"], want_w["reward"], rtol=1e-4, atol=1e-5)
+    assert np.all(want_w["terms"][:, 0] < want["terms"][:, 0])
+    np.testing.assert_allclose(want_w["terms"][:, 1:], want["terms"][:, 1:])
 
 
 def test_relaxed_distance_flips_termination(device):

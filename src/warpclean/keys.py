@@ -381,6 +381,22 @@ def key_frame_weight(layer: KeyLayer, clip: Clip, window_s: float, key_weight: f
     return out
 
 
+def key_pose_weight(layer: KeyLayer, clip: Clip, window_s: float, joint_weight: float) -> np.ndarray:
+    """Weight of each body's pose error per character, frame and body [M, T, B]: joint_weight on a keyed joint at
+    its keyed frames, falling to 1 over the blend window; 1 elsewhere and on the joints nobody keyed. The whole-frame
+    weight (`key_frame_weight`) says *when* the reward matters more; this one says *which joints*: without it one
+    keyed elbow is 1 of 14 joints in the pose term, and the policy can trade it away for the others."""
+    if not (joint_weight >= 1.0 and np.isfinite(joint_weight)):
+        raise InputError(None, f"key joint weight {joint_weight:g} must be >= 1")
+    out = np.ones((len(clip.characters), clip.frames, len(layer.character.bodies)))
+    bodies = keyable_joints(layer.character)
+    weights = blend_weights(layer, clip, window_s)
+    for m, motion in enumerate(clip.characters):
+        for joint, w in weights.get(motion.name, {}).items():
+            out[m, :, bodies[joint]] = 1.0 + (joint_weight - 1.0) * w
+    return out
+
+
 def key_errors_deg(clip: Clip, layer: KeyLayer) -> dict[str, float]:
     """Largest angle (deg) between the clip's rotation and the key, per "character/joint", over its keyed frames."""
     bodies = keyable_joints(layer.character)

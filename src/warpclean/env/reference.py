@@ -37,6 +37,7 @@ class Reference:
     body_lin_vel: wp.array
     body_ang_vel: wp.array
     rho: wp.array
+    pose_weight: wp.array  # [M*F, B] weight of each body's pose error in the reward (1; more on keyed joints)
     start_frames: torch.Tensor  # frames where reference state initialisation may start an episode
     frame_weight: torch.Tensor | None = None  # [M*F] reward multiplier per reference frame (keyed frames), None: 1
     props: list = None  # the control-rate clip's props (radius, mass, material), for the scene
@@ -71,10 +72,11 @@ def character_penetration(clip: Clip, device: str | None = None) -> np.ndarray:
 
 
 def control_frame_weight(weight: np.ndarray, clip_fps: float, control_hz: float, frames: int) -> np.ndarray:
-    """Per-clip-frame weights [M, T] at the control rate [M, F]: each clip frame lands on its nearest control frame,
-    which keeps the largest weight landing on it (a keyed 120 fps frame is not averaged away); others stay 1."""
+    """Per-clip-frame weights [M, T, ...] at the control rate [M, F, ...]: each clip frame lands on its nearest
+    control frame, which keeps the largest weight landing on it (a keyed 120 fps frame is not averaged away); others
+    stay 1."""
     weight = np.asarray(weight, np.float64)
-    out = np.ones((weight.shape[0], frames))
+    out = np.ones((weight.shape[0], frames) + weight.shape[2:])
     k = np.minimum(np.rint(np.arange(weight.shape[1]) * control_hz / clip_fps).astype(int), frames - 1)
     for m in range(weight.shape[0]):
         np.maximum.at(out[m], k, weight[m])
@@ -82,8 +84,11 @@ def control_frame_weight(weight: np.ndarray, clip_fps: float, control_hz: float,
 
 
 def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: float = 0.02,
-                    min_frames_left: int = 4, frame_weight: np.ndarray | None = None) -> Reference:
-    """frame_weight: optional reward multiplier per character and clip frame [M, T] (keyed frames weigh more)."""
+                    min_frames_left: int = 4, frame_weight: np.ndarray | None = None,
+                    pose_weight: np.ndarray | None = None) -> Reference:
+    """frame_weight: optional reward multiplier per character and clip frame [M, T] (keyed frames weigh more).
+    pose_weight: optional weight of each body's pose error per character, clip frame and body [M, T, B] (the joints
+    an animator keyed weigh more about their keys); None: 1 everywhere."""
     ctrl = resample(clip, control_hz) if abs(clip.fps - control_hz) > 1e-9 else clip
     rho = character_penetration(ctrl, device=str(device))
     layout = JointLayout.from_character(clip.characters[0].character)
@@ -115,6 +120,9 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
         body_pos=arr(host.body_pos_w, wp.vec3), body_rot=arr(host.body_rot_w, wp.quat),
         body_lin_vel=arr(host.body_lin_vel_w, wp.vec3), body_ang_vel=arr(host.body_ang_vel_w, wp.vec3),
         rho=wp.array(rho.reshape(-1).astype(np.float32), dtype=float, device=dev),
+        pose_weight=wp.array(np.ones(host.body_pos_w.shape[:2], np.float32) if pose_weight is None
+                             else control_frame_weight(pose_weight, clip.fps, control_hz, f).reshape(
+                                 len(ctrl.characters) * f, -1).astype(np.float32), dtype=float, device=dev),
         start_frames=torch.as_tensor(np.flatnonzero(ok), dtype=torch.long),
         frame_weight=None if frame_weight is None else torch.as_tensor(
             control_frame_weight(frame_weight, clip.fps, control_hz, f).reshape(-1), dtype=torch.float32,

@@ -1,7 +1,8 @@
 """Keyframe-guided re-cleanup: blend an animator's keys into a refined clip and clean it again, warm-started.
 
-refined clip + key layer -> blended reference (`keys.blend_keys`) and per-frame reward weights (keyed frames weigh
-`key_weight`, falling to 1 over the blend window) -> `clean` with the previous run's config, starting from its latest
+refined clip + key layer -> blended reference (`keys.blend_keys`), per-frame reward weights (keyed frames weigh
+`key_weight`, falling to 1 over the blend window) and per-joint pose-error weights (the keyed joints weigh
+`key_joint_weight` about their keys) -> `clean` with the previous run's config, starting from its latest
 checkpoint (actor, critic and their observation normalisers; not the optimiser) -> the re-refined clip, and the
 checks the issue measures (`reclean_checks`): keyed joints within 5 deg of their keys at the keyed frames, MPJPE to
 the previous refinement outside the blend windows <= 2 cm, artifact summary not worse than the previous refinement's.
@@ -18,7 +19,8 @@ import numpy as np
 from ..atomic import write_text_atomic
 from ..clip import Clip
 from ..errors import InputError
-from ..keys import KeyLayer, blend_keys, check_keys, inside_windows, key_errors_deg, key_frame_weight
+from ..keys import (KeyLayer, blend_keys, check_keys, inside_windows, key_errors_deg, key_frame_weight,
+                    key_pose_weight)
 from .config import CleanConfig, config_from_json
 
 
@@ -30,6 +32,10 @@ class RecleanCfg:
     key_weight: float = 3.0
     """Reward multiplier at keyed frames (falling to 1 over the window): the warm-started policy already earns its
     reward elsewhere, so the changed frames need the larger share of the gradient."""
+    key_joint_weight: float = 5.0
+    """Weight of a keyed joint's pose error at its keys (falling to 1 over the window), against 1 for every other
+    joint: the keyed joints then count as much as the rest of the body together would at 1 (the CPU re-cleans with
+    the frame weight alone left the keys 15-25 deg off: one keyed joint is a fourteenth of the pose term)."""
     warm_start: bool = True
     """Start from the previous run's latest checkpoint (False: from scratch, the benchmark's baseline)."""
     max_key_error_deg: float = 5.0
@@ -176,7 +182,9 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     t0 = time.monotonic()
     blended = blend_keys(refined, layer, cfg.window_s)
     weight = key_frame_weight(layer, refined, cfg.window_s, cfg.key_weight)
-    result = clean(blended, clean_cfg, run_dir, resume=resume, quiet=quiet, frame_weight=weight)
+    pose_weight = key_pose_weight(layer, refined, cfg.window_s, cfg.key_joint_weight)
+    result = clean(blended, clean_cfg, run_dir, resume=resume, quiet=quiet, frame_weight=weight,
+                   pose_weight=pose_weight)
     out = result.refined
     out.name = refined.name
     out.meta = dict(out.meta, refined_by="warpclean reclean", keys=blended.meta.get("keys"))

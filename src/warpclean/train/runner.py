@@ -135,7 +135,12 @@ def evaluation_score(evaluation: dict, steps: int) -> tuple:
 
 def _load_init_policy(runner, path: str, device) -> None:
     """Start from a policy file: a shipped one (actor and critic with their normalisers, no optimiser state), a
-    run's checkpoint, or a MAPPO policy. A file for other networks or observations is an InputError."""
+    run's checkpoint (its optimiser state and learning rate too), or a MAPPO policy. A file for other networks or
+    observations is an InputError.
+
+    The optimiser matters for a warm start: a fresh Adam's first steps move every weight by about the learning rate
+    whatever its gradient's size (m / sqrt(v) = +-1), enough to knock a trained policy off its clip; the previous
+    run's moments keep the first updates as small as its last ones were."""
     try:
         loaded = torch.load(path, map_location=device, weights_only=False)
     except Exception as err:  # a truncated or foreign file: pickle, zip and torch raise many types
@@ -144,12 +149,14 @@ def _load_init_policy(runner, path: str, device) -> None:
     if not isinstance(loaded, dict) or not ({"actor_state_dict", "actors_state_dict"} & set(loaded)):
         raise InputError(path, "not a warpclean policy (no actor weights)")
     try:
+        with_optimizer = "optimizer_state_dict" in loaded
         if "actors_state_dict" in loaded:
-            runner.alg.load_state_dict(loaded, optimizer=False)
+            runner.alg.load_state_dict(loaded, optimizer=with_optimizer)
         else:
-            runner.alg.load(loaded, {"actor": True, "critic": "critic_state_dict" in loaded, "optimizer": False,
+            runner.alg.load(loaded, {"actor": True, "critic": "critic_state_dict" in loaded,
+                                     "optimizer": with_optimizer and "critic_state_dict" in loaded,
                                      "iteration": False}, strict=True)
-    except (RuntimeError, KeyError) as err:  # torch's size / missing-key mismatch
+    except (RuntimeError, KeyError, ValueError) as err:  # torch's size / missing-key / param-group mismatch
         first = str(err).strip().splitlines()
         raise InputError(path, "policy does not fit this run's networks or observations (PPO hidden_dims, "
                                f"activation, clip's characters): {first[1].strip() if len(first) > 1 else first[0]}"
