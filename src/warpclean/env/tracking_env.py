@@ -274,8 +274,8 @@ class TrackingEnv(VecEnv):
                   outputs=[self.tau], device=self.wp_device)
         wp.launch(tk.reward_and_termination, dim=self.num_agents,
                   inputs=[self.parents, self.body_pos, self.body_rot, self.body_ang_vel, ref.body_pos, ref.body_rot,
-                          ref.body_ang_vel, self.ref_index_wp, self.frame_wp, ref.rho, ref.pose_weight, self.tau, self.qd,
-                          self.reward_params, ref.frames],
+                          ref.body_ang_vel, self.ref_index_wp, self.frame_wp, ref.rho, ref.pose_weight, self.tau,
+                          self.qd, self.reward_params, ref.frames],
                   outputs=[self.reward_wp, self.terminated_wp, self.terms_wp, self.max_relaxed_d_wp],
                   device=self.wp_device)
         rc = self.cfg.reward
