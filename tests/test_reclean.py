@@ -115,6 +115,31 @@ def test_warm_start_loads_the_previous_policy_and_continues(first_run, tmp_path)
         reclean(refined, layer, run_dir, run_dir, RecleanCfg(), cfg1, quiet=True)
 
 
+def test_warm_start_plays_from_the_actor_that_made_the_refined_clip(first_run, tmp_path):
+    """A run that evaluated during training played its refined clip with best_actor.pt, which need not be the
+    latest checkpoint's actor: the re-clean starts from best_actor.pt (critic and optimiser from the latest)."""
+    import shutil
+
+    _, refined, run_dir = first_run
+    prev = tmp_path / "prev"
+    shutil.copytree(run_dir, prev)
+    latest = torch.load(prev / "checkpoints" / "latest.pt", weights_only=False)
+    best = {k: v + 0.01 * torch.randn_like(v) if v.is_floating_point() else v
+            for k, v in latest["actor_state_dict"].items()}
+    torch.save(best, prev / "best_actor.pt")
+    layer = keys_from_values(refined, [(None, 20, "right_elbow", (60.0,))])
+    cfg = warm_start_config(prev)
+    assert cfg.init_actor == str(prev / "best_actor.pt")
+    cfg.max_iterations = 0
+    reclean(refined, layer, prev, tmp_path / "warm", RecleanCfg(window_s=0.4), cfg, quiet=True)
+    got = torch.load(tmp_path / "warm" / "checkpoints" / "latest.pt", weights_only=False)
+    for k, v in best.items():
+        torch.testing.assert_close(got["actor_state_dict"][k], v, rtol=0, atol=0)
+    for k, v in latest["critic_state_dict"].items():
+        torch.testing.assert_close(got["critic_state_dict"][k], v, rtol=0, atol=0)
+    assert warm_start_config(prev, warm=False).init_actor is None
+
+
 def test_checks_on_hand_made_results(first_run):
     _, refined, _ = first_run
     layer = keys_from_values(refined, [(None, 20, "right_elbow", (60.0,))])

@@ -62,6 +62,10 @@ class CleanConfig:
     baseline) instead of MAPPO's policy per character and central critic."""
     init_policy: str | None = None
     """A policy checkpoint to start from (fine-tuning, e.g. the shipped demo policy)."""
+    init_actor: str | None = None
+    """Actor weights (with normaliser) that replace init_policy's actor: a run's best evaluated actor
+    (`best_actor.pt`), the one that played its refined clip, where init_policy is the run's latest checkpoint
+    (critic, optimiser). A re-clean must start from the policy that made the clip the animator keyed."""
 
 
 def _override(obj, values: dict, where: str):

@@ -3,7 +3,7 @@
 refined clip + key layer -> blended reference (`keys.blend_keys`), per-frame reward weights (keyed frames weigh
 `key_weight`, falling to 1 over the blend window) and per-joint pose-error weights (the keyed joints weigh
 `key_joint_weight` about their keys) -> `clean` with the previous run's config, starting from its latest
-checkpoint (actor, critic and their observation normalisers; not the optimiser) -> the re-refined clip, and the
+checkpoint (critic, normaliser, optimiser) and the actor that played the refined clip -> the re-refined clip, and the
 checks the issue measures (`reclean_checks`): keyed joints within 5 deg of their keys at the keyed frames, MPJPE to
 the previous refinement outside the blend windows <= 2 cm, artifact summary not worse than the previous refinement's.
 """
@@ -123,7 +123,9 @@ def reclean_checks(refined: Clip, previous: Clip, layer: KeyLayer, cfg: RecleanC
 
 
 def warm_start_config(previous_run: str | Path, warm: bool = True) -> CleanConfig:
-    """The previous run's CleanConfig (same network, env and PPO settings), starting from its latest checkpoint."""
+    """The previous run's CleanConfig (same network, env and PPO settings), starting from its latest checkpoint
+    (critic, normalisers, optimiser) with the actor that played its refined clip (`best_actor.pt`, when the run
+    evaluated during training: the latest actor may be another, worse one)."""
     previous_run = Path(previous_run)
     if not (previous_run / "config.json").is_file():
         raise InputError(previous_run, "not a warpclean run directory (no config.json)")
@@ -132,6 +134,8 @@ def warm_start_config(previous_run: str | Path, warm: bool = True) -> CleanConfi
     if warm and not checkpoint.is_file():
         raise InputError(previous_run, "run directory has no checkpoints/latest.pt to warm-start from")
     cfg.init_policy = str(checkpoint) if warm else None
+    best = previous_run / "best_actor.pt"
+    cfg.init_actor = str(best) if warm and best.is_file() else None
     return cfg
 
 

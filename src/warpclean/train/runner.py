@@ -163,6 +163,14 @@ def _load_init_policy(runner, path: str, device) -> None:
                          ) from None
 
 
+def _load_init_actor(runner, path: str, device) -> None:
+    """Replace the actor by a saved actor module (`best_actor.pt`: weights and observation normaliser)."""
+    try:
+        _actor_module(runner).load_state_dict(torch.load(path, map_location=device, weights_only=False))
+    except Exception as err:  # unreadable, or for other networks
+        raise InputError(path, f"actor weights do not load ({str(err).strip().splitlines()[0]})") from None
+
+
 def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, quiet: bool = False):
     """Train on `env` until the budget is spent; returns (runner, progress dict)."""
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -186,6 +194,8 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
         runner.current_learning_iteration = progress["iterations"]
     elif cfg.init_policy:
         _load_init_policy(runner, cfg.init_policy, env.device)
+        if cfg.init_actor:
+            _load_init_actor(runner, cfg.init_actor, env.device)
     write_text_atomic(run_dir / "config.json", json.dumps(config_to_dict(cfg), indent=1))
 
     budget_s = None if cfg.max_minutes is None else max(cfg.max_minutes * 60.0 - progress["train_seconds"], 0.0)
