@@ -13,7 +13,7 @@ from warpclean.demo import make_demo_clip
 from warpclean.errors import InputError
 from warpclean.io.usd_clip import save_clip
 from warpclean.keys import (JointKeys, KeyLayer, blend_keys, check_keys, inside_windows, key_frame_weight,
-                            key_pose_weight, keyable_joints, load_keys, save_keys)
+                            key_pose_weight, key_start_weight, keyable_joints, load_keys, save_keys)
 
 BODY = keyable_joints()
 TOL = 1e-9  # float64 blend vs the reference: rotation angle, rad
@@ -131,6 +131,17 @@ def test_pose_weights_only_on_keyed_joints_about_their_keys():
     np.testing.assert_allclose(w[0, 27, kn], 1.0 + 4.0 * 0.5 * (1 + np.cos(np.pi * 3 / 6)))
     with pytest.raises(InputError):
         key_pose_weight(layer, clip, 0.4, 0.5)
+
+
+def test_start_weights_cover_each_window_and_its_lead_up():
+    clip = random_clip()
+    layer = random_layer(clip)  # shoulder keys 10, 14, 40; knee 30
+    w = key_start_weight(layer, clip, 0.2, 3.0)  # half width 3 frames: windows 8-16, 38-42, 28-32; lead 6 frames
+    expected = np.ones(clip.frames)
+    expected[2:17] = expected[22:43] = 3.0
+    np.testing.assert_array_equal(w, expected)
+    with pytest.raises(InputError):
+        key_start_weight(layer, clip, 0.2, 0.0)
 
 
 def test_control_rate_frame_weight_keeps_single_keyed_frames():

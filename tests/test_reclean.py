@@ -76,6 +76,31 @@ def test_keyed_joint_weights_reach_the_pose_term():
     torch.testing.assert_close(torch.log(terms[1]), 4.0 * torch.log(terms[0]), rtol=1e-4, atol=1e-6)
 
 
+def test_weighted_rsi_starts_where_the_weights_are():
+    """RSI draws start frames with probability proportional to the start weights (zero weight: never)."""
+    from warpclean.env.config import TrackingEnvCfg
+    from warpclean.env.reference import build_reference
+    from warpclean.env.tracking_env import TrackingEnv
+
+    clip = make_demo_clip(DemoConfig(seconds=1.2))
+    weight = np.zeros(clip.frames)
+    weight[10:15] = 1.0
+    weight[20] = 3.0
+    ref = build_reference(clip, 30.0, "cpu", start_weight=weight)
+    np.testing.assert_allclose(ref.start_prob.sum().item(), 1.0, rtol=1e-6)
+    env = TrackingEnv(ref, TrackingEnvCfg(num_envs=16), device="cpu", seed=0)
+    starts = []
+    for _ in range(40):
+        env.reset(torch.ones(env.num_envs, dtype=torch.bool), random_start=True)
+        starts.append(env.frame[:, 0].clone())
+    starts = torch.cat(starts)
+    assert set(starts.tolist()) == {10, 11, 12, 13, 14, 20}
+    share_20 = (starts == 20).float().mean().item()  # 3 / (5 + 3) of the draws
+    assert abs(share_20 - 0.375) < 0.06, share_20
+    with pytest.raises(ValueError):
+        build_reference(clip, 30.0, "cpu", start_weight=np.zeros(clip.frames))
+
+
 def test_warm_start_loads_the_previous_policy_and_continues(first_run, tmp_path):
     clip, refined, run_dir = first_run
     layer = keys_from_values(refined, [(None, 20, "right_elbow", (60.0,)), (None, 25, "left_knee", (40.0,))])

@@ -397,6 +397,26 @@ def key_pose_weight(layer: KeyLayer, clip: Clip, window_s: float, joint_weight: 
     return out
 
 
+def key_start_weight(layer: KeyLayer, clip: Clip, window_s: float, weight: float) -> np.ndarray:
+    """Relative chance [T] that an RSI episode starts at each frame: `weight` from one window width before a blend
+    window through its end, 1 elsewhere. A warm-started policy already plays the rest of the clip; episodes that
+    start in the lead-up to a key are the ones that learn to reach it (approach included)."""
+    if not (weight >= 1.0 and np.isfinite(weight)):
+        raise InputError(None, f"key start weight {weight:g} must be >= 1")
+    out = np.ones(clip.frames)
+    lead = int(np.ceil(window_s * clip.fps))
+    for joints in blend_weights(layer, clip, window_s).values():
+        for w in joints.values():
+            inside = np.flatnonzero(w > 0)
+            if inside.size == 0:
+                continue
+            # each key's window on its own: runs of consecutive windowed frames
+            runs = np.split(inside, np.flatnonzero(np.diff(inside) > 1) + 1)
+            for run in runs:
+                out[max(run[0] - lead, 0): run[-1] + 1] = weight
+    return out
+
+
 def key_errors_deg(clip: Clip, layer: KeyLayer) -> dict[str, float]:
     """Largest angle (deg) between the clip's rotation and the key, per "character/joint", over its keyed frames."""
     bodies = keyable_joints(layer.character)

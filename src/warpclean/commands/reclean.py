@@ -27,6 +27,8 @@ def register(sub) -> None:
     p.add_argument("--key-joint-weight", type=float, default=5.0, metavar="W",
                    help="weight of a keyed joint's pose error at its keys, against 1 for the other joints "
                         "(default 5)")
+    p.add_argument("--key-start-weight", type=float, default=3.0, metavar="W",
+                   help="how much likelier a training episode starts in the lead-up to a key (default 3)")
     budget = p.add_mutually_exclusive_group()
     budget.add_argument("--max-minutes", type=float, help=f"training budget (default {DEFAULT_MAX_MINUTES:g})")
     budget.add_argument("--max-iterations", type=int, help="stop after K PPO iterations")
@@ -52,7 +54,7 @@ def run(args) -> int:
     check_keys(layer, clip)  # before the run directory: bad keys are the likelier mistake
     previous = Path(args.previous_run)
     cfg = RecleanCfg(window_s=args.window, key_weight=args.key_weight, key_joint_weight=args.key_joint_weight,
-                     warm_start=not args.from_scratch)
+                     key_start_weight=args.key_start_weight, warm_start=not args.from_scratch)
     clean_cfg = warm_start_config(previous, cfg.warm_start)
     gpu = _cuda_available()
     if args.device:
@@ -70,8 +72,9 @@ def run(args) -> int:
         raise InputError(None, "--window must be >= 0")
     if args.key_weight < 1:
         raise InputError(None, "--key-weight must be >= 1")
-    if args.key_joint_weight < 1:
-        raise InputError(None, "--key-joint-weight must be >= 1")
+    for flag, value in (("--key-joint-weight", args.key_joint_weight), ("--key-start-weight", args.key_start_weight)):
+        if not value >= 1:
+            raise InputError(None, f"{flag} must be >= 1")
     run_dir = Path(args.run_dir) if args.run_dir else previous.with_name(f"{previous.name}_reclean")
     result = reclean(clip, layer, previous, run_dir, cfg, clean_cfg, quiet=args.quiet)
     save_clip(result.refined, out, force=args.force)

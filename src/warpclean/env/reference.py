@@ -39,6 +39,7 @@ class Reference:
     rho: wp.array
     pose_weight: wp.array  # [M*F, B] weight of each body's pose error in the reward (1; more on keyed joints)
     start_frames: torch.Tensor  # frames where reference state initialisation may start an episode
+    start_prob: torch.Tensor | None = None  # [len(start_frames)] RSI probability of each, None: uniform
     frame_weight: torch.Tensor | None = None  # [M*F] reward multiplier per reference frame (keyed frames), None: 1
     props: list = None  # the control-rate clip's props (radius, mass, material), for the scene
     asset: str | None = None  # the character asset the clip references (None: warpclean's humanoid)
@@ -85,10 +86,12 @@ def control_frame_weight(weight: np.ndarray, clip_fps: float, control_hz: float,
 
 def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: float = 0.02,
                     min_frames_left: int = 4, frame_weight: np.ndarray | None = None,
-                    pose_weight: np.ndarray | None = None) -> Reference:
+                    pose_weight: np.ndarray | None = None, start_weight: np.ndarray | None = None) -> Reference:
     """frame_weight: optional reward multiplier per character and clip frame [M, T] (keyed frames weigh more).
     pose_weight: optional weight of each body's pose error per character, clip frame and body [M, T, B] (the joints
-    an animator keyed weigh more about their keys); None: 1 everywhere."""
+    an animator keyed weigh more about their keys); None: 1 everywhere.
+    start_weight: optional relative chance [T] that RSI starts an episode at each clip frame (the lead-up to keys);
+    None: every valid start frame alike."""
     ctrl = resample(clip, control_hz) if abs(clip.fps - control_hz) > 1e-9 else clip
     rho = character_penetration(ctrl, device=str(device))
     layout = JointLayout.from_character(clip.characters[0].character)
@@ -124,6 +127,7 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
                              else control_frame_weight(pose_weight, clip.fps, control_hz, f).reshape(
                                  len(ctrl.characters) * f, -1).astype(np.float32), dtype=float, device=dev),
         start_frames=torch.as_tensor(np.flatnonzero(ok), dtype=torch.long),
+        start_prob=None if start_weight is None else _start_prob(start_weight, ok, clip.fps, control_hz, f),
         frame_weight=None if frame_weight is None else torch.as_tensor(
             control_frame_weight(frame_weight, clip.fps, control_hz, f).reshape(-1), dtype=torch.float32,
             device=wp.device_to_torch(wp.get_device(str(dev)))),
@@ -131,6 +135,18 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
         prop_pos=None if pos is None else arr(pos, wp.vec3), prop_rot=None if rot is None else arr(rot, wp.quat),
         prop_vel=None if vel is None else arr(vel, wp.vec3), prop_ang_vel=None if ang is None else arr(ang, wp.vec3),
     )
+
+
+def _start_prob(start_weight: np.ndarray, ok: np.ndarray, clip_fps: float, control_hz: float,
+                frames: int) -> torch.Tensor:
+    """RSI probability of each valid start frame (`ok` [F]) from per-clip-frame weights [T]: each control frame
+    takes the weight of its nearest clip frame."""
+    start_weight = np.asarray(start_weight, np.float64)
+    nearest = np.minimum(np.rint(np.arange(frames) * clip_fps / control_hz).astype(int), len(start_weight) - 1)
+    w = start_weight[nearest][ok]
+    if not (np.isfinite(w).all() and (w >= 0).all() and w.sum() > 0):
+        raise ValueError("start weights must be finite, >= 0 and not all zero on the valid start frames")
+    return torch.as_tensor(w / w.sum(), dtype=torch.float32)
 
 
 def _angular_velocity(rot: np.ndarray, fps: float) -> np.ndarray:

@@ -96,6 +96,7 @@ class TrackingEnv(VecEnv):
         self.alpha_t = wp.to_torch(self.alpha).view(n, m)
         self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=self.device)
         self.start_frames = reference.start_frames.to(self.device)
+        self.start_prob = None if reference.start_prob is None else reference.start_prob.to(self.device)
         self.rollout_mode = False  # True: no resets and no termination-driven dones (the deterministic rollout)
 
         self.scene.capture()
@@ -149,7 +150,10 @@ class TrackingEnv(VecEnv):
         """Put the flagged worlds at a reference state: a random valid frame (RSI), or `frame`."""
         count = int(worlds.sum())
         if count:
-            if random_start:
+            if random_start and self.start_prob is not None:  # weighted RSI (re-clean: the lead-up to keys)
+                pick = torch.multinomial(self.start_prob, count, replacement=True, generator=self.generator)
+                starts = self.start_frames[pick].to(torch.int32)
+            elif random_start:
                 pick = torch.randint(0, self.start_frames.numel(), (count,), device=self.device,
                                      generator=self.generator)
                 starts = self.start_frames[pick].to(torch.int32)

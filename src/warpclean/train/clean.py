@@ -45,11 +45,13 @@ def check_trainable(clip: Clip) -> None:
 
 def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "runs/clean", resume: bool = False,
           quiet: bool = False, preview: bool = False, profile: bool = False,
-          frame_weight: np.ndarray | None = None, pose_weight: np.ndarray | None = None) -> CleanResult:
+          frame_weight: np.ndarray | None = None, pose_weight: np.ndarray | None = None,
+          start_weight: np.ndarray | None = None) -> CleanResult:
     """Clean `clip` under physics; returns the refined clip (input fps and frame count) and both analyses.
 
     frame_weight: optional reward multiplier per character and frame [M, T] (keyed frames, `warpclean reclean`).
     pose_weight: optional weight of each body's pose error per character, frame and body [M, T, B] (keyed joints).
+    start_weight: optional relative chance [T] of an RSI start at each frame (the lead-up to keys).
     """
     import warp as wp
 
@@ -66,7 +68,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     t0 = time.monotonic()
     before = analyze(clip, device=wp_device)
     reference = build_reference(clip, cfg.env.sim.control_hz, wp_device, cfg.env.termination.rsi_max_penetration,
-                                frame_weight=frame_weight, pose_weight=pose_weight)
+                                frame_weight=frame_weight, pose_weight=pose_weight, start_weight=start_weight)
     if not quiet:
         eprint(f"reference: {reference.frames} control frames at {reference.fps:g} Hz, "
                f"{reference.start_frames.numel()} start frames for RSI, max rho {reference.rho_host.max():.3f} m")

@@ -1,11 +1,12 @@
 """Keyframe-guided re-cleanup: blend an animator's keys into a refined clip and clean it again, warm-started.
 
 refined clip + key layer -> blended reference (`keys.blend_keys`), per-frame reward weights (keyed frames weigh
-`key_weight`, falling to 1 over the blend window) and per-joint pose-error weights (the keyed joints weigh
-`key_joint_weight` about their keys) -> `clean` with the previous run's config, starting from its latest
-checkpoint (critic, normaliser, optimiser) and the actor that played the refined clip -> the re-refined clip, and the
-checks the issue measures (`reclean_checks`): keyed joints within 5 deg of their keys at the keyed frames, MPJPE to
-the previous refinement outside the blend windows <= 2 cm, artifact summary not worse than the previous refinement's.
+`key_weight`, falling to 1 over the blend window), per-joint pose-error weights (the keyed joints weigh
+`key_joint_weight` about their keys) and RSI start weights (episodes start `key_start_weight` times more often in the
+lead-up to a key) -> `clean` with the previous run's config, starting from its latest checkpoint (critic,
+normaliser, optimiser) and the actor that played the refined clip -> the re-refined clip, and the checks the issue
+measures (`reclean_checks`): keyed joints within 5 deg of their keys at the keyed frames, MPJPE to the previous
+refinement outside the blend windows <= 2 cm, artifact summary not worse than the previous refinement's.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from ..atomic import write_text_atomic
 from ..clip import Clip
 from ..errors import InputError
 from ..keys import (KeyLayer, blend_keys, check_keys, inside_windows, key_errors_deg, key_frame_weight,
-                    key_pose_weight)
+                    key_pose_weight, key_start_weight)
 from .config import CleanConfig, config_from_json
 
 
@@ -36,6 +37,10 @@ class RecleanCfg:
     """Weight of a keyed joint's pose error at its keys (falling to 1 over the window), against 1 for every other
     joint: the keyed joints then count as much as the rest of the body together would at 1 (the CPU re-cleans with
     the frame weight alone left the keys 15-25 deg off: one keyed joint is a fourteenth of the pose term)."""
+    key_start_weight: float = 3.0
+    """RSI starts from one window width before each blend window through its end are this much likelier than
+    elsewhere: the warm policy already plays the rest, the keys are what it has to learn (with two keyed times in a
+    4-s clip about two thirds of the episodes start there)."""
     warm_start: bool = True
     """Start from the previous run's latest checkpoint (False: from scratch, the benchmark's baseline)."""
     max_key_error_deg: float = 5.0
@@ -187,8 +192,9 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     blended = blend_keys(refined, layer, cfg.window_s)
     weight = key_frame_weight(layer, refined, cfg.window_s, cfg.key_weight)
     pose_weight = key_pose_weight(layer, refined, cfg.window_s, cfg.key_joint_weight)
+    start_weight = key_start_weight(layer, refined, cfg.window_s, cfg.key_start_weight)
     result = clean(blended, clean_cfg, run_dir, resume=resume, quiet=quiet, frame_weight=weight,
-                   pose_weight=pose_weight)
+                   pose_weight=pose_weight, start_weight=start_weight)
     out = result.refined
     out.name = refined.name
     out.meta = dict(out.meta, refined_by="warpclean reclean", keys=blended.meta.get("keys"))
