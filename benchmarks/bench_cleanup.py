@@ -120,11 +120,11 @@ def one_run(name: str, clean_clip: Clip, kwargs: dict, args, out_dir: Path) -> d
     from warpclean.analysis.artifacts import analyze
     from warpclean.analysis.mpjpe import clip_mpjpe
     from warpclean.train.clean import clean
-    from warpclean.train.config import CleanConfig
+    from warpclean.train.config import load_config
 
     device = "cuda:0" if args.device.startswith("cuda") else "cpu"
     bad = corrupt_clip(clean_clip, CorruptConfig(**kwargs, seed=args.seed, device=device))
-    cfg = CleanConfig()
+    cfg = load_config(args.config)
     cfg.device, cfg.seed = args.device, args.seed
     cfg.max_minutes, cfg.max_iterations = args.max_minutes, None
     if device == "cpu":  # what `warpclean clean` runs on the CPU
@@ -216,6 +216,7 @@ def main(argv=None) -> int:
     p.add_argument("--device", default="cuda:0" if torch.cuda.is_available() else "cpu")
     p.add_argument("--loop-seconds", type=float, default=4.0, help="tile looping clips to at least this long (s)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--config", type=Path, help="TOML over the CleanConfig defaults (benchmarks/configs/ppo_*.toml)")
     p.add_argument("--runs", help="comma-separated run names to do (default: the whole plan)")
     p.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "cleanup")
     p.add_argument("--progress", action="store_true", help="show clean()'s progress bar")

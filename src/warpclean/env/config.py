@@ -125,11 +125,30 @@ class TerminationCfg:
 
 
 @dataclass
+class StartCfg:
+    """Where reference state initialisation starts training episodes."""
+
+    adaptive: bool = False
+    """Start more episodes shortly before the frames where episodes fail (BeyondMimic's adaptive sampling): with
+    uniform RSI the hard seconds of a clip (a jump's landing, a turn) get no more samples than the easy ones, and a
+    short budget runs out before the policy gets past them."""
+    uniform_share: float = 0.3
+    """Share of starts drawn as without adaptation (uniform over valid start frames, or the re-clean's key weights),
+    so that the parts the policy plays already are not forgotten."""
+    failure_horizon_steps: float = 1000.0
+    """Failure counts per frame are an exponential moving average over about this many env steps."""
+    lookback_s: float = 1.5
+    """A failure at frame f draws starts from f back to f - lookback (the run-up the policy needs), weighted
+    exp(-(f - start) / (lookback / 3))."""
+
+
+@dataclass
 class TrackingEnvCfg:
     sim: SimCfg = field(default_factory=SimCfg)
     action: ActionCfg = field(default_factory=ActionCfg)
     obs: ObsCfg = field(default_factory=ObsCfg)
     reward: RewardCfg = field(default_factory=RewardCfg)
     termination: TerminationCfg = field(default_factory=TerminationCfg)
+    start: StartCfg = field(default_factory=StartCfg)
     num_envs: int = 4096
     """Worlds in parallel. 4096 is where a single H100 is saturated by this humanoid (STACK-NOTES)."""

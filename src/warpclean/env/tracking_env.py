@@ -18,6 +18,7 @@ from ..kernels import agents as agent_kernels
 from ..kernels import contact_reward as contact_kernels
 from ..kernels import prop_tracking as prop_kernels
 from ..kernels import tracking as tk
+from .adaptive_start import AdaptiveStart
 from .config import TrackingEnvCfg
 from .layout import JointLayout
 from .reference import Reference
@@ -97,6 +98,8 @@ class TrackingEnv(VecEnv):
         self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=self.device)
         self.start_frames = reference.start_frames.to(self.device)
         self.start_prob = None if reference.start_prob is None else reference.start_prob.to(self.device)
+        self.adaptive_start = (AdaptiveStart(cfg.start, reference.frames, reference.fps, self.start_frames,
+                                             self.start_prob, self.device) if cfg.start.adaptive else None)
         self.rollout_mode = False  # True: no resets and no termination-driven dones (the deterministic rollout)
 
         self.scene.capture()
@@ -125,6 +128,8 @@ class TrackingEnv(VecEnv):
             terminated = torch.zeros_like(terminated)
             time_out = torch.zeros_like(time_out)
         dones = terminated | time_out
+        if self.adaptive_start is not None and not self.rollout_mode:
+            self.adaptive_start.record(self.frame[terminated, 0])
         extras = {
             "time_outs": time_out & ~terminated,
             "log": {
@@ -150,8 +155,11 @@ class TrackingEnv(VecEnv):
         """Put the flagged worlds at a reference state: a random valid frame (RSI), or `frame`."""
         count = int(worlds.sum())
         if count:
-            if random_start and self.start_prob is not None:  # weighted RSI (re-clean: the lead-up to keys)
-                pick = torch.multinomial(self.start_prob, count, replacement=True, generator=self.generator)
+            if random_start and (self.adaptive_start is not None or self.start_prob is not None):
+                # weighted RSI: where episodes fail (adaptive), or the lead-up to keys (re-clean)
+                prob = (self.adaptive_start.probabilities() if self.adaptive_start is not None
+                        else self.start_prob)
+                pick = torch.multinomial(prob.float(), count, replacement=True, generator=self.generator)
                 starts = self.start_frames[pick].to(torch.int32)
             elif random_start:
                 pick = torch.randint(0, self.start_frames.numel(), (count,), device=self.device,
