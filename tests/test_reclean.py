@@ -13,7 +13,8 @@ from warpclean.io.usd_clip import load_clip, save_clip
 from warpclean.keys import keys_from_values
 from warpclean.train.clean import clean
 from warpclean.train.config import CleanConfig
-from warpclean.train.reclean import (RecleanCfg, reclean, reclean_checks, warm_start_config, worse_artifacts)
+from warpclean.train.reclean import (RecleanCfg, distance_to_checks, reclean, reclean_checks, warm_start_config,
+                                     worse_artifacts)
 
 
 def small_config(iterations=1) -> CleanConfig:
@@ -124,12 +125,18 @@ def test_warm_start_loads_the_previous_policy_and_continues(first_run, tmp_path)
     assert got_opt["param_groups"][0]["lr"] == prev_opt["param_groups"][0]["lr"]
     # one iteration: training goes on from there (weights move), the result has the clip's timing and the checks
     cfg1 = warm_start_config(run_dir)
+    cfg1.eval_every_s = 1e9  # the starting and the final policy are evaluated
     r1 = reclean(refined, layer, run_dir, tmp_path / "warm1", RecleanCfg(window_s=0.4), cfg1, quiet=True)
     assert r1.iterations == 1
     after = torch.load(tmp_path / "warm1" / "checkpoints" / "latest.pt", weights_only=False)["actor_state_dict"]
     assert any(not torch.equal(after[k], v) for k, v in previous["actor_state_dict"].items())
     assert r1.refined.frames == refined.frames and r1.refined.fps == refined.fps
     summary = json.loads((tmp_path / "warm1" / "reclean.json").read_text())
+    progress = json.loads((tmp_path / "warm1" / "progress.json").read_text())
+    assert len(progress["evaluations"]) == 2 and all("playback_score" in e for e in progress["evaluations"])
+    assert progress["best_evaluation"]["playback_score"] == min(e["playback_score"] for e in progress["evaluations"]
+                                                                if e["lost_at_step"] == progress["best_evaluation"]
+                                                                ["lost_at_step"])
     assert summary["warm_start_from"] == str(run_dir / "checkpoints" / "latest.pt")
     assert set(summary["checks"]["key_error_deg"]) == {"Performer/right_elbow", "Performer/left_knee"}
     # the blended reference holds the keys at the keyed frames
@@ -183,6 +190,25 @@ def test_checks_on_hand_made_results(first_run):
                                                                             "root_height_min_m": 0.1}) == {}
     missed = reclean_checks(refined, refined, layer, cfg, {}, {})
     assert not missed.keys_ok
+    # the playback ranking's distance to the checks: <= 1 exactly when both the key and the MPJPE check pass
+    from warpclean.keys import inside_windows
+
+    outside = ~inside_windows(layer, refined, cfg.window_s)
+    assert distance_to_checks(exact, refined, layer, outside, cfg) < 1e-6
+    np.testing.assert_allclose(distance_to_checks(moved, refined, layer, outside, cfg), 0.05 / 0.02, rtol=1e-6)
+    np.testing.assert_allclose(distance_to_checks(refined, refined, layer, outside, cfg),
+                               missed.max_key_error_deg / 5.0, rtol=1e-9)
+
+
+def test_evaluations_rank_by_the_playback_score_where_given():
+    from warpclean.train.runner import evaluation_score
+
+    a = {"lost_at_step": None, "mean_relaxed_d": 0.05, "train_seconds": 10.0, "playback_score": 3.0}
+    b = {"lost_at_step": None, "mean_relaxed_d": 0.09, "train_seconds": 20.0, "playback_score": 1.5}
+    c = {"lost_at_step": 50, "mean_relaxed_d": 0.01, "train_seconds": 30.0, "playback_score": 0.1}
+    assert evaluation_score(b, 100) > evaluation_score(a, 100) > evaluation_score(c, 100)
+    plain = [{k: v for k, v in e.items() if k != "playback_score"} for e in (a, b)]
+    assert evaluation_score(plain[0], 100) > evaluation_score(plain[1], 100)
 
 
 def test_cli_reclean(first_run, tmp_path):

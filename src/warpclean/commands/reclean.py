@@ -27,8 +27,8 @@ def register(sub) -> None:
     p.add_argument("--key-joint-weight", type=float, default=5.0, metavar="W",
                    help="weight of a keyed joint's pose error at its keys, against 1 for the other joints "
                         "(default 5)")
-    p.add_argument("--key-start-weight", type=float, default=3.0, metavar="W",
-                   help="how much likelier a training episode starts in the lead-up to a key (default 3)")
+    p.add_argument("--key-start-weight", type=float, default=1.0, metavar="W",
+                   help="how much likelier a training episode starts in the lead-up to a key (default 1: uniform)")
     budget = p.add_mutually_exclusive_group()
     budget.add_argument("--max-minutes", type=float, help=f"training budget (default {DEFAULT_MAX_MINUTES:g})")
     budget.add_argument("--max-iterations", type=int, help="stop after K PPO iterations")

@@ -46,12 +46,14 @@ def check_trainable(clip: Clip) -> None:
 def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "runs/clean", resume: bool = False,
           quiet: bool = False, preview: bool = False, profile: bool = False,
           frame_weight: np.ndarray | None = None, pose_weight: np.ndarray | None = None,
-          start_weight: np.ndarray | None = None) -> CleanResult:
+          start_weight: np.ndarray | None = None, playback_score=None) -> CleanResult:
     """Clean `clip` under physics; returns the refined clip (input fps and frame count) and both analyses.
 
     frame_weight: optional reward multiplier per character and frame [M, T] (keyed frames, `warpclean reclean`).
     pose_weight: optional weight of each body's pose error per character, frame and body [M, T, B] (keyed joints).
     start_weight: optional relative chance [T] of an RSI start at each frame (the lead-up to keys).
+    playback_score: optional (refined clip of an evaluation's playback) -> error, lower is better, that picks the
+    evaluated policy to play back (`train_policy`); default: the mean relaxed joint error.
     """
     import warp as wp
 
@@ -76,7 +78,9 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     cold_start_s = time.monotonic() - t0
     if not quiet:
         eprint(f"env: {cfg.env.num_envs} worlds on {wp.get_device(wp_device)} ready in {cold_start_s:.1f} s")
-    runner, progress = train_policy(env, cfg, run_dir, resume=resume, quiet=quiet)
+    score = None if playback_score is None else (
+        lambda roll: playback_score(refined_clip_from_rollout(clip, roll, reference.fps)))
+    runner, progress = train_policy(env, cfg, run_dir, resume=resume, quiet=quiet, playback_score=score)
     policy = runner.get_inference_policy(device=env.device)
     if profile:
         from .profile import profile_env_step, profile_table

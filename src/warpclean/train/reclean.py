@@ -2,8 +2,8 @@
 
 refined clip + key layer -> blended reference (`keys.blend_keys`), per-frame reward weights (keyed frames weigh
 `key_weight`, falling to 1 over the blend window), per-joint pose-error weights (the keyed joints weigh
-`key_joint_weight` about their keys) and RSI start weights (episodes start `key_start_weight` times more often in the
-lead-up to a key) -> `clean` with the previous run's config, starting from its latest checkpoint (critic,
+`key_joint_weight` about their keys) and, optionally, RSI start weights (episodes start `key_start_weight` times
+more often in the lead-up to a key) -> `clean` with the previous run's config, starting from its latest checkpoint (critic,
 normaliser, optimiser) and the actor that played the refined clip -> the re-refined clip, and the checks the issue
 measures (`reclean_checks`): keyed joints within 5 deg of their keys at the keyed frames, MPJPE to the previous
 refinement outside the blend windows <= 2 cm, artifact summary not worse than the previous refinement's.
@@ -37,10 +37,10 @@ class RecleanCfg:
     """Weight of a keyed joint's pose error at its keys (falling to 1 over the window), against 1 for every other
     joint: the keyed joints then count as much as the rest of the body together would at 1 (the CPU re-cleans with
     the frame weight alone left the keys 15-25 deg off: one keyed joint is a fourteenth of the pose term)."""
-    key_start_weight: float = 3.0
+    key_start_weight: float = 1.0
     """RSI starts from one window width before each blend window through its end are this much likelier than
-    elsewhere: the warm policy already plays the rest, the keys are what it has to learn (with two keyed times in a
-    4-s clip about two thirds of the episodes start there)."""
+    elsewhere (1: uniform). Measured at 3 on the CPU (benchmarks/RESULTS.md): no better than uniform within 4
+    minutes, so off by default until a GPU run says otherwise."""
     warm_start: bool = True
     """Start from the previous run's latest checkpoint (False: from scratch, the benchmark's baseline)."""
     max_key_error_deg: float = 5.0
@@ -101,6 +101,15 @@ def outside_window_mpjpe(clip: Clip, previous: Clip, outside: np.ndarray) -> flo
     errs = [mpjpe(body_transforms(m, "cpu")[0][outside], body_transforms(by_name[m.name], "cpu")[0][outside])
             for m in clip.characters]
     return float(np.mean(errs))
+
+
+def distance_to_checks(clip: Clip, previous: Clip, layer: KeyLayer, outside: np.ndarray, cfg: RecleanCfg) -> float:
+    """How far a playback is from passing the key and MPJPE checks: the larger of (worst key error / its limit)
+    and (MPJPE outside the windows / its limit); <= 1 passes both. The re-clean keeps the evaluated policy with the
+    smallest one: the plain mean tracking error barely sees one keyed arm over a few frames."""
+    keys = max(key_errors_deg(clip, layer).values()) / cfg.max_key_error_deg
+    mp = outside_window_mpjpe(clip, previous, outside)
+    return max(keys, 0.0 if mp is None else mp / cfg.max_outside_mpjpe_m)
 
 
 def worse_artifacts(before: dict, after: dict) -> dict[str, tuple[float, float]]:
@@ -192,9 +201,12 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     blended = blend_keys(refined, layer, cfg.window_s)
     weight = key_frame_weight(layer, refined, cfg.window_s, cfg.key_weight)
     pose_weight = key_pose_weight(layer, refined, cfg.window_s, cfg.key_joint_weight)
-    start_weight = key_start_weight(layer, refined, cfg.window_s, cfg.key_start_weight)
+    start_weight = (None if cfg.key_start_weight == 1.0 else
+                    key_start_weight(layer, refined, cfg.window_s, cfg.key_start_weight))
+    outside = ~inside_windows(layer, refined, cfg.window_s)
     result = clean(blended, clean_cfg, run_dir, resume=resume, quiet=quiet, frame_weight=weight,
-                   pose_weight=pose_weight, start_weight=start_weight)
+                   pose_weight=pose_weight, start_weight=start_weight,
+                   playback_score=lambda clip: distance_to_checks(clip, refined, layer, outside, cfg))
     out = result.refined
     out.name = refined.name
     out.meta = dict(out.meta, refined_by="warpclean reclean", keys=blended.meta.get("keys"))

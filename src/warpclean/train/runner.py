@@ -17,6 +17,7 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -127,10 +128,12 @@ def _actor_module(runner) -> torch.nn.Module:
 
 
 def evaluation_score(evaluation: dict, steps: int) -> tuple:
-    """Order of deterministic evaluations: more of the clip played before losing tracking, then a smaller mean
-    relaxed joint error; the later one wins a tie (it has trained longer)."""
+    """Order of deterministic evaluations: more of the clip played before losing tracking, then a smaller
+    `playback_score` where the caller gave one (the re-clean's distance to its checks), else a smaller mean relaxed
+    joint error; the later one wins a tie (it has trained longer)."""
     played = steps if evaluation["lost_at_step"] is None else evaluation["lost_at_step"]
-    return (played, -evaluation["mean_relaxed_d"], evaluation["train_seconds"])
+    error = evaluation.get("playback_score", evaluation["mean_relaxed_d"])
+    return (played, -error, evaluation["train_seconds"])
 
 
 def _load_init_policy(runner, path: str, device) -> None:
@@ -171,8 +174,12 @@ def _load_init_actor(runner, path: str, device) -> None:
         raise InputError(path, f"actor weights do not load ({str(err).strip().splitlines()[0]})") from None
 
 
-def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, quiet: bool = False):
-    """Train on `env` until the budget is spent; returns (runner, progress dict)."""
+def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, quiet: bool = False,
+                 playback_score: Callable[[dict], float] | None = None):
+    """Train on `env` until the budget is spent; returns (runner, progress dict).
+
+    playback_score: optional rollout -> error (lower is better) that ranks the evaluated policies instead of their
+    mean relaxed error (among those that played as much of the clip)."""
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "logs").mkdir(exist_ok=True)
     torch.manual_seed(cfg.seed)
@@ -216,6 +223,8 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
         ev = {"train_seconds": round(progress["train_seconds"], 2), "iteration": progress["iterations"],
               "lost_at_step": lost, "max_relaxed_d": round(float(roll["max_relaxed_d"].max()), 4),
               "mean_relaxed_d": round(float(roll["max_relaxed_d"].mean()), 5)}
+        if playback_score is not None:
+            ev["playback_score"] = round(float(playback_score(roll)), 5)
         progress.setdefault("evaluations", []).append(ev)
         if lost is None and progress.get("first_full_play_s") is None:
             progress["first_full_play_s"] = round(progress["train_seconds"], 2)
