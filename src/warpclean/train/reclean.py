@@ -5,8 +5,9 @@ refined clip + key layer -> blended reference (`keys.blend_keys`), per-frame rew
 `key_joint_weight` about their keys) and, optionally, RSI start weights (episodes start `key_start_weight` times
 more often in the lead-up to a key) -> `clean` with the previous run's config, starting from its latest checkpoint
 (critic, normaliser, optimiser) and the actor that played the refined clip, playing back the evaluated policy
-closest to passing the checks -> the re-refined clip, and the checks the issue measures (`reclean_checks`): keyed joints within 5 deg of their keys at the keyed frames, MPJPE to the previous
-refinement outside the blend windows <= 2 cm, artifact summary not worse than the previous refinement's.
+closest to passing the checks -> the re-refined clip, and the checks the issue measures (`reclean_checks`): keyed
+joints within 5 deg of their keys at the keyed frames, MPJPE to the previous refinement outside the blend windows
+<= 2 cm, artifact summary not worse than the previous refinement's.
 """
 
 from __future__ import annotations
