@@ -9,7 +9,8 @@
 #                         defaults, run dir /tmp/runs/demo[_CONFIG]
 #         kick[:CONFIG] | duo[:CONFIG]
 #                         the kick demo (a ball) / the duo demo (two characters, MAPPO), run dir /tmp/runs/<job>
-#         cleanup:RUN     one run of benchmarks/bench_cleanup.py (walk_all, run_all, ..., walk_slide, ...)
+#         cleanup:RUN[:CONFIG]   one run of benchmarks/bench_cleanup.py (walk_all, run_all, ..., walk_slide, ...),
+#                         optionally with benchmarks/configs/ppo_CONFIG.toml (e.g. cleanup:walk_all:adaptive_start)
 #         multi:CLIP:ALGO one run of benchmarks/bench_multi.py (CLIP duo|cross|punch, ALGO mappo|shared)
 #   bash benchmarks/gpu_session.sh resume NAME TOTAL_MINUTES    continue /tmp/runs/NAME to a new total budget
 #   bash benchmarks/gpu_session.sh reclean NAME MAX_MINUTES     bench_reclean.py warm vs scratch on /tmp/runs/NAME
@@ -82,10 +83,11 @@ case "$1" in
              --out "$OUT/multi_${clip}_$algo" > "$OUT/multi_${clip}_$algo.log" 2>&1 || true
            find "$OUT/multi_${clip}_$algo" -name checkpoints -type d -prune -exec rm -rf {} + ; tail -4 "$OUT/multi_${clip}_$algo.log") & ;;
         cleanup:*)
-          run=${job#cleanup:}
-          (python benchmarks/bench_cleanup.py --runs "$run" --max-minutes "$minutes" --out "$OUT/cleanup_$run" \
-             > "$OUT/cleanup_$run.log" 2>&1 || true; rm -rf "$OUT/cleanup_$run"/runs/*/checkpoints
-           tail -4 "$OUT/cleanup_$run.log") & ;;
+          spec=${job#cleanup:}; run=${spec%%:*}; conf=(); tag=$run
+          if [ "$spec" != "$run" ]; then conf=(--config "benchmarks/configs/ppo_${spec#*:}.toml"); tag=${run}_${spec#*:}; fi
+          (python benchmarks/bench_cleanup.py --runs "$run" --max-minutes "$minutes" --out "$OUT/cleanup_$tag" \
+             "${conf[@]}" > "$OUT/cleanup_$tag.log" 2>&1 || true; rm -rf "$OUT/cleanup_$tag"/runs/*/checkpoints
+           tail -4 "$OUT/cleanup_$tag.log") & ;;
         *) echo "unknown job $job"; exit 2 ;;
       esac
     done
