@@ -220,9 +220,14 @@ def test_cli_reclean(first_run, tmp_path):
     out = tmp_path / "refined2.usda"
     bad = main(["reclean", str(src), "--keys", str(keys), "--from", str(tmp_path), "-o", str(out)])
     assert bad == 2 and not out.exists()  # not a run directory
+    for flag in ("--key-weight", "--key-joint-weight", "--key-start-weight"):
+        bad = main(["reclean", str(src), "--keys", str(keys), "--from", str(run_dir), "-o", str(out), flag, "0.5",
+                    "--run-dir", str(tmp_path / "never")])
+        assert bad == 2 and not out.exists() and not (tmp_path / "never").exists(), flag
     rc = main(["reclean", str(src), "--keys", str(keys), "--from", str(run_dir), "-o", str(out), "--max-iterations",
                "1", "--device", "cpu", "--run-dir", str(tmp_path / "re"), "--quiet", "--window", "0.3"])
     assert rc == 0
     back = load_clip(out)
     assert back.frames == refined.frames and back.meta["refined_by"] == "warpclean reclean"
-    assert json.loads((tmp_path / "re" / "reclean.json").read_text())["settings"]["window_s"] == 0.3
+    settings = json.loads((tmp_path / "re" / "reclean.json").read_text())["settings"]
+    assert settings["window_s"] == 0.3 and settings["key_joint_weight"] == 5.0 and settings["key_start_weight"] == 1.0
