@@ -368,11 +368,16 @@ def inside_windows(layer: KeyLayer, clip: Clip, window_s: float) -> np.ndarray:
     return mask
 
 
+def _check_weight(what: str, value: float) -> None:
+    """A reward or sampling multiplier: finite and >= 1 (below 1 would weigh the keyed frames or joints less)."""
+    if not (value >= 1.0 and np.isfinite(value)):
+        raise InputError(None, f"{what} {value:g} must be >= 1")
+
+
 def key_frame_weight(layer: KeyLayer, clip: Clip, window_s: float, key_weight: float) -> np.ndarray:
     """Reward multiplier per character and frame [M, T]: key_weight at keyed frames, falling to 1 over the blend
     window (the largest over the character's keyed joints), 1 elsewhere."""
-    if not (key_weight >= 1.0 and np.isfinite(key_weight)):
-        raise InputError(None, f"key weight {key_weight:g} must be >= 1")
+    _check_weight("key weight", key_weight)
     out = np.ones((len(clip.characters), clip.frames))
     weights = blend_weights(layer, clip, window_s)
     for m, motion in enumerate(clip.characters):
@@ -386,8 +391,7 @@ def key_pose_weight(layer: KeyLayer, clip: Clip, window_s: float, joint_weight: 
     its keyed frames, falling to 1 over the blend window; 1 elsewhere and on the joints nobody keyed. The whole-frame
     weight (`key_frame_weight`) says *when* the reward matters more; this one says *which joints*: without it one
     keyed elbow is 1 of 14 joints in the pose term, and the policy can trade it away for the others."""
-    if not (joint_weight >= 1.0 and np.isfinite(joint_weight)):
-        raise InputError(None, f"key joint weight {joint_weight:g} must be >= 1")
+    _check_weight("key joint weight", joint_weight)
     out = np.ones((len(clip.characters), clip.frames, len(layer.character.bodies)))
     bodies = keyable_joints(layer.character)
     weights = blend_weights(layer, clip, window_s)
@@ -401,8 +405,7 @@ def key_start_weight(layer: KeyLayer, clip: Clip, window_s: float, weight: float
     """Relative chance [T] that an RSI episode starts at each frame: `weight` from one window width before a blend
     window through its end, 1 elsewhere. A warm-started policy already plays the rest of the clip; episodes that
     start in the lead-up to a key are the ones that learn to reach it (approach included)."""
-    if not (weight >= 1.0 and np.isfinite(weight)):
-        raise InputError(None, f"key start weight {weight:g} must be >= 1")
+    _check_weight("key start weight", weight)
     out = np.ones(clip.frames)
     lead = int(np.ceil(window_s * clip.fps))
     for joints in blend_weights(layer, clip, window_s).values():

@@ -70,9 +70,8 @@ def run(args) -> int:
         clean_cfg.max_minutes = args.max_minutes if args.max_minutes is not None else DEFAULT_MAX_MINUTES
     if args.window < 0:
         raise InputError(None, "--window must be >= 0")
-    if args.key_weight < 1:
-        raise InputError(None, "--key-weight must be >= 1")
-    for flag, value in (("--key-joint-weight", args.key_joint_weight), ("--key-start-weight", args.key_start_weight)):
+    for flag, value in (("--key-weight", args.key_weight), ("--key-joint-weight", args.key_joint_weight),
+                        ("--key-start-weight", args.key_start_weight)):
         if not value >= 1:
             raise InputError(None, f"{flag} must be >= 1")
     run_dir = Path(args.run_dir) if args.run_dir else previous.with_name(f"{previous.name}_reclean")

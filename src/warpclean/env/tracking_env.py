@@ -155,15 +155,13 @@ class TrackingEnv(VecEnv):
         """Put the flagged worlds at a reference state: a random valid frame (RSI), or `frame`."""
         count = int(worlds.sum())
         if count:
-            if random_start and (self.adaptive_start is not None or self.start_prob is not None):
-                # weighted RSI: where episodes fail (adaptive), or the lead-up to keys (re-clean)
-                prob = (self.adaptive_start.probabilities() if self.adaptive_start is not None
-                        else self.start_prob)
-                pick = torch.multinomial(prob.float(), count, replacement=True, generator=self.generator)
-                starts = self.start_frames[pick].to(torch.int32)
-            elif random_start:
-                pick = torch.randint(0, self.start_frames.numel(), (count,), device=self.device,
-                                     generator=self.generator)
+            if random_start:
+                # weighted RSI where episodes fail (adaptive) or in the lead-up to keys (re-clean), else uniform
+                prob = self.adaptive_start.probabilities() if self.adaptive_start is not None else self.start_prob
+                pick = (torch.multinomial(prob.float(), count, replacement=True, generator=self.generator)
+                        if prob is not None else
+                        torch.randint(0, self.start_frames.numel(), (count,), device=self.device,
+                                      generator=self.generator))
                 starts = self.start_frames[pick].to(torch.int32)
             else:
                 starts = torch.full((count,), frame, dtype=torch.int32, device=self.device)
