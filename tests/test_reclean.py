@@ -52,7 +52,8 @@ def test_keyed_frames_weight_the_reward():
         assert not dones.any()  # a reset would move the frame after the reward
         frame = env.frame[:, 0]
         unweighted = ((env.terms[:, 0] * w).sum(-1) + r.w_foot_slip * wp.to_torch(env.foot_slip_term_wp)
-                      + r.w_action_rate * wp.to_torch(env.action_rate_term_wp))
+                      + r.w_action_rate * wp.to_torch(env.action_rate_term_wp)
+                      + r.w_end_effector * wp.to_torch(env.end_effector_term_wp))
         expected = torch.as_tensor(weight[0], dtype=torch.float32)[frame] * unweighted
         torch.testing.assert_close(env.rewards_agent[:, 0], expected, rtol=1e-5, atol=1e-6)
 

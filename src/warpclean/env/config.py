@@ -82,6 +82,11 @@ class RewardCfg:
     w_pos: float = 0.25
     """Relaxed world-space joint position term: the paper's adaptive term, replacing DeepMimic's end-effector one."""
     k_pos: float = 10.0
+    w_end_effector: float = 0.15
+    """Hands and feet relative to the root, relaxed like the position term: DeepMimic's end-effector term (0.15,
+    exp(-40 sum |dp|^2)). The mean-over-bodies position term barely sees one foot; without this the demo's simulated
+    step skims the ground 1.5 cm up where the reference lifts the foot 8 cm (`kernels/end_effector.py`)."""
+    k_end_effector: float = 40.0
     w_root: float = 0.15
     """Root height and orientation, what keeps the character from folding or floating (DeepMimic's COM term: 0.1)."""
     k_root: float = 5.0

@@ -16,6 +16,7 @@ from tensordict import TensorDict
 
 from ..kernels import agents as agent_kernels
 from ..kernels import contact_reward as contact_kernels
+from ..kernels import end_effector as end_effector_kernels
 from ..kernels import prop_tracking as prop_kernels
 from ..kernels import tracking as tk
 from .adaptive_start import AdaptiveStart
@@ -82,9 +83,12 @@ class TrackingEnv(VecEnv):
         p = max(self.num_props, 1)
         self.prop_pos, self.prop_rot, self.prop_vel = z((n, p), wp.vec3), z((n, p), wp.quat), z((n, p), wp.vec3)
         self.prop_term_wp = z(a)
-        self.foot_slip_term_wp, self.action_rate_term_wp = z(a), z(a)
+        self.foot_slip_term_wp, self.action_rate_term_wp, self.end_effector_term_wp = z(a), z(a), z(a)
         self.prev_actions_wp, self.has_prev_action_wp = z((a, q + 1)), z(a, wp.int32)
         self._feet = _FootShapes(self.scene.character, dev)
+        ch = self.scene.character
+        self.effector_body = wp.array(np.array([ch.body_index(b) for b in ch.foot_bodies + ch.hand_bodies], np.int32),
+                                      dtype=wp.int32, device=dev)
         self.future_offsets = wp.array(np.asarray(cfg.obs.future_offsets, np.int32), dtype=wp.int32, device=dev)
         # torch views (shared memory)
         self.obs = wp.to_torch(self.obs_wp).view(n, m * self.obs_dim_per_agent)
@@ -139,6 +143,7 @@ class TrackingEnv(VecEnv):
                 "/track/alpha": self.alpha_t.mean(), "/track/terminated": terminated.float().mean(),
                 "/reward/foot_slip": wp.to_torch(self.foot_slip_term_wp).mean(),
                 "/reward/action_rate": wp.to_torch(self.action_rate_term_wp).mean(),
+                "/reward/end_effector": wp.to_torch(self.end_effector_term_wp).mean(),
                 **({"/reward/object": wp.to_torch(self.prop_term_wp).mean()} if self.num_props else {}),
             },
             "terminated_agents": self.terminated_agent.clone(),
@@ -289,6 +294,10 @@ class TrackingEnv(VecEnv):
                   outputs=[self.reward_wp, self.terminated_wp, self.terms_wp, self.max_relaxed_d_wp],
                   device=self.wp_device)
         rc = self.cfg.reward
+        wp.launch(end_effector_kernels.end_effector_reward, dim=self.num_agents,
+                  inputs=[self.body_pos, ref.body_pos, self.ref_index_wp, self.frame_wp, ref.rho, self.effector_body,
+                          float(self.cfg.termination.kappa), ref.frames, rc.w_end_effector, rc.k_end_effector],
+                  outputs=[self.reward_wp, self.end_effector_term_wp], device=self.wp_device)
         f = self._feet
         wp.launch(contact_kernels.foot_slip_reward, dim=self.num_agents,
                   inputs=[self.body_pos, self.body_rot, self.body_lin_vel, f.body, f.shape_start, f.shape_end,

@@ -1,0 +1,51 @@
+"""`warpclean kick-ball`: put a ball into a clip with a kick, a phantom contact on purpose (`warpclean.kicked_ball`)."""
+
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser("kick-ball", help="add a kicked ball to a clip with a kick (phantom contact on purpose)",
+                       description="Write a copy of a clip with a ball that rests on the ground GAP short of the "
+                                   "kicking foot at the strike frame and then flies off as that strike would "
+                                   "launch it (speed from the foot's, by a normal impact). The foot never touches "
+                                   "it: what `warpclean clean` has to make real. The input is never modified.")
+    p.add_argument("clip", metavar="CLIP.usda", help="input clip (warpclean's USD clip format)")
+    p.add_argument("-o", "--output", required=True, metavar="KICK.usda", help="clip to write")
+    p.add_argument("--foot", default="right_foot", help="the kicking foot's body (default right_foot)")
+    p.add_argument("--character", default=None, help="the kicking character's name (default: the first)")
+    p.add_argument("--frame", type=int, default=None,
+                   help="strike frame, the ball's last at rest (default: the foot's fastest frame near the ground)")
+    p.add_argument("--gap", type=float, default=0.10, metavar="M", help="foot-to-ball gap at the strike (0.10 m)")
+    p.add_argument("--loft-deg", type=float, default=25.0, help="launch angle above the horizontal (25 deg)")
+    p.add_argument("--radius", type=float, default=0.11, metavar="M", help="ball radius (0.11 m, a football)")
+    p.add_argument("--mass", type=float, default=0.43, metavar="KG", help="ball mass (0.43 kg)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing output")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..atomic import check_output_path
+    from ..errors import InputError
+    from ..io.usd_clip import load_clip, save_clip
+    from ..kicked_ball import KickedBallCfg, add_kicked_ball
+
+    check_output_path(args.output, args.force)
+    if not (args.radius > 0 and args.mass > 0):
+        raise InputError(args.clip, f"the ball needs a positive radius and mass (got {args.radius}, {args.mass})")
+    if not args.gap >= 0:
+        raise InputError(args.clip, f"--gap must be >= 0 (got {args.gap})")
+    clip = load_clip(args.clip)
+    names = [c.name for c in clip.characters]
+    if args.character is not None and args.character not in names:
+        raise InputError(args.clip, f"no character {args.character!r} (characters: {', '.join(names)})")
+    index = 0 if args.character is None else names.index(args.character)
+    cfg = KickedBallCfg(foot=args.foot, strike_frame=args.frame, gap_m=args.gap, loft_deg=args.loft_deg,
+                        radius=args.radius, mass=args.mass)
+    out = add_kicked_ball(clip, cfg, character=index, source=str(args.clip))
+    save_clip(out, args.output, force=args.force)
+    k = out.meta["kick"]
+    v = k["launch_velocity_m_s"]
+    print(f"wrote {args.output}: ball struck by {k['character']}'s {k['foot']} at frame {k['launch_frame']} "
+          f"(foot {k['foot_gap_m'] * 100:.0f} cm short of it), launched at {sum(x * x for x in v) ** 0.5:.2f} m/s, "
+          f"touching down at frame {k['landing_frame']}")
+    return 0

@@ -1,0 +1,162 @@
+"""A ball for a clip with a kick: put where the kicking foot strikes, its recorded flight the one that strike gives.
+
+Issue 6's phantom contact on any kicking clip (our kick demo, the shared DeepMimic kick, a capture): the ball rests
+on the ground `gap_m` short of the kicking foot at the strike frame (the capture "missed" the contact: the foot never
+touches it) and from the next frame on flies as the strike would have launched it.
+
+Why the flight is derived from the foot and not chosen: a recorded flight faster than the foot could launch is not a
+missed contact but a target no physics reaches. (The first kick demo recorded a 7.8 m/s ball off a foot moving at
+2.3 m/s; a trained policy pushed it off at 1 m/s.) The strike is the normal impact of the striking leg (effective
+mass M: the foot and the shin, what swings into the ball) on a ball of mass m at rest, with restitution e:
+|v_ball| = (1 + e) M / (M + m) |v_foot|, along the foot's horizontal direction of travel, lofted by `loft_deg` (a
+strike below the ball's centre).
+
+The recorded flight is ballistic (gravity, no drag) up to the first touchdown, which is what issue 6's landing
+figure compares; after it the ball rolls on, as the simulator's ball does (measured, tests/test_kicked_ball.py): no
+bounce (SolverMuJoCo's soft contact does not use restitution), friction turns the sliding landing into rolling at
+5/7 of the horizontal speed (a solid sphere: 1 / (1 + I / (m r^2))), and nothing slows it after (no rolling
+resistance). A record the simulated ball cannot follow would make the object term fight the physics.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from . import quat
+from .clip import CharacterMotion, Clip, Prop
+from .errors import InputError
+from .kinematics import body_transforms
+
+GRAVITY = 9.81  # m/s^2, -Z
+
+
+@dataclass(frozen=True)
+class KickedBallCfg:
+    foot: str = "right_foot"
+    """The kicking foot's body."""
+    strike_frame: int | None = None
+    """Frame of the strike (the ball's last frame at rest); None: the foot's fastest frame while it is low."""
+    gap_m: float = 0.10
+    """Gap between the foot's shapes and the ball at the strike frame, m (the phantom contact)."""
+    loft_deg: float = 25.0
+    """Launch angle above the horizontal, deg."""
+    strike_height_m: float = 0.30
+    """A frame can be the strike only while the foot body's origin is below this height, m (a ball on the ground
+    is 0.22 m tall)."""
+    min_foot_speed_m_s: float = 1.0
+    """A foot slower than this at the strike is not a kick: refused."""
+    roll_speed_ratio: float = 5.0 / 7.0
+    """Rolling speed after touchdown over the horizontal flight speed (a solid sphere's; a hollow shell's is 3/5)."""
+    radius: float = 0.11
+    """m (a size 5 football)."""
+    mass: float = 0.43
+    """kg."""
+    friction: float = 0.6
+    restitution: float = 0.6
+
+
+def foot_velocity(pos: np.ndarray, fps: float) -> np.ndarray:
+    """Central-difference velocity [T, 3] (m/s) of positions [T, 3] (one-sided at the ends)."""
+    return np.gradient(pos, axis=0) * fps if pos.shape[0] > 1 else np.zeros_like(pos)
+
+
+def find_strike_frame(foot_pos: np.ndarray, fps: float, cfg: KickedBallCfg) -> int | None:
+    """The frame where the foot moves fastest horizontally while its origin is below `strike_height_m`."""
+    v = foot_velocity(foot_pos, fps)
+    speed = np.where(foot_pos[:, 2] < cfg.strike_height_m, np.linalg.norm(v[:, :2], axis=1), -1.0)
+    speed[-1] = -1.0  # the ball needs a frame to fly in
+    f = int(np.argmax(speed))
+    return f if speed[f] > 0.0 else None
+
+
+def launch_velocity(foot_vel: np.ndarray, striking_mass: float, cfg: KickedBallCfg) -> np.ndarray:
+    """The ball's velocity right after a normal impact of the striking leg moving at `foot_vel` (see the module)."""
+    horizontal = np.asarray(foot_vel[:2], float)
+    speed = (1.0 + cfg.restitution) * striking_mass / (striking_mass + cfg.mass) * float(np.linalg.norm(foot_vel))
+    d = horizontal / np.linalg.norm(horizontal)
+    loft = np.radians(cfg.loft_deg)
+    return speed * np.array([d[0] * np.cos(loft), d[1] * np.cos(loft), np.sin(loft)])
+
+
+def ball_flight(rest: np.ndarray, launch: int, v0: np.ndarray, frames: int, fps: float,
+                roll_speed_ratio: float = 5.0 / 7.0) -> tuple[np.ndarray, int, np.ndarray]:
+    """Centres [T, 3]: at rest at `rest` up to frame `launch`, then the ballistic arc to the first touchdown, then
+    rolling. Returns (centres, first frame on the ground after the launch or -1, the touchdown point [3])."""
+    dt = (np.arange(frames) - launch) / fps
+    t_land = 2.0 * v0[2] / GRAVITY
+    arc = rest + v0 * dt[:, None] + np.array([0.0, 0.0, -0.5 * GRAVITY]) * (dt ** 2)[:, None]
+    touchdown = rest + v0 * t_land * np.array([1.0, 1.0, 0.0])
+    rolled = np.maximum(dt - t_land, 0.0)[:, None] * np.array([v0[0], v0[1], 0.0]) * roll_speed_ratio
+    pos = np.where((dt <= 0.0)[:, None], rest, np.where((dt >= t_land)[:, None], touchdown + rolled, arc))
+    on_ground = np.flatnonzero(dt >= t_land)
+    return pos, (int(on_ground[0]) if on_ground.size else -1), touchdown
+
+
+def _gap_to_foot(motion: CharacterMotion, pos: np.ndarray, rot: np.ndarray, frame: int, body: int,
+                 centre: np.ndarray, radius: float) -> float:
+    """Gap (m) between a ball at `centre` and the foot's shapes at `frame`, by the analysis' distance."""
+    from .analysis.props import sphere_shape_distance_np
+    from .kernels.ground import SHAPE_BOX
+
+    gaps = []
+    for s in motion.character.bodies[body].shapes:
+        p0, p1, r = s.capsule_fit()
+        half = np.zeros(3) if s.half_extents is None else np.asarray(s.half_extents, float)
+        gaps.append(float(sphere_shape_distance_np(centre, radius, pos[frame, body], rot[frame, body],
+                                                   np.array(SHAPE_BOX if s.kind == "box" else 0), p0, p1,
+                                                   np.array(r), half)))
+    return min(gaps)
+
+
+def add_kicked_ball(clip: Clip, cfg: KickedBallCfg = KickedBallCfg(), character: int = 0,
+                    source: str = "<clip>") -> Clip:
+    """A copy of `clip` with a ball prop kicked by `cfg.foot` of character `character` (see the module); the kick's
+    record (strike frame, gap, launch velocity, landing frame and point) in `meta["kick"]`. Raises InputError
+    (naming `source`) when the clip has no such foot or no kick."""
+    motion = clip.characters[character]
+    ch = motion.character
+    if cfg.foot not in ch.body_names:
+        raise InputError(source, f"no body {cfg.foot!r} to kick with (bodies: {', '.join(ch.body_names)})")
+    if any(p.name == "Ball" for p in clip.props):
+        raise InputError(source, "the clip already has a prop named 'Ball'")
+    body = ch.body_index(cfg.foot)
+    pos, rot = body_transforms(motion, "cpu")
+    foot = pos[:, body]
+    frame = cfg.strike_frame if cfg.strike_frame is not None else find_strike_frame(foot, clip.fps, cfg)
+    if frame is None:
+        raise InputError(source, f"{cfg.foot} never comes below {cfg.strike_height_m} m: no kick to put a ball in")
+    if not 0 <= frame < clip.frames - 1:
+        raise InputError(source, f"strike frame {frame} outside the clip's frames 0..{clip.frames - 2}")
+    v_foot = foot_velocity(foot, clip.fps)[frame]
+    if np.linalg.norm(v_foot[:2]) < cfg.min_foot_speed_m_s:
+        raise InputError(source, f"{cfg.foot} moves at {np.linalg.norm(v_foot[:2]):.2f} m/s at frame {frame}, "
+                                 f"slower than a kick ({cfg.min_foot_speed_m_s:g} m/s)")
+    direction = np.array([v_foot[0], v_foot[1], 0.0]) / np.linalg.norm(v_foot[:2])
+    # The ball on the ground ahead of the foot, `gap_m` from its shapes: the gap grows along the foot's direction of
+    # travel at slope <= 1 once the ball is past the foot, so the fixed-point step converges.
+    centre = np.array([foot[frame, 0], foot[frame, 1], cfg.radius]) + direction * (cfg.radius + cfg.gap_m)
+    for _ in range(30):
+        err = cfg.gap_m - _gap_to_foot(motion, pos, rot, frame, body, centre, cfg.radius)
+        centre += err * direction
+        if abs(err) < 1e-7:
+            break
+    striking_mass = float(ch.body_masses[body] + ch.body_masses[ch.parents[body]])
+    v0 = launch_velocity(v_foot, striking_mass, cfg)
+    centres, landed, touchdown = ball_flight(centre, frame, v0, clip.frames, clip.fps, cfg.roll_speed_ratio)
+    out = clip.copy()
+    out.props = list(out.props) + [Prop("Ball", cfg.radius, cfg.mass, centres, quat.identity((clip.frames,)),
+                                        cfg.friction, cfg.restitution)]
+    out.meta = dict(out.meta)
+    out.meta["kick"] = {"launch_frame": frame, "foot": cfg.foot, "character": motion.name, "foot_gap_m": cfg.gap_m,
+                        "foot_velocity_m_s": [round(float(x), 4) for x in v_foot],
+                        "striking_mass_kg": round(striking_mass, 3),
+                        "launch_velocity_m_s": [round(float(x), 4) for x in v0],
+                        "ball_rest_m": centre.tolist(), "landing_frame": landed,
+                        "landing_point_m": touchdown.tolist(), "config": asdict(cfg)}
+    artifacts = dict(out.meta.get("artifacts", {}))
+    artifacts["phantom_contact"] = {"prop": "Ball", "frames": [frame], "gap_m": cfg.gap_m}
+    out.meta["artifacts"] = artifacts
+    out.source = out.source or source
+    return out.validate()

@@ -1,0 +1,128 @@
+"""A kicked ball put into a clip: placement, launch physics, the recorded flight against the simulator's ball, and
+the command's bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from warpclean import InputError
+from warpclean.analysis.artifacts import analyze
+from warpclean.cli import main
+from warpclean.demo import make_demo_clip
+from warpclean.demo_kick import make_kick_clip
+from warpclean.io.usd_clip import load_clip, save_clip
+from warpclean.kicked_ball import GRAVITY, KickedBallCfg, add_kicked_ball, ball_flight, launch_velocity
+
+
+@pytest.fixture(scope="module")
+def kick():
+    return make_kick_clip()
+
+
+def test_launch_velocity_is_a_normal_impact():
+    cfg = KickedBallCfg(restitution=0.5, mass=0.5, loft_deg=30.0)
+    v = launch_velocity(np.array([0.0, 3.0, 4.0]), 4.5, cfg)  # |v_foot| = 5, heading +Y
+    speed = 1.5 * 4.5 / 5.0 * 5.0
+    np.testing.assert_allclose(v, speed * np.array([0.0, np.cos(np.radians(30)), np.sin(np.radians(30))]), atol=1e-12)
+
+
+def test_flight_is_ballistic_then_rolls():
+    rest, v0, fps = np.array([1.0, 2.0, 0.11]), np.array([2.0, -1.0, 2.0]), 30.0
+    pos, landed, touchdown = ball_flight(rest, 5, v0, 60, fps, roll_speed_ratio=0.5)
+    assert (pos[:6] == rest).all()
+    t = (8 - 5) / fps
+    np.testing.assert_allclose(pos[8], rest + v0 * t + [0.0, 0.0, -0.5 * GRAVITY * t * t])
+    t_land = 2 * v0[2] / GRAVITY
+    assert landed == 5 + int(np.ceil(t_land * fps))
+    np.testing.assert_allclose(touchdown, rest + v0 * t_land * [1, 1, 0])
+    np.testing.assert_allclose(pos[-1] - pos[-2], 0.5 * np.array([2.0, -1.0, 0.0]) / fps, atol=1e-12)
+
+
+def test_kick_demo_ball_is_within_reach_of_its_foot(kick):
+    """The demo's recorded launch is what its foot can give the ball; the analysis finds the record's launch and
+    touchdown, and the foot is 10 cm short of the ball at the launch."""
+    k = kick.meta["kick"]
+    v_foot, v_ball = np.linalg.norm(k["foot_velocity_m_s"]), np.linalg.norm(k["launch_velocity_m_s"])
+    assert 1.0 < v_ball / v_foot < 1.6  # (1 + e) M / (M + m) with e = 0.6
+    (entry,) = analyze(kick, "cpu").props
+    assert entry["launch_frame"] == k["launch_frame"] and entry["landing_frame"] == k["landing_frame"]
+    assert entry["foot_distance_at_launch_m"] == pytest.approx(k["foot_gap_m"], abs=1e-3)
+    np.testing.assert_allclose(entry["landing_point_m"][:2], k["landing_point_m"][:2], atol=0.12)  # one frame of flight
+
+
+def test_recorded_flight_is_what_the_simulator_does(kick):
+    """The demo ball launched alone in Newton (the training scene's ball, solver and rate) with the recorded launch
+    velocity: it touches down where the record does and rolls at the record's speed."""
+    import newton
+    import warp as wp
+
+    from warpclean.env.config import SimCfg
+    from warpclean.env.scene import add_prop_body
+
+    ball, k, cfg = kick.props[0], kick.meta["kick"], SimCfg()
+    builder = newton.ModelBuilder()
+    newton.solvers.SolverMuJoCo.register_custom_attributes(builder)
+    _, c, d = add_prop_body(builder, ball)
+    builder.default_shape_cfg.mu = cfg.friction
+    builder.add_ground_plane()
+    model = builder.finalize(device="cpu")
+    solver = newton.solvers.SolverMuJoCo(model, use_mujoco_cpu=True, solver=cfg.solver, integrator=cfg.integrator,
+                                         cone=cfg.cone, iterations=cfg.iterations, ls_iterations=cfg.ls_iterations)
+    s0, s1, control = model.state(), model.state(), model.control()
+    q, qd = s0.joint_q.numpy(), s0.joint_qd.numpy()
+    launch = k["launch_frame"]
+    q[c:c + 3] = ball.pos_w[launch]
+    qd[d:d + 3] = k["launch_velocity_m_s"]
+    s0.joint_q.assign(q)
+    s0.joint_qd.assign(qd)
+    newton.eval_fk(model, s0.joint_q, s0.joint_qd, s0)
+    sim = [ball.pos_w[launch]]
+    for _ in range(launch, kick.frames - 1):
+        for _ in range(cfg.substeps):
+            s0.clear_forces()
+            solver.step(s0, s1, control, None, cfg.physics_dt)
+            s0, s1 = s1, s0
+        sim.append(s0.body_q.numpy()[0, :3].astype(np.float64))
+    sim = np.array(sim)
+    rec = ball.pos_w[launch:]
+    landed = k["landing_frame"] - launch
+    np.testing.assert_allclose(sim[:landed - 1], rec[:landed - 1], atol=0.01)  # the arc
+    np.testing.assert_allclose(sim[landed + 3:, 2], rec[landed + 3:, 2], atol=0.005)  # no bounce
+    sim_roll = (sim[-1, 0] - sim[-11, 0]) * kick.fps / 10
+    rec_roll = (rec[-1, 0] - rec[-11, 0]) * kick.fps / 10
+    assert sim_roll == pytest.approx(rec_roll, rel=0.03)
+    assert abs(sim[-1, 0] - rec[-1, 0]) < 0.15  # after 1.7 s of rolling
+
+
+def test_kick_ball_command_and_bad_input(tmp_path, capsys):
+    kick_clip = make_kick_clip()
+    bare = kick_clip.copy()
+    bare.props, bare.meta = [], {}
+    src = save_clip(bare, tmp_path / "kick_no_ball.usda")
+    before = src.read_bytes()
+    out = tmp_path / "kick.usda"
+    assert main(["kick-ball", str(src), "-o", str(out)]) == 0
+    assert "ball struck by Performer's right_foot" in capsys.readouterr().out
+    assert src.read_bytes() == before  # the input is never modified
+    got = load_clip(out)
+    (ball,) = got.props
+    assert ball.radius == pytest.approx(0.11) and ball.mass == pytest.approx(0.43)
+    assert got.meta["kick"]["launch_frame"] == 27  # the swing's fastest frame is the demo's launch
+    np.testing.assert_allclose(ball.pos_w, kick_clip.props[0].pos_w, atol=1e-5)
+
+    standing = save_clip(make_demo_clip(), tmp_path / "demo.usda")
+    for argv, words in (([str(standing), "-o", str(tmp_path / "a.usda"), "--foot", "tail"], "no body 'tail'"),
+                        ([str(standing), "-o", str(tmp_path / "b.usda"), "--frame", "30"], "slower than a kick"),
+                        ([str(src), "-o", str(tmp_path / "c.usda"), "--frame", "5000"], "outside the clip"),
+                        ([str(src), "-o", str(tmp_path / "d.usda"), "--mass", "0"], "positive radius and mass"),
+                        ([str(tmp_path / "missing.usda"), "-o", str(tmp_path / "e.usda")], "missing.usda")):
+        assert main(["kick-ball", *argv]) == 2
+        err = capsys.readouterr().err
+        assert words in err and err.count("\n") == 1
+        assert not (tmp_path / argv[2].rsplit("/", 1)[-1]).exists()
+
+
+def test_a_second_ball_is_refused(kick):
+    with pytest.raises(InputError, match="already has a prop"):
+        add_kicked_ball(kick, KickedBallCfg())
