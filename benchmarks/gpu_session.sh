@@ -9,6 +9,7 @@
 #                         defaults, run dir /tmp/runs/demo[_CONFIG]
 #         kick[:CONFIG] | duo[:CONFIG]
 #                         the kick demo (a ball) / the duo demo (two characters, MAPPO), run dir /tmp/runs/<job>
+#         kickdm[:CONFIG] the shared DeepMimic kick with a ball of our own making (`warpclean kick-ball`, issue 6)
 #         cleanup:RUN[:CONFIG]   one run of benchmarks/bench_cleanup.py (walk_all, run_all, ..., walk_slide, ...),
 #                         optionally with benchmarks/configs/ppo_CONFIG.toml (e.g. cleanup:walk_all:adaptive_start)
 #         multi:CLIP:ALGO one run of benchmarks/bench_multi.py (CLIP duo|cross|punch, ALGO mappo|shared)
@@ -71,12 +72,16 @@ case "$1" in
     python -m warpclean demo -o /tmp/demo.usda --force
     python -m warpclean demo --kick -o /tmp/kick.usda --force
     python -m warpclean demo --duo -o /tmp/duo.usda --force
+    if [ -n "${WARPCLEAN_DEEPMIMIC_DIR:-}" ]; then
+      python -m warpclean import "$WARPCLEAN_DEEPMIMIC_DIR/humanoid3d_kick.txt" -o /tmp/kick_dm_raw.usda --force
+      python -m warpclean kick-ball /tmp/kick_dm_raw.usda -o /tmp/kickdm.usda --force
+    fi
     for job in "$@"; do
       case "$job" in
         demo) train_clip demo /tmp/demo.usda "$minutes" & ;;
         demo:*) train_clip "demo_${job#demo:}" /tmp/demo.usda "$minutes" "${job#demo:}" & ;;
-        kick|duo) train_clip "$job" "/tmp/$job.usda" "$minutes" & ;;
-        kick:*|duo:*) train_clip "${job%%:*}_${job#*:}" "/tmp/${job%%:*}.usda" "$minutes" "${job#*:}" & ;;
+        kick|duo|kickdm) train_clip "$job" "/tmp/$job.usda" "$minutes" & ;;
+        kick:*|duo:*|kickdm:*) train_clip "${job%%:*}_${job#*:}" "/tmp/${job%%:*}.usda" "$minutes" "${job#*:}" & ;;
         multi:*)
           spec=${job#multi:}; clip=${spec%%:*}; algo=${spec#*:}
           (python benchmarks/bench_multi.py --clips "$clip" --algos "$algo" --max-minutes "$minutes" \

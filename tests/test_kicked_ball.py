@@ -55,7 +55,6 @@ def test_recorded_flight_is_what_the_simulator_does(kick):
     """The demo ball launched alone in Newton (the training scene's ball, solver and rate) with the recorded launch
     velocity: it touches down where the record does and rolls at the record's speed."""
     import newton
-    import warp as wp
 
     from warpclean.env.config import SimCfg
     from warpclean.env.scene import add_prop_body

@@ -246,8 +246,8 @@ def test_kick_demo_launch_is_ten_centimetres_short(kick):
     assert entry["contact_frames"] == []  # phantom: nothing ever touches the ball
     launch = entry["launch_frame"]
     assert (ball.pos_w[:launch + 1] == ball.pos_w[0]).all() and ball.pos_w[0, 2] == pytest.approx(ball.radius)
-    assert ball.pos_w[launch + 5, 2] > ball.radius + 0.3  # in flight
-    assert ball.pos_w[-1, 2] == pytest.approx(ball.radius) and ball.pos_w[-1, 0] > ball.pos_w[0, 0] + 2.0  # landed
+    assert ball.pos_w[launch + 4, 2] > ball.radius + 0.08  # in flight (launched at 3.3 m/s, 25 deg up)
+    assert ball.pos_w[-1, 2] == pytest.approx(ball.radius) and ball.pos_w[-1, 0] > ball.pos_w[0, 0] + 2.0  # rolled on
     # the kick itself is clean: no self-penetration, feet on (not through) the ground
     assert report.summary.self_penetration_frames == 0 and report.summary.ground_penetration_mm == 0.0
 

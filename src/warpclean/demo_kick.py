@@ -2,13 +2,12 @@
 
 The motion (legs by `demo.leg_ik`, keys by `demo.keyed`, the pelvis upright facing +X): stand, the right foot
 swings back, then forward through the ball's place and up into a follow-through, and comes back beside the left
-foot; the arms counter-swing. The ball (a football: 0.11 m, 0.43 kg) rests on the ground in front of the right foot
-until the launch frame, then flies a ballistic arc (gravity only, no drag) until it is back on the ground, where
-it stays. At the launch frame the right foot's box is `foot_gap_m` (10 cm) short of the ball: the capture "missed"
-the contact, a phantom contact on purpose. The ball is placed by solving for that gap with the analysis' own
-distance (`analysis.props.sphere_shape_distance_np`), so the gap is exact to float32 FK.
+foot; the arms counter-swing. The ball (a football: 0.11 m, 0.43 kg) is put in by `kicked_ball` as on any kicking
+clip: at rest on the ground in front of the right foot until the launch frame, where the foot's box is `foot_gap_m`
+(10 cm) short of it (the capture "missed" the contact, a phantom contact on purpose), then flying off at the speed
+the swinging foot (2.3 m/s) can give it, touching down ~0.8 m on and rolling.
 
-Recorded in `clip.meta["kick"]`: launch frame, foot gap, launch velocity, landing frame and point.
+Recorded in `clip.meta["kick"]`: launch frame, foot gap, foot and launch velocities, landing frame and point.
 """
 
 from __future__ import annotations
@@ -19,10 +18,9 @@ import numpy as np
 
 from . import quat
 from .character import HUMANOID
-from .clip import CharacterMotion, Clip, Prop
+from .clip import CharacterMotion, Clip
 from .demo import ANKLE_HEIGHT, STAND_HEIGHT, keyed, leg_ik
-
-GRAVITY = 9.81  # m/s^2, -Z
+from .kicked_ball import KickedBallCfg, add_kicked_ball
 
 
 @dataclass
@@ -35,8 +33,8 @@ class KickConfig:
     """Time of the recorded launch (the ball's last frame at rest), s; snapped to a frame."""
     foot_gap_m: float = 0.10
     """Gap between the kicking foot and the ball at the launch frame, m (the phantom contact)."""
-    launch_velocity: tuple[float, float, float] = (7.0, 0.0, 3.5)
-    """The ball's velocity right after the launch, m/s (world, +X forward)."""
+    loft_deg: float = 25.0
+    """Launch angle of the ball, deg; its speed is what the swinging foot gives it (`kicked_ball`)."""
     ball_radius: float = 0.11
     """m (a size 5 football)."""
     ball_mass: float = 0.43
@@ -80,37 +78,6 @@ def _kick_motion(cfg: KickConfig, t: np.ndarray) -> CharacterMotion:
     return CharacterMotion("Performer", pelvis, quat.identity((frames,)), quat.continuous(rot))
 
 
-def _foot_gap(motion: CharacterMotion, frame: int, centre: np.ndarray, radius: float) -> float:
-    """Gap (m) between a ball at `centre` and the right foot's shapes at `frame`, by the analysis' distance."""
-    from .analysis.props import sphere_shape_distance_np
-    from .kernels.ground import SHAPE_BOX
-    from .kinematics import body_transforms
-
-    pos, rot = body_transforms(motion, "cpu")
-    b = motion.character.body_index("right_foot")
-    gaps = []
-    for s in motion.character.bodies[b].shapes:
-        p0, p1, r = s.capsule_fit()
-        half = np.zeros(3) if s.half_extents is None else np.asarray(s.half_extents, float)
-        kind = SHAPE_BOX if s.kind == "box" else 0
-        gaps.append(float(sphere_shape_distance_np(centre, radius, pos[frame, b].astype(np.float64),
-                                                   rot[frame, b].astype(np.float64), np.array(kind), p0, p1,
-                                                   np.array(r), half)))
-    return min(gaps)
-
-
-def _ball_flight(cfg: KickConfig, start: np.ndarray, launch: int, frames: int) -> tuple[np.ndarray, int]:
-    """Centres [T, 3]: at rest at `start` up to `launch`, then the ballistic arc, then resting where it landed."""
-    dt = (np.arange(frames) - launch) / cfg.fps
-    v = np.asarray(cfg.launch_velocity, float)
-    flight = start + v * dt[:, None] + np.array([0.0, 0.0, -0.5 * GRAVITY]) * (dt**2)[:, None]
-    t_land = 2.0 * v[2] / GRAVITY
-    landing = start + v * t_land * np.array([1.0, 1.0, 0.0])
-    pos = np.where((dt <= 0)[:, None], start, np.where((dt >= t_land)[:, None], landing, flight))
-    landed = int(np.flatnonzero(dt >= t_land)[0]) if (dt >= t_land).any() else -1
-    return pos, landed
-
-
 def make_kick_clip(config: KickConfig | None = None) -> Clip:
     """The kick demo clip (one character and a ball prop), validated."""
     cfg = config or KickConfig()
@@ -118,21 +85,9 @@ def make_kick_clip(config: KickConfig | None = None) -> Clip:
     t = np.arange(frames) / cfg.fps
     motion = _kick_motion(cfg, t)
     launch = int(round(cfg.launch_s * cfg.fps))
-    hip_y = HUMANOID.offsets[HUMANOID.body_index("left_thigh"), 1]
-    # Put the ball on the ground in front of the right foot, `foot_gap_m` away at the launch frame: the gap grows
-    # with x at slope <= 1, so the fixed-point step converges.
-    centre = np.array([0.3, -hip_y, cfg.ball_radius])
-    for _ in range(20):
-        err = cfg.foot_gap_m - _foot_gap(motion, launch, centre, cfg.ball_radius)
-        centre[0] += err
-        if abs(err) < 1e-7:
-            break
-    pos, landed = _ball_flight(cfg, centre, launch, frames)
-    ball = Prop("Ball", cfg.ball_radius, cfg.ball_mass, pos, quat.identity((frames,)), cfg.ball_friction,
-                cfg.ball_restitution)
-    kick = {"launch_frame": launch, "foot": "right_foot", "foot_gap_m": cfg.foot_gap_m,
-            "ball_rest_m": centre.tolist(), "landing_frame": landed, "landing_point_m": pos[-1].tolist()}
-    return Clip(cfg.fps, [motion], name="demo_kick", props=[ball],
-                meta={"generator": "warpclean demo --kick", "config": asdict(cfg), "kick": kick,
-                      "artifacts": {"phantom_contact": {"prop": "Ball", "frames": [launch],
-                                                        "gap_m": cfg.foot_gap_m}}}).validate()
+    clip = Clip(cfg.fps, [motion], name="demo_kick",
+                meta={"generator": "warpclean demo --kick", "config": asdict(cfg)})
+    ball = KickedBallCfg(foot="right_foot", strike_frame=launch, gap_m=cfg.foot_gap_m, loft_deg=cfg.loft_deg,
+                         radius=cfg.ball_radius, mass=cfg.ball_mass, friction=cfg.ball_friction,
+                         restitution=cfg.ball_restitution)
+    return add_kicked_ball(clip, ball, source="warpclean demo --kick")

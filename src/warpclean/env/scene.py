@@ -101,6 +101,20 @@ def world_spacing_for(extent_xy: tuple[float, float], margin: float = 4.0) -> tu
     return (0.0, ey + margin, 0.0) if ey <= ex else (ex + margin, 0.0, 0.0)
 
 
+def add_prop_body(builder: newton.ModelBuilder, prop) -> tuple[int, int, int]:
+    """A prop (`clip.Prop`) as a free rigid ball of its radius, mass, friction and restitution, at the origin on the
+    ground; the characters can only move it by touching it. Returns (body, first coordinate, first dof) of its free
+    joint."""
+    b = builder.add_body(xform=wp.transform(wp.vec3(0.0, 0.0, prop.radius), wp.quat_identity()),
+                         label=f"prop_{prop.name}")
+    density = prop.mass / (4.0 / 3.0 * np.pi * prop.radius**3)
+    shape_cfg = newton.ModelBuilder.ShapeConfig(density=density, mu=prop.friction, restitution=prop.restitution)
+    builder.add_shape_sphere(b, radius=prop.radius, cfg=shape_cfg, label=f"prop_{prop.name}_sphere")
+    j = builder.joint_count - 1  # the free joint add_body made
+    assert builder.joint_child[j] == b
+    return b, builder.joint_q_start[j], builder.joint_qd_start[j]
+
+
 def build_scene(num_worlds: int, num_characters: int = 1, cfg: SimCfg | None = None, device: str | None = None,
                 asset_path: str | os.PathLike | None = None, character: Character = HUMANOID,
                 spacing: float = 2.0, props: list | None = None,
@@ -121,17 +135,10 @@ def build_scene(num_worlds: int, num_characters: int = 1, cfg: SimCfg | None = N
         indices.append(idx)
     prop_body, prop_coord, prop_dof = [], [], []
     for p in props or []:
-        # a free rigid ball; the characters can only move it by touching it
-        b = template.add_body(xform=wp.transform(wp.vec3(0.0, 0.0, p.radius), wp.quat_identity()),
-                              label=f"prop_{p.name}")
-        density = p.mass / (4.0 / 3.0 * np.pi * p.radius**3)
-        shape_cfg = newton.ModelBuilder.ShapeConfig(density=density, mu=p.friction, restitution=p.restitution)
-        template.add_shape_sphere(b, radius=p.radius, cfg=shape_cfg, label=f"prop_{p.name}_sphere")
-        j = template.joint_count - 1  # the free joint add_body made
-        assert template.joint_child[j] == b
+        b, c, d = add_prop_body(template, p)
         prop_body.append(b)
-        prop_coord.append(template.joint_q_start[j])
-        prop_dof.append(template.joint_qd_start[j])
+        prop_coord.append(c)
+        prop_dof.append(d)
 
     builder = newton.ModelBuilder()
     newton.solvers.SolverMuJoCo.register_custom_attributes(builder)
