@@ -51,7 +51,22 @@ train_clip() {  # NAME CLIP MINUTES [CONFIG]
 }
 
 case "$1" in
-  pack) tar -czf "$PACK_TO/gpuout.tgz" -C "$OUT" . && ls -la "$PACK_TO" ;;
+  pack)  # files come back at most 16 MiB each and 8 in all: figures in one archive, policies in chunks of <= 14 MB
+    tar -czf "$PACK_TO/gpuout.tgz" --exclude='*.pt' --exclude='*_review.usda' --exclude='*.npz' -C "$OUT" .
+    (cd "$OUT" && find . -name '*.pt' -printf '%s %p\n' | sort -n | python3 -c "
+import sys, tarfile
+chunks, size = [[]], 0
+for line in sys.stdin:
+    n, path = line.split(maxsplit=1)
+    if size + int(n) > 14e6 and chunks[-1]:
+        chunks.append([]); size = 0
+    chunks[-1].append(path.strip()); size += int(n)
+for i, paths in enumerate(c for c in chunks if c):
+    if i >= 6: print('policies left out:', *paths); continue
+    with tarfile.open(f'$PACK_TO/policies_{i}.tgz', 'w:gz') as tar:
+        for p in paths: tar.add(p)
+")
+    ls -la "$PACK_TO" ;;
   check)
     python -c "import warpclean, warpclean.kernels.tracking, newton, rsl_rl, pxr; print('checkout import ok:', warpclean.__file__)"
     pip install -q --no-deps --no-index --no-build-isolation --target /tmp/wc-inst . 2>&1 | tail -2

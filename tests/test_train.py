@@ -214,3 +214,10 @@ def test_shipped_policy_is_found_by_fingerprint_and_fine_tuned(first_run, demo, 
     cfg = json.loads((tmp_path / "run" / "config.json").read_text())
     assert cfg["init_policy"] == info["path"] and cfg["ppo"]["hidden_dims"] == [64, 64]
     assert load_clip(out).frames == demo.frames
+    # a shipped file has no optimiser state: its schedule starts at the fine-tune rate, not at a fresh Adam's 1e-3
+    assert main(["clean", "--usd", str(clip_path), "-o", str(tmp_path / "tuned0.usda"), "--device", "cpu",
+                 "--num-envs", "2", "--max-iterations", "0", "--run-dir", str(tmp_path / "run0"), "--quiet"]) == 0
+    start = torch.load(tmp_path / "run0" / "checkpoints" / "latest.pt", weights_only=False)
+    from warpclean.train.config import PPOCfg
+
+    assert start["optimizer_state_dict"]["param_groups"][0]["lr"] == PPOCfg().finetune_learning_rate

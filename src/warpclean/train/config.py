@@ -19,6 +19,12 @@ class PPOCfg:
     num_mini_batches: int = 4
     learning_rate: float = 1e-3
     """Start of the adaptive schedule (rsl-rl's and BeyondMimic's)."""
+    finetune_learning_rate: float = 1e-5
+    """Where a fine-tune of a policy file without optimiser state (a shipped policy) starts its adaptive schedule:
+    rsl-rl's floor, from which the schedule raises it by 1.5x per minibatch while the KL stays small. Starting at
+    learning_rate instead, a fresh Adam moves every weight by ~1e-3 in its first steps: measured on the CPU
+    fine-tune of the GPU-trained demo policy, the playback that held the whole clip lost it at step 39-74 for the
+    first two minutes (benchmarks/RESULTS.md)."""
     schedule: str = "adaptive"
     """rsl-rl's KL-adaptive learning rate (targets desired_kl): robust across clips without per-clip tuning."""
     desired_kl: float = 0.01

@@ -136,14 +136,15 @@ def evaluation_score(evaluation: dict, steps: int) -> tuple:
     return (played, -error, evaluation["train_seconds"])
 
 
-def _load_init_policy(runner, path: str, device) -> None:
+def _load_init_policy(runner, path: str, device, fresh_learning_rate: float) -> None:
     """Start from a policy file: a shipped one (actor and critic with their normalisers, no optimiser state), a
     run's checkpoint (its optimiser state and learning rate too), or a MAPPO policy. A file for other networks or
     observations is an InputError.
 
     The optimiser matters for a warm start: a fresh Adam's first steps move every weight by about the learning rate
     whatever its gradient's size (m / sqrt(v) = +-1), enough to knock a trained policy off its clip; the previous
-    run's moments keep the first updates as small as its last ones were."""
+    run's moments keep the first updates as small as its last ones were. Without them (a shipped policy) the
+    schedule starts at `fresh_learning_rate`."""
     try:
         loaded = torch.load(path, map_location=device, weights_only=False)
     except Exception as err:  # a truncated or foreign file: pickle, zip and torch raise many types
@@ -156,14 +157,18 @@ def _load_init_policy(runner, path: str, device) -> None:
         if "actors_state_dict" in loaded:
             runner.alg.load_state_dict(loaded, optimizer=with_optimizer)
         else:
+            with_optimizer = with_optimizer and "critic_state_dict" in loaded
             runner.alg.load(loaded, {"actor": True, "critic": "critic_state_dict" in loaded,
-                                     "optimizer": with_optimizer and "critic_state_dict" in loaded,
-                                     "iteration": False}, strict=True)
+                                     "optimizer": with_optimizer, "iteration": False}, strict=True)
     except (RuntimeError, KeyError, ValueError) as err:  # torch's size / missing-key / param-group mismatch
         first = str(err).strip().splitlines()
         raise InputError(path, "policy does not fit this run's networks or observations (PPO hidden_dims, "
                                f"activation, clip's characters): {first[1].strip() if len(first) > 1 else first[0]}"
                          ) from None
+    if not with_optimizer:
+        runner.alg.learning_rate = fresh_learning_rate
+        for group in runner.alg.optimizer.param_groups:
+            group["lr"] = fresh_learning_rate
 
 
 def _load_init_actor(runner, path: str, device) -> None:
@@ -200,7 +205,7 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
         progress = dict((infos or {}).get("progress", progress))
         runner.current_learning_iteration = progress["iterations"]
     elif cfg.init_policy:
-        _load_init_policy(runner, cfg.init_policy, env.device)
+        _load_init_policy(runner, cfg.init_policy, env.device, cfg.ppo.finetune_learning_rate)
         if cfg.init_actor:
             _load_init_actor(runner, cfg.init_actor, env.device)
     write_text_atomic(run_dir / "config.json", json.dumps(config_to_dict(cfg), indent=1))
