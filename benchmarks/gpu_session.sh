@@ -17,6 +17,7 @@
 #   bash benchmarks/gpu_session.sh reclean NAME MAX_MINUTES     bench_reclean.py warm vs scratch on /tmp/runs/NAME
 #   bash benchmarks/gpu_session.sh batch CLIPS MINUTES GPUS_PER_CLIP   bench_batch.py on the one GPU (needs Ray:
 #       .gpu/r1 + .gpu/r2, see benchmarks/RESULTS.md)
+# Run two or three jobs at a time: ten side by side (session 6) gave each a tenth of the card, too little to learn.
 # Modes may be chained in one call: `bash gpu_session.sh resume demo 9 & bash gpu_session.sh bench; wait`.
 # Run dirs live under /tmp/runs, kept while the machine is warm (checkpoints are too big to fetch); what comes back
 # under NAME/ is the policy (best evaluated actor + last critic, with normalisers), progress, result, refined

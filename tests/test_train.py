@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -221,3 +222,12 @@ def test_shipped_policy_is_found_by_fingerprint_and_fine_tuned(first_run, demo, 
     from warpclean.train.config import PPOCfg
 
     assert start["optimizer_state_dict"]["param_groups"][0]["lr"] == PPOCfg().finetune_learning_rate
+
+
+@pytest.mark.parametrize("path", sorted((Path(__file__).parents[1] / "benchmarks" / "configs").glob("*.toml")),
+                         ids=lambda p: p.stem)
+def test_benchmark_configs_load(path):
+    """Every config the benchmarks and gpu_session.sh name loads over the defaults and changes something."""
+    from warpclean.train.config import config_to_dict
+
+    assert config_to_dict(load_config(path)) != config_to_dict(CleanConfig())
