@@ -57,7 +57,7 @@ def test_recorded_flight_is_what_the_simulator_does(kick):
     import newton
 
     from warpclean.env.config import SimCfg
-    from warpclean.env.scene import add_prop_body
+    from warpclean.env.scene import add_prop_body, build_solver
 
     ball, k, cfg = kick.props[0], kick.meta["kick"], SimCfg()
     builder = newton.ModelBuilder()
@@ -66,8 +66,7 @@ def test_recorded_flight_is_what_the_simulator_does(kick):
     builder.default_shape_cfg.mu = cfg.friction
     builder.add_ground_plane()
     model = builder.finalize(device="cpu")
-    solver = newton.solvers.SolverMuJoCo(model, use_mujoco_cpu=True, solver=cfg.solver, integrator=cfg.integrator,
-                                         cone=cfg.cone, iterations=cfg.iterations, ls_iterations=cfg.ls_iterations)
+    solver = build_solver(model, cfg, mujoco_c=True)
     s0, s1, control = model.state(), model.state(), model.control()
     q, qd = s0.joint_q.numpy(), s0.joint_qd.numpy()
     launch = k["launch_frame"]
@@ -115,6 +114,7 @@ def test_kick_ball_command_and_bad_input(tmp_path, capsys):
                         ([str(standing), "-o", str(tmp_path / "b.usda"), "--frame", "30"], "slower than a kick"),
                         ([str(src), "-o", str(tmp_path / "c.usda"), "--frame", "5000"], "outside the clip"),
                         ([str(src), "-o", str(tmp_path / "d.usda"), "--mass", "0"], "positive radius and mass"),
+                        ([str(src), "-o", str(tmp_path / "g.usda"), "--gap=-0.1"], "gap must be >= 0"),
                         ([str(tmp_path / "missing.usda"), "-o", str(tmp_path / "e.usda")], "missing.usda")):
         assert main(["kick-ball", *argv]) == 2
         err = capsys.readouterr().err

@@ -114,7 +114,11 @@ def add_kicked_ball(clip: Clip, cfg: KickedBallCfg = KickedBallCfg(), character:
                     source: str = "<clip>") -> Clip:
     """A copy of `clip` with a ball prop kicked by `cfg.foot` of character `character` (see the module); the kick's
     record (strike frame, gap, launch velocity, landing frame and point) in `meta["kick"]`. Raises InputError
-    (naming `source`) when the clip has no such foot or no kick."""
+    (naming `source`) for a bad ball or gap, or when the clip has no such foot or no kick."""
+    if not (cfg.radius > 0 and cfg.mass > 0):
+        raise InputError(source, f"the ball needs a positive radius and mass (got {cfg.radius}, {cfg.mass})")
+    if not cfg.gap_m >= 0:
+        raise InputError(source, f"the foot-to-ball gap must be >= 0 (got {cfg.gap_m})")
     motion = clip.characters[character]
     ch = motion.character
     if cfg.foot not in ch.body_names:

@@ -30,10 +30,6 @@ def run(args) -> int:
     from ..kicked_ball import KickedBallCfg, add_kicked_ball
 
     check_output_path(args.output, args.force)
-    if not (args.radius > 0 and args.mass > 0):
-        raise InputError(args.clip, f"the ball needs a positive radius and mass (got {args.radius}, {args.mass})")
-    if not args.gap >= 0:
-        raise InputError(args.clip, f"--gap must be >= 0 (got {args.gap})")
     clip = load_clip(args.clip)
     names = [c.name for c in clip.characters]
     if args.character is not None and args.character not in names:

@@ -115,6 +115,17 @@ def add_prop_body(builder: newton.ModelBuilder, prop) -> tuple[int, int, int]:
     return b, builder.joint_q_start[j], builder.joint_qd_start[j]
 
 
+def build_solver(model: newton.Model, cfg: SimCfg, mujoco_c: bool,
+                 per_sim_world: int = 1) -> newton.solvers.SolverMuJoCo:
+    """SolverMuJoCo with the settings of `cfg` (MuJoCo C or mujoco-warp), contact and constraint capacity for
+    `per_sim_world` world copies in one simulated world."""
+    return newton.solvers.SolverMuJoCo(
+        model, use_mujoco_cpu=mujoco_c, solver=cfg.solver, integrator=cfg.integrator, cone=cfg.cone,
+        iterations=cfg.iterations, ls_iterations=cfg.ls_iterations, impratio=cfg.impratio,
+        nconmax=None if cfg.nconmax_per_world is None else cfg.nconmax_per_world * per_sim_world,
+        njmax=None if cfg.njmax_per_world is None else cfg.njmax_per_world * per_sim_world)
+
+
 def build_scene(num_worlds: int, num_characters: int = 1, cfg: SimCfg | None = None, device: str | None = None,
                 asset_path: str | os.PathLike | None = None, character: Character = HUMANOID,
                 spacing: float = 2.0, props: list | None = None,
@@ -158,11 +169,7 @@ def build_scene(num_worlds: int, num_characters: int = 1, cfg: SimCfg | None = N
     model = builder.finalize(device=device)
 
     per_sim_world = num_worlds if one_world else 1  # contact and constraint capacity of one simulated world
-    solver = newton.solvers.SolverMuJoCo(
-        model, use_mujoco_cpu=mujoco_c, solver=cfg.solver, integrator=cfg.integrator, cone=cfg.cone,
-        iterations=cfg.iterations, ls_iterations=cfg.ls_iterations, impratio=cfg.impratio,
-        nconmax=None if cfg.nconmax_per_world is None else cfg.nconmax_per_world * per_sim_world,
-        njmax=None if cfg.njmax_per_world is None else cfg.njmax_per_world * per_sim_world)
+    solver = build_solver(model, cfg, mujoco_c, per_sim_world)
 
     q = len(indices[0].target_q)
     body_map = np.stack([i.body for i in indices]).astype(np.int32)
