@@ -57,8 +57,9 @@ def load(clip_arg: str):
     return load_clip(clip_arg)
 
 
-def until_pass(refined, layer, first_run: Path, run_dir: Path, warm: bool, args) -> dict:
-    """Train in chunks until the checks pass or the budget is spent; the train/wall seconds at the first pass."""
+def until_pass(refined, layer, first_run: Path, run_dir: Path, warm: bool, args, on_chunk=None) -> dict:
+    """Train in chunks until the checks pass or the budget is spent; the train/wall seconds at the first pass.
+    `on_chunk(partial)` is called after every chunk (the bench writes its JSON then: a killed call keeps its chunks)."""
     rcfg = RecleanCfg(warm_start=warm)
     chunks, t0, passed_at = [], time.monotonic(), None
     minutes = 0.0
@@ -74,6 +75,8 @@ def until_pass(refined, layer, first_run: Path, run_dir: Path, warm: bool, args)
         print(f"  {'warm' if warm else 'scratch'} {minutes:.2f} min: " + "; ".join(c.lines()), file=sys.stderr)
         if c.passed:
             passed_at = chunks[-1]
+        if on_chunk is not None:
+            on_chunk({"passed_train_s": None, "passed_wall_s": None, "chunks": chunks, "partial": True})
     return {"passed_train_s": passed_at and passed_at["train_s"], "passed_wall_s": passed_at and passed_at["wall_s"],
             "chunks": chunks}
 
@@ -89,6 +92,8 @@ def main() -> int:
     p.add_argument("--max-minutes", type=float, default=10.0)
     p.add_argument("--num-envs", type=int, default=4096)
     p.add_argument("--device", default="cuda:0" if wp.is_cuda_available() else "cpu")
+    p.add_argument("--modes", default="warm,scratch", help="which re-cleans to run, in order (warm, scratch); two "
+                   "processes with one mode each run them side by side on one GPU, each with its own JSON")
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
     args = p.parse_args()
     out = Path(args.out)
@@ -114,21 +119,34 @@ def main() -> int:
         refined = first.refined
         first_info = {"train_s": first.train_seconds, "wall_s": time.monotonic() - t0, "iterations": first.iterations}
     layer = default_keys(refined)
-    warm = until_pass(refined, layer, first_dir, work / "warm", True, args)
-    scratch = until_pass(refined, layer, first_dir, work / "scratch", False, args)
-    speedup = (scratch["passed_train_s"] / warm["passed_train_s"]
-               if warm["passed_train_s"] and scratch["passed_train_s"] else None)
+    modes = [m.strip() for m in args.modes.split(",") if m.strip()]
+    if not modes or set(modes) - {"warm", "scratch"}:
+        p.error(f"--modes: warm and/or scratch, not {args.modes!r}")
     device = wp.get_device(args.device)
+    tag = "cuda" if device.is_cuda else "cpu"
+    path = out / (f"reclean_{tag}.json" if modes == ["warm", "scratch"] else f"reclean_{tag}_{'_'.join(modes)}.json")
     result = {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "host": platform.node(),
               "device": getattr(device, "name", str(device)), "clip": args.clip, "num_envs": args.num_envs,
-              "first_clean": first_info,
-              "keys": layer.key_count(), "chunk_minutes": args.chunk_minutes, "max_minutes": args.max_minutes,
-              "warm": warm, "scratch": scratch, "speedup_train_time": speedup}
-    path = out / f"reclean_{'cuda' if device.is_cuda else 'cpu'}.json"
-    path.write_text(json.dumps(result, indent=1))
+              "first_clean": first_info, "keys": layer.key_count(), "chunk_minutes": args.chunk_minutes,
+              "max_minutes": args.max_minutes, "speedup_train_time": None}
+
+    def write() -> None:  # atomically, after every chunk
+        tmp = path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(result, indent=1))
+        tmp.replace(path)
+
+    for mode in modes:
+        def on_chunk(partial, mode=mode):
+            result[mode] = partial
+            write()
+        result[mode] = until_pass(refined, layer, first_dir, work / mode, mode == "warm", args, on_chunk)
+        write()
+    warm, scratch = result.get("warm"), result.get("scratch")
+    if warm and scratch and warm["passed_train_s"] and scratch["passed_train_s"]:
+        result["speedup_train_time"] = scratch["passed_train_s"] / warm["passed_train_s"]
+    write()
     print(json.dumps({k: result[k] for k in ("device", "speedup_train_time")}), f"-> {path}")
     return 0
-
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -13,6 +13,11 @@
 #         cleanup:RUN[:CONFIG]   one run of benchmarks/bench_cleanup.py (walk_all, run_all, ..., walk_slide, ...),
 #                         optionally with benchmarks/configs/ppo_CONFIG.toml (e.g. cleanup:walk_all:adaptive_start)
 #         multi:CLIP:ALGO one run of benchmarks/bench_multi.py (CLIP duo|cross|punch, ALGO mappo|shared)
+#         demofirst       the demo clip played by the shipped policy (one fine-tune iteration), run dir
+#                         /tmp/runs/demo_first: step 1 of a re-clean bench without training one
+#         kickft[:CONFIG] the kick demo fine-tuned from .gpu/policies/kick_h100_s6.pt (session 6's H100 policy)
+#         reclean:NAME:MODE   bench_reclean.py on /tmp/runs/NAME, MODE warm|scratch (run both side by side), up
+#                         to MINUTES of training in 0.5-min chunks
 #   bash benchmarks/gpu_session.sh resume NAME TOTAL_MINUTES    continue /tmp/runs/NAME to a new total budget
 #   bash benchmarks/gpu_session.sh reclean NAME MAX_MINUTES     bench_reclean.py warm vs scratch on /tmp/runs/NAME
 #   bash benchmarks/gpu_session.sh batch CLIPS MINUTES GPUS_PER_CLIP   bench_batch.py on the one GPU (needs Ray:
@@ -41,13 +46,14 @@ collect() {  # what comes back of /tmp/runs/$1
   tail -14 "$dst/log.txt"
 }
 
-train_clip() {  # NAME CLIP MINUTES [CONFIG]
-  local name=$1 clip=$2 minutes=$3 extra=()
-  [ -n "${4:-}" ] && extra=(--config "benchmarks/configs/ppo_$4.toml")
+train_clip() {  # NAME CLIP MINUTES [CONFIG [INIT_POLICY]]
+  local name=$1 clip=$2 minutes=$3 extra=(--from-scratch)
+  # from scratch unless an initial policy is named: the GPU makes the policy that is shipped for the demo clip
+  [ -n "${5:-}" ] && extra=(--init-policy "$5")
+  [ -n "${4:-}" ] && extra+=(--config "benchmarks/configs/ppo_$4.toml")
   mkdir -p /tmp/runs/$name
-  # from scratch: the GPU makes the policy that is shipped for the demo clip, it does not fine-tune it
   python scripts/train.py --usd "$clip" -o /tmp/runs/$name/refined.usda --force --run-dir /tmp/runs/$name \
-    --max-minutes "$minutes" --from-scratch "${extra[@]}" > /tmp/runs/$name.log 2>&1 || true
+    --max-minutes "$minutes" "${extra[@]}" > /tmp/runs/$name.log 2>&1 || true
   collect "$name"
 }
 
@@ -96,6 +102,19 @@ for i, paths in enumerate(c for c in chunks if c):
       case "$job" in
         demo) train_clip demo /tmp/demo.usda "$minutes" & ;;
         demo:*) train_clip "demo_${job#demo:}" /tmp/demo.usda "$minutes" "${job#demo:}" & ;;
+        demofirst)
+          (mkdir -p /tmp/runs/demo_first
+           python scripts/train.py --usd /tmp/demo.usda -o /tmp/runs/demo_first/refined.usda --force \
+             --run-dir /tmp/runs/demo_first --max-iterations 1 > /tmp/runs/demo_first.log 2>&1 || true
+           collect demo_first) & ;;
+        kickft) train_clip kick_ft /tmp/kick.usda "$minutes" "" .gpu/policies/kick_h100_s6.pt & ;;
+        kickft:*) train_clip "kick_ft_${job#kickft:}" /tmp/kick.usda "$minutes" "${job#kickft:}" \
+                    .gpu/policies/kick_h100_s6.pt & ;;
+        reclean:*)
+          spec=${job#reclean:}; name=${spec%%:*}; mode=${spec#*:}
+          (python benchmarks/bench_reclean.py --first-run /tmp/runs/$name --modes "$mode" --chunk-minutes 0.5 \
+             --max-minutes "$minutes" --out "$OUT/reclean_${name}_$mode" > "$OUT/reclean_${name}_$mode.log" 2>&1 || true
+           rm -rf "$OUT/reclean_${name}_$mode/reclean_runs"; tail -5 "$OUT/reclean_${name}_$mode.log") & ;;
         kick|duo|kickdm) train_clip "$job" "/tmp/$job.usda" "$minutes" & ;;
         kick:*|duo:*|kickdm:*) train_clip "${job%%:*}_${job#*:}" "/tmp/${job%%:*}.usda" "$minutes" "${job#*:}" & ;;
         multi:*)
