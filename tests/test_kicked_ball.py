@@ -27,6 +27,16 @@ def test_launch_velocity_is_a_normal_impact():
     np.testing.assert_allclose(v, speed * np.array([0.0, np.cos(np.radians(30)), np.sin(np.radians(30))]), atol=1e-12)
 
 
+def test_launch_follows_the_foot_by_default():
+    """Without a loft the ball leaves along the foot's travel; a foot moving down drives it along the ground."""
+    cfg = KickedBallCfg(restitution=0.5, mass=0.5)
+    up = np.array([3.0, 0.0, 1.0])
+    v = launch_velocity(up, 4.5, cfg)
+    np.testing.assert_allclose(v, 1.5 * 4.5 / 5.0 * up, atol=1e-12)
+    down = launch_velocity(np.array([0.0, -2.0, -1.0]), 4.5, cfg)
+    np.testing.assert_allclose(down, [0.0, -1.35 * np.sqrt(5.0), 0.0], atol=1e-12)
+
+
 def test_flight_is_ballistic_then_rolls():
     rest, v0, fps = np.array([1.0, 2.0, 0.11]), np.array([2.0, -1.0, 2.0]), 30.0
     pos, landed, touchdown = ball_flight(rest, 5, v0, 60, fps, roll_speed_ratio=0.5)
@@ -100,7 +110,7 @@ def test_kick_ball_command_and_bad_input(tmp_path, capsys):
     src = save_clip(bare, tmp_path / "kick_no_ball.usda")
     before = src.read_bytes()
     out = tmp_path / "kick.usda"
-    assert main(["kick-ball", str(src), "-o", str(out)]) == 0
+    assert main(["kick-ball", str(src), "-o", str(out), "--loft-deg", "25"]) == 0  # the demo's chip
     assert "ball struck by Performer's right_foot" in capsys.readouterr().out
     assert src.read_bytes() == before  # the input is never modified
     got = load_clip(out)

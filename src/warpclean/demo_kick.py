@@ -33,8 +33,10 @@ class KickConfig:
     """Time of the recorded launch (the ball's last frame at rest), s; snapped to a frame."""
     foot_gap_m: float = 0.10
     """Gap between the kicking foot and the ball at the launch frame, m (the phantom contact)."""
-    loft_deg: float = 25.0
-    """Launch angle of the ball, deg; its speed is what the swinging foot gives it (`kicked_ball`)."""
+    loft_deg: float | None = 25.0
+    """Launch angle of the ball, deg: a chip. Steeper than the foot's own travel at the launch (10 deg up), so the
+    policy has to strike under the ball; None would launch it along the foot (`kicked_ball`), a 1.6-cm skim. Its
+    speed is what the swinging foot gives it."""
     ball_radius: float = 0.11
     """m (a size 5 football)."""
     ball_mass: float = 0.43

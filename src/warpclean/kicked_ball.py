@@ -8,8 +8,12 @@ Why the flight is derived from the foot and not chosen: a recorded flight faster
 missed contact but a target no physics reaches. (The first kick demo recorded a 7.8 m/s ball off a foot moving at
 2.3 m/s; a trained policy pushed it off at 1 m/s.) The strike is the normal impact of the striking leg (effective
 mass M: the foot and the shin, what swings into the ball) on a ball of mass m at rest, with restitution e:
-|v_ball| = (1 + e) M / (M + m) |v_foot|, along the foot's horizontal direction of travel, lofted by `loft_deg` (a
-strike below the ball's centre).
+|v_ball| = (1 + e) M / (M + m) |v_foot|, along the foot's own direction of travel (vertical part clamped to >= 0),
+or along its horizontal direction lofted by a given `loft_deg`. Why the foot's direction by default: the first kick
+demo recorded a 25 deg loft off a foot rising at 10 deg, and the simulated ball, struck by a trained policy at the
+recorded horizontal speed, left at 10.5 deg and landed 35 cm short (session 6, benchmarks/RESULTS.md): a loft steeper
+than the foot's travel needs a strike under the ball that the clip's foot does not make, the same kind of target as
+a launch faster than the foot.
 
 The recorded flight is ballistic (gravity, no drag) up to the first touchdown, which is what issue 6's landing
 figure compares; after it the ball rolls on, as the simulator's ball does (measured, tests/test_kicked_ball.py): no
@@ -40,8 +44,8 @@ class KickedBallCfg:
     """Frame of the strike (the ball's last frame at rest); None: the foot's fastest frame while it is low."""
     gap_m: float = 0.10
     """Gap between the foot's shapes and the ball at the strike frame, m (the phantom contact)."""
-    loft_deg: float = 25.0
-    """Launch angle above the horizontal, deg."""
+    loft_deg: float | None = None
+    """Launch angle above the horizontal, deg; None: the foot's own direction of travel at the strike."""
     strike_height_m: float = 0.30
     """A frame can be the strike only while the foot body's origin is below this height, m (a ball on the ground
     is 0.22 m tall)."""
@@ -73,10 +77,13 @@ def find_strike_frame(foot_pos: np.ndarray, fps: float, cfg: KickedBallCfg) -> i
 
 def launch_velocity(foot_vel: np.ndarray, striking_mass: float, cfg: KickedBallCfg) -> np.ndarray:
     """The ball's velocity right after a normal impact of the striking leg moving at `foot_vel` (see the module)."""
-    horizontal = np.asarray(foot_vel[:2], float)
+    foot_vel = np.asarray(foot_vel, float)
     speed = (1.0 + cfg.restitution) * striking_mass / (striking_mass + cfg.mass) * float(np.linalg.norm(foot_vel))
-    d = horizontal / np.linalg.norm(horizontal)
-    loft = np.radians(cfg.loft_deg)
+    d = foot_vel[:2] / np.linalg.norm(foot_vel[:2])
+    if cfg.loft_deg is None:  # a foot moving down drives the ball along the ground, not into it
+        loft = np.arctan2(max(float(foot_vel[2]), 0.0), float(np.linalg.norm(foot_vel[:2])))
+    else:
+        loft = np.radians(cfg.loft_deg)
     return speed * np.array([d[0] * np.cos(loft), d[1] * np.cos(loft), np.sin(loft)])
 
 

@@ -16,7 +16,8 @@ def register(sub) -> None:
     p.add_argument("--frame", type=int, default=None,
                    help="strike frame, the ball's last at rest (default: the foot's fastest frame near the ground)")
     p.add_argument("--gap", type=float, default=0.10, metavar="M", help="foot-to-ball gap at the strike (0.10 m)")
-    p.add_argument("--loft-deg", type=float, default=25.0, help="launch angle above the horizontal (25 deg)")
+    p.add_argument("--loft-deg", type=float, default=None,
+                   help="launch angle above the horizontal, deg (default: the foot's direction of travel)")
     p.add_argument("--radius", type=float, default=0.11, metavar="M", help="ball radius (0.11 m, a football)")
     p.add_argument("--mass", type=float, default=0.43, metavar="KG", help="ball mass (0.43 kg)")
     p.add_argument("--force", action="store_true", help="overwrite an existing output")
