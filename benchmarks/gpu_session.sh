@@ -146,7 +146,10 @@ for i, paths in enumerate(c for c in chunks if c):
     ;;
   resume)
     name=$2; total=$3
-    clip=/tmp/$name.usda; [ -f "$clip" ] || clip=/tmp/demo.usda
+    # the run's own clip (result.json names it): session 7 resumed the kick fine-tune with the demo clip
+    clip=$(python3 -c "import json, sys; print(json.load(open(sys.argv[1]))['clip'])" /tmp/runs/$name/result.json \
+           2>/dev/null || echo /tmp/$name.usda)
+    [ -f "$clip" ] || { echo "resume $name: its clip $clip is not on this machine"; exit 2; }
     python scripts/train.py --usd "$clip" -o /tmp/runs/$name/refined.usda --force --resume /tmp/runs/$name \
       --max-minutes "$total" >> /tmp/runs/$name.log 2>&1 || true
     collect "$name"

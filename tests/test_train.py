@@ -63,6 +63,18 @@ def test_resume_continues_from_checkpoint(first_run, demo):
     assert (run_dir / "checkpoints" / "model_00003.pt").exists()
 
 
+def test_resume_with_another_clip_is_refused(first_run, demo):
+    """A run resumed with another clip (here: the kick demo, a ball more in the observation) is refused with one
+    line naming the run, before anything is built or written."""
+    from warpclean.demo_kick import make_kick_clip
+
+    _, run_dir = first_run
+    progress = (run_dir / "progress.json").read_text()
+    with pytest.raises(InputError, match="this run was trained on 'demo_step_reach'.*props Ball"):
+        clean(make_kick_clip(), small_config(iterations=4), run_dir, resume=True, quiet=True)
+    assert (run_dir / "progress.json").read_text() == progress
+
+
 def test_same_seed_same_refined_clip(first_run, demo, tmp_path):
     result, _ = first_run
     again = clean(demo, small_config(), tmp_path / "again", quiet=True)

@@ -43,6 +43,32 @@ def check_trainable(clip: Clip) -> None:
                                       "to train on")
 
 
+def clip_signature(clip: Clip) -> dict:
+    """What a run's policy and reference depend on: frames, fps, characters with their bodies, props. A resumed run
+    must see the same (another clip gives networks of another size, or trains one policy on two clips)."""
+    return {"name": clip.name, "frames": int(clip.frames), "fps": float(clip.fps),
+            "characters": [[m.name, list(m.character.body_names)] for m in clip.characters],
+            "props": [p.name for p in clip.props]}
+
+
+def check_resume_signature(clip: Clip, run_dir: Path, resume: bool) -> None:
+    """Refuse to resume `run_dir` with a clip other than its own (InputError naming the run); record the clip's
+    signature when the run starts. Runs from before the signature existed are not checked."""
+    path = run_dir / "clip_signature.json"
+    signature = clip_signature(clip)
+    if resume and path.is_file():
+        old = json.loads(path.read_text())
+        if old != signature:
+            def says(s):
+                props = f", props {', '.join(s['props'])}" if s["props"] else ""
+                return (f"{s['name']!r} ({s['frames']} frames at {s['fps']:g} fps, "
+                        f"{len(s['characters'])} character(s){props})")
+            raise InputError(run_dir, f"this run was trained on {says(old)}, not on {says(signature)}: resume it "
+                                      "with its own clip")
+        return
+    write_text_atomic(path, json.dumps(signature, indent=1))
+
+
 def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "runs/clean", resume: bool = False,
           quiet: bool = False, preview: bool = False, profile: bool = False,
           frame_weight: np.ndarray | None = None, pose_weight: np.ndarray | None = None,
@@ -66,6 +92,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     check_trainable(clip)
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
+    check_resume_signature(clip, run_dir, resume)
     wp_device = "cuda:0" if cfg.device.startswith("cuda") else "cpu"
     t0 = time.monotonic()
     before = analyze(clip, device=wp_device)
