@@ -236,6 +236,18 @@ def test_shipped_policy_is_found_by_fingerprint_and_fine_tuned(first_run, demo, 
     assert start["optimizer_state_dict"]["param_groups"][0]["lr"] == PPOCfg().finetune_learning_rate
 
 
+def test_each_shipped_policy_is_found_for_the_demo_it_was_trained_on():
+    """The policies under assets/policies/ are found for the clips `warpclean demo` and `demo --kick` write today
+    (a change to a demo's motion would silently un-ship its policy) and carry the networks to build."""
+    from warpclean.demo_kick import make_kick_clip
+    from warpclean.train.shipped import shipped_policy_info
+
+    for name, clip in (("demo_step_reach", make_demo_clip()), ("demo_kick", make_kick_clip())):
+        info = shipped_policy_info(clip)
+        assert info is not None and info["policy"] == f"{name}.pt", name
+        assert info["ppo"]["hidden_dims"] and info["action"]["pd_base"] == "hybrid"
+
+
 @pytest.mark.parametrize("path", sorted((Path(__file__).parents[1] / "benchmarks" / "configs").glob("*.toml")),
                          ids=lambda p: p.stem)
 def test_benchmark_configs_load(path):
