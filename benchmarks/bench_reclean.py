@@ -35,6 +35,7 @@ import warp as wp  # noqa: E402
 
 wp.config.log_level = wp.LOG_WARNING
 
+from warpclean.atomic import write_text_atomic  # noqa: E402
 from warpclean.keys import keys_from_values  # noqa: E402
 from warpclean.train.clean import clean  # noqa: E402
 from warpclean.train.config import CleanConfig  # noqa: E402
@@ -130,10 +131,8 @@ def main() -> int:
               "first_clean": first_info, "keys": layer.key_count(), "chunk_minutes": args.chunk_minutes,
               "max_minutes": args.max_minutes, "speedup_train_time": None}
 
-    def write() -> None:  # atomically, after every chunk
-        tmp = path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(result, indent=1))
-        tmp.replace(path)
+    def write() -> None:  # after every chunk
+        write_text_atomic(path, json.dumps(result, indent=1))
 
     for mode in modes:
         def on_chunk(partial, mode=mode):
@@ -147,6 +146,7 @@ def main() -> int:
     write()
     print(json.dumps({k: result[k] for k in ("device", "speedup_train_time")}), f"-> {path}")
     return 0
+
 
 if __name__ == "__main__":
     raise SystemExit(main())
