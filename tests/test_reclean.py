@@ -189,6 +189,13 @@ def test_checks_on_hand_made_results(first_run):
     assert not bad.outside_ok and not bad.artifacts_ok and bad.keys_ok
     assert worse_artifacts({"jitter_m_s2": 1.0, "root_height_min_m": 0.9}, {"jitter_m_s2": 1.5,
                                                                             "root_height_min_m": 0.1}) == {}
+    # what the keys add to a motion figure is the animator's; contact figures get no such credit
+    keyed = {"jitter_m_s2": 2.3, "self_penetration_max_m": 0.05}
+    before, after = {"jitter_m_s2": 1.6, "self_penetration_max_m": 0.01}, {"jitter_m_s2": 2.6,
+                                                                          "self_penetration_max_m": 0.04}
+    assert set(worse_artifacts(before, after)) == {"jitter_m_s2", "self_penetration_max_m"}
+    assert set(worse_artifacts(before, after, keyed)) == {"self_penetration_max_m"}
+    assert set(worse_artifacts(before, {"jitter_m_s2": 3.2}, keyed)) == {"jitter_m_s2"}  # 2.3 + 0.5 + 0.23 < 3.2
     missed = reclean_checks(refined, refined, layer, cfg, {}, {})
     assert not missed.keys_ok
     # the playback ranking's distance to the checks: <= 1 exactly when both the key and the MPJPE check pass

@@ -7,7 +7,8 @@ more often in the lead-up to a key) -> `clean` with the previous run's config, s
 (critic, normaliser, optimiser) and the actor that played the refined clip, playing back the evaluated policy
 closest to passing the checks -> the re-refined clip, and the checks the issue measures (`reclean_checks`): keyed
 joints within 5 deg of their keys at the keyed frames, MPJPE to the previous refinement outside the blend windows
-<= 2 cm, artifact summary not worse than the previous refinement's.
+<= 2 cm, artifact summary not worse than the previous refinement's (jitter, a measure of how much the motion
+moves, against the keyed reference's where the keys raise it: `KEYED_MOTION_FIGURES`).
 """
 
 from __future__ import annotations
@@ -56,6 +57,11 @@ WORSE_SLACK = {"self_penetration_max_m": 0.005, "self_penetration_mean_m": 0.001
                "inter_penetration_max_m": 0.005, "ground_penetration_mm": 1.0, "floating_mm": 1.0,
                "foot_skate_m_s": 0.02, "foot_skate_ratio": 0.02, "jitter_m_s2": 0.5}
 WORSE_RELATIVE = 0.10
+# Figures that measure how much the motion moves rather than a fault of it: what the keys themselves add to them is
+# the animator's edit (a keyed elbow bent 70 deg within half a second adds acceleration), so their bar is the keyed
+# reference's figure where that is higher than the previous refinement's. Contact figures get no such credit: keys
+# that drive an arm into the torso are for the physics to fix.
+KEYED_MOTION_FIGURES = ("jitter_m_s2",)
 
 
 @dataclass
@@ -113,25 +119,29 @@ def distance_to_checks(clip: Clip, previous: Clip, layer: KeyLayer, outside: np.
     return max(keys, 0.0 if mp is None else mp / cfg.max_outside_mpjpe_m)
 
 
-def worse_artifacts(before: dict, after: dict) -> dict[str, tuple[float, float]]:
-    """Summary figures (see WORSE_SLACK) where `after` exceeds `before` by more than the slack."""
+def worse_artifacts(before: dict, after: dict, keyed: dict | None = None) -> dict[str, tuple[float, float]]:
+    """Summary figures (see WORSE_SLACK) where `after` exceeds `before` by more than the slack; `keyed`, the keyed
+    reference's summary, raises the bar of KEYED_MOTION_FIGURES to its own figure."""
     out = {}
     for key, slack in WORSE_SLACK.items():
         b, a = before.get(key), after.get(key)
         if b is None or a is None:
             continue
+        if keyed is not None and key in KEYED_MOTION_FIGURES and keyed.get(key) is not None:
+            b = max(b, keyed[key])
         if a > b + slack + WORSE_RELATIVE * abs(b):
             out[key] = (float(b), float(a))
     return out
 
 
 def reclean_checks(refined: Clip, previous: Clip, layer: KeyLayer, cfg: RecleanCfg, before_summary: dict,
-                   after_summary: dict) -> RecleanChecks:
-    """The issue's measurements of a re-cleanup (`refined`) against the previous refinement and the keys."""
+                   after_summary: dict, keyed_summary: dict | None = None) -> RecleanChecks:
+    """The issue's measurements of a re-cleanup (`refined`) against the previous refinement and the keys;
+    `keyed_summary` (the keyed reference's artifact summary) sets the bar of the motion figures (`worse_artifacts`)."""
     errs = key_errors_deg(refined, layer)
     outside = ~inside_windows(layer, previous, cfg.window_s)
     mp = outside_window_mpjpe(refined, previous, outside)
-    worse = worse_artifacts(before_summary, after_summary)
+    worse = worse_artifacts(before_summary, after_summary, keyed_summary)
     worst = max(errs.values())
     return RecleanChecks(errs, worst, int(outside.sum()), mp, worse, keys_ok=worst <= cfg.max_key_error_deg,
                          outside_ok=mp is None or mp <= cfg.max_outside_mpjpe_m, artifacts_ok=not worse)
@@ -214,7 +224,9 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     wp_device = "cuda:0" if clean_cfg.device.startswith("cuda") else "cpu"
     before = analyze(refined, device=wp_device)
     after = result.after
-    checks = reclean_checks(out, refined, layer, cfg, before.to_json()["summary"], after.to_json()["summary"])
+    keyed = analyze(blended, device=wp_device).to_json()["summary"]
+    checks = reclean_checks(out, refined, layer, cfg, before.to_json()["summary"], after.to_json()["summary"],
+                            keyed)
     wall = time.monotonic() - t0
     summary = {"previous_run": str(previous_run), "keys": layer.source, "key_count": layer.key_count(),
                "settings": asdict(cfg), "warm_start_from": clean_cfg.init_policy, "iterations": result.iterations,
