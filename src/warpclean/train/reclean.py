@@ -224,7 +224,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     wp_device = "cuda:0" if clean_cfg.device.startswith("cuda") else "cpu"
     before = analyze(refined, device=wp_device)
     after = result.after
-    keyed = analyze(blended, device=wp_device).to_json()["summary"]
+    keyed = result.before.to_json()["summary"]  # clean's analysis of its input, the keyed reference
     checks = reclean_checks(out, refined, layer, cfg, before.to_json()["summary"], after.to_json()["summary"],
                             keyed)
     wall = time.monotonic() - t0
