@@ -13,7 +13,8 @@
    the keyed frames, MPJPE <= 2 cm to the previous refinement outside the windows, artifact summary not worse.
    Recorded per mode: the training seconds (and wall seconds) until all checks first pass, or None within
    --max-minutes, with the checks after every chunk. The issue's target: warm >= 3x faster than scratch.
-JSON in --out (reclean_<device>.json).
+JSON in --out (reclean_<device>.json). `--continue` extends that JSON to a larger --max-minutes: each mode resumes its
+run directory from the budget its recorded chunks reached, and keeps them.
 """
 
 from __future__ import annotations
@@ -58,19 +59,25 @@ def load(clip_arg: str):
     return load_clip(clip_arg)
 
 
-def until_pass(refined, layer, first_run: Path, run_dir: Path, warm: bool, args, on_chunk=None) -> dict:
+def until_pass(refined, layer, first_run: Path, run_dir: Path, warm: bool, args, on_chunk=None,
+               earlier: dict | None = None) -> dict:
     """Train in chunks until the checks pass or the budget is spent; the train/wall seconds at the first pass.
-    `on_chunk(partial)` is called after every chunk (the bench writes its JSON then: a killed call keeps its chunks)."""
+    `on_chunk(partial)` is called after every chunk (the bench writes its JSON then: a killed call keeps its chunks).
+    `earlier`: this mode's record from a previous call (`--continue`): its chunks are kept and training resumes
+    from the run directory's checkpoint at the budget they reached."""
     rcfg = RecleanCfg(warm_start=warm)
-    chunks, t0, passed_at = [], time.monotonic(), None
-    minutes = 0.0
+    chunks, t0, passed_at = list((earlier or {}).get("chunks", [])), time.monotonic(), None
+    wall0 = chunks[-1]["wall_s"] if chunks else 0.0  # wall seconds keep adding up across calls
+    minutes = len(chunks) * args.chunk_minutes
+    if any(c["passed"] for c in chunks):
+        passed_at = next(c for c in chunks if c["passed"])
     while minutes < args.max_minutes - 1e-9 and passed_at is None:
         minutes = min(minutes + args.chunk_minutes, args.max_minutes)
         cfg = warm_start_config(first_run, warm)
         cfg.max_minutes, cfg.max_iterations, cfg.device = minutes, None, args.device
         res = reclean(refined, layer, first_run, run_dir, rcfg, cfg, quiet=True, resume=bool(chunks))
         c = res.checks
-        chunks.append({"train_s": round(res.train_seconds, 2), "wall_s": round(time.monotonic() - t0, 2),
+        chunks.append({"train_s": round(res.train_seconds, 2), "wall_s": round(wall0 + time.monotonic() - t0, 2),
                        "iterations": res.iterations, "passed": c.passed, "max_key_error_deg": c.max_key_error_deg,
                        "outside_mpjpe_m": c.outside_mpjpe_m, "worse_artifacts": c.worse_artifacts})
         print(f"  {'warm' if warm else 'scratch'} {minutes:.2f} min: " + "; ".join(c.lines()), file=sys.stderr)
@@ -96,6 +103,8 @@ def main() -> int:
     p.add_argument("--modes", default="warm,scratch", help="which re-cleans to run, in order (warm, scratch); two "
                    "processes with one mode each run them side by side on one GPU, each with its own JSON")
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
+    p.add_argument("--continue", dest="cont", action="store_true", help="extend the JSON already in --out (same "
+                   "--first-run, --chunk-minutes, modes) to a larger --max-minutes, resuming each mode's run")
     args = p.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -131,6 +140,15 @@ def main() -> int:
               "first_clean": first_info, "keys": layer.key_count(), "chunk_minutes": args.chunk_minutes,
               "max_minutes": args.max_minutes, "speedup_train_time": None}
 
+    earlier = {}
+    if args.cont and path.exists():
+        earlier = json.loads(path.read_text())
+        if earlier.get("chunk_minutes") != args.chunk_minutes or earlier.get("first_clean", {}).get("run_dir") != \
+                first_info.get("run_dir"):
+            p.error(f"--continue: {path} was made with another --chunk-minutes or --first-run")
+        result["date"] = earlier.get("date", result["date"])
+        result["continued"] = earlier.get("continued", []) + [datetime.now(timezone.utc).isoformat(timespec="seconds")]
+
     def write() -> None:  # after every chunk
         write_text_atomic(path, json.dumps(result, indent=1))
 
@@ -138,7 +156,8 @@ def main() -> int:
         def on_chunk(partial, mode=mode):
             result[mode] = partial
             write()
-        result[mode] = until_pass(refined, layer, first_dir, work / mode, mode == "warm", args, on_chunk)
+        result[mode] = until_pass(refined, layer, first_dir, work / mode, mode == "warm", args, on_chunk,
+                                  earlier.get(mode))
         write()
     warm, scratch = result.get("warm"), result.get("scratch")
     if warm and scratch and warm["passed_train_s"] and scratch["passed_train_s"]:
