@@ -44,11 +44,12 @@ def make_clips(names: list[str]):
             walk = load_deepmimic(SHARED / "humanoid3d_walk.txt")
             # B walks towards A along the same line, offset so that their torsos pass through each other
             clip = compose_clips([walk, walk], [Placement(), Placement(offset_m=(1.4, 0.05, 0.0), yaw_deg=180.0)])
-            out.append(("cross", clip, None))
+            # each walker's clean original is its own input: only the placement put them into each other
+            out.append(("cross", clip, clip))
         elif name == "punch" and SHARED.exists():
             punch = load_deepmimic(SHARED / "humanoid3d_punch.txt")
             clip = compose_clips([punch, punch], [Placement(), Placement(offset_m=(0.68, 0.0, 0.0), yaw_deg=180.0)])
-            out.append(("punch", clip, None))
+            out.append(("punch", clip, clip))
     return out
 
 
@@ -65,7 +66,7 @@ def main(argv=None) -> int:
     import warp as wp
 
     wp.config.log_level = wp.LOG_WARNING
-    from warpclean.analysis.mpjpe import clip_mpjpe
+    from warpclean.analysis.mpjpe import clip_mpjpe, per_character_mpjpe
     from warpclean.train.clean import clean
     from warpclean.train.config import CleanConfig
 
@@ -99,6 +100,7 @@ def main(argv=None) -> int:
                    "inter_rho_max_after_m": after["inter_penetration_max_m"], "before": before, "after": after}
             if reference is not None:
                 row["mpjpe_to_clean"] = clip_mpjpe(res.refined, reference, dev)
+                row["mpjpe_to_clean_per_character"] = per_character_mpjpe(res.refined, reference, dev)
             row["self_penetration_max_after_m"] = dict(zip(res.after.characters,
                                                            res.after.self_penetration_m.max(axis=0).tolist()))
             rows.append(row)

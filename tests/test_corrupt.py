@@ -12,7 +12,7 @@ import warpclean
 from conftest import DEEPMIMIC
 from warpclean import quat
 from warpclean.analysis.artifacts import analyze
-from warpclean.analysis.mpjpe import clip_mpjpe, mpjpe
+from warpclean.analysis.mpjpe import clip_mpjpe, mpjpe, per_character_mpjpe
 from warpclean.corrupt import CorruptConfig, corrupt_clip, gaussian_lowpass, leg_ik
 from warpclean.demo import DemoConfig, make_demo_clip
 from warpclean.kinematics import body_transforms
@@ -268,3 +268,18 @@ def test_clip_mpjpe(demo):
                                                    demo.characters[0].joint_rot_b[:10])
     with pytest.raises(warpclean.InputError):
         clip_mpjpe(short, demo)
+
+
+def test_per_character_mpjpe_keeps_the_characters_apart():
+    from warpclean.demo_duo import make_duo_clip
+
+    duo = make_duo_clip()
+    moved = duo.copy()
+    moved.characters[1].root_pos_w = moved.characters[1].root_pos_w + np.array([0.1, 0.0, 0.0])
+    per = per_character_mpjpe(moved, duo, "cpu")
+    a, b = (m.name for m in duo.characters)
+    assert list(per) == [a, b]
+    assert per[a]["global_m"] == pytest.approx(0.0, abs=1e-6)
+    assert per[b]["global_m"] == pytest.approx(0.1, abs=1e-5)
+    assert per[b]["root_relative_m"] == pytest.approx(0.0, abs=1e-5)
+    assert clip_mpjpe(moved, duo, "cpu")["global_m"] == pytest.approx(0.05, abs=1e-5)  # the mean over characters

@@ -29,12 +29,19 @@ def mpjpe(pos: np.ndarray, ref: np.ndarray, root_relative: bool = False, root: i
 
 def clip_mpjpe(clip: Clip, ref: Clip, device: str | None = None) -> dict:
     """{"global_m", "root_relative_m"} of `clip` against `ref` (same frame count and characters, in order)."""
+    per = per_character_mpjpe(clip, ref, device)
+    return {k: float(np.mean([c[k] for c in per.values()])) for k in ("global_m", "root_relative_m")}
+
+
+def per_character_mpjpe(clip: Clip, ref: Clip, device: str | None = None) -> dict:
+    """{character name: {"global_m", "root_relative_m"}} of `clip` against `ref` (characters paired in order)."""
     from ..kinematics import body_transforms
 
     if clip.frames != ref.frames or len(clip.characters) != len(ref.characters):
         raise InputError(clip.source, f"cannot compare {clip.frames} frames x {len(clip.characters)} characters "
                                       f"with {ref.frames} x {len(ref.characters)}")
-    pos = [body_transforms(m, device)[0] for m in clip.characters]
-    ref_pos = [body_transforms(m, device)[0] for m in ref.characters]
-    return {"global_m": float(np.mean([mpjpe(p, r) for p, r in zip(pos, ref_pos)])),
-            "root_relative_m": float(np.mean([mpjpe(p, r, root_relative=True) for p, r in zip(pos, ref_pos)]))}
+    out = {}
+    for i, (m, r) in enumerate(zip(clip.characters, ref.characters)):
+        p, q = body_transforms(m, device)[0], body_transforms(r, device)[0]
+        out[m.name or f"character_{i}"] = {"global_m": mpjpe(p, q), "root_relative_m": mpjpe(p, q, root_relative=True)}
+    return out
