@@ -31,7 +31,7 @@ sys.path.insert(0, str(ROOT / "src"))
 
 
 def make_clips(names: list[str]):
-    """(name, clip with the artifact, clean reference or None) per requested clip."""
+    """(name, clip with the artifact, clean reference) per requested clip."""
     from warpclean.compose import Placement, compose_clips
     from warpclean.demo_duo import CleanDuoConfig, make_duo_clip
     from warpclean.io.deepmimic import load_deepmimic
@@ -98,9 +98,8 @@ def main(argv=None) -> int:
                    "whole_clip_played": res.lost_at_frame is None, "lost_at_frame": res.lost_at_frame,
                    "inter_rho_max_before_m": before["inter_penetration_max_m"],
                    "inter_rho_max_after_m": after["inter_penetration_max_m"], "before": before, "after": after}
-            if reference is not None:
-                row["mpjpe_to_clean"] = clip_mpjpe(res.refined, reference, dev)
-                row["mpjpe_to_clean_per_character"] = per_character_mpjpe(res.refined, reference, dev)
+            row["mpjpe_to_clean"] = clip_mpjpe(res.refined, reference, dev)
+            row["mpjpe_to_clean_per_character"] = per_character_mpjpe(res.refined, reference, dev)
             row["self_penetration_max_after_m"] = dict(zip(res.after.characters,
                                                            res.after.self_penetration_m.max(axis=0).tolist()))
             rows.append(row)

@@ -66,11 +66,10 @@ def until_pass(refined, layer, first_run: Path, run_dir: Path, warm: bool, args,
     `earlier`: this mode's record from a previous call (`--continue`): its chunks are kept and training resumes
     from the run directory's checkpoint at the budget they reached."""
     rcfg = RecleanCfg(warm_start=warm)
-    chunks, t0, passed_at = list((earlier or {}).get("chunks", [])), time.monotonic(), None
+    chunks, t0 = list((earlier or {}).get("chunks", [])), time.monotonic()
+    passed_at = next((c for c in chunks if c["passed"]), None)
     wall0 = chunks[-1]["wall_s"] if chunks else 0.0  # wall seconds keep adding up across calls
     minutes = len(chunks) * args.chunk_minutes
-    if any(c["passed"] for c in chunks):
-        passed_at = next(c for c in chunks if c["passed"])
     while minutes < args.max_minutes - 1e-9 and passed_at is None:
         minutes = min(minutes + args.chunk_minutes, args.max_minutes)
         cfg = warm_start_config(first_run, warm)
@@ -106,6 +105,8 @@ def main() -> int:
     p.add_argument("--continue", dest="cont", action="store_true", help="extend the JSON already in --out (same "
                    "--first-run, --chunk-minutes, modes) to a larger --max-minutes, resuming each mode's run")
     args = p.parse_args()
+    if args.cont and not args.first_run:
+        p.error("--continue needs --first-run: a step 1 trained again would give another refined clip and other keys")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     work = out / "reclean_runs"
