@@ -36,8 +36,6 @@ import traceback
 from datetime import datetime, timezone
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 os.environ.setdefault("WARP_CACHE_PATH", str(ROOT / ".warp_cache"))
@@ -46,63 +44,15 @@ import warp as wp  # noqa: E402
 
 wp.config.log_level = wp.LOG_WARNING
 
-from warpclean import quat  # noqa: E402
-from warpclean.clip import CharacterMotion, Clip  # noqa: E402
-from warpclean.corrupt import CorruptConfig, corrupt_clip, smoothstep  # noqa: E402
+from warpclean.clip import Clip  # noqa: E402
+from warpclean.corrupt import CorruptConfig, corrupt_clip  # noqa: E402
+from warpclean.loop import loop_clip  # noqa: E402
 
 # ../shared beside the checkout; WARPCLEAN_DEEPMIMIC_DIR where it is elsewhere (the GPU machine gets a carried copy)
 DEEPMIMIC = Path(os.environ.get("WARPCLEAN_DEEPMIMIC_DIR", ROOT.parent / "shared" / "data" / "motions" / "deepmimic"))
 ALL = dict(arm_penetration_m=0.05, slide_m_s=0.3, smooth_root_s=0.5, float_m=0.05)
 SUMMARY = ("self_penetration_max_m", "ground_penetration_mm", "floating_mm", "foot_skate_m_s", "foot_skate_ratio",
            "jitter_m_s2")
-SEAM_BLEND_S = 0.1
-
-
-def _yaw(q: np.ndarray) -> float:
-    f = quat.rotate(q, np.array([1.0, 0.0, 0.0]))
-    return float(np.arctan2(f[1], f[0]))
-
-
-def loop_clip(clip: Clip, seconds: float) -> Clip:
-    """Tile a looping clip to at least `seconds`: cycle k+1 starts where cycle k's last frame is (root position and
-    heading), the duplicate frame dropped; each seam's pose jump (last frame vs first) is blended in over the last
-    SEAM_BLEND_S of the cycle."""
-    if clip.meta.get("loop") != "wrap" or clip.duration >= seconds or clip.frames < 3:
-        return clip
-    out = clip.copy()
-    cycles = int(np.ceil((seconds * clip.fps - 1) / (clip.frames - 1)))
-    blend = max(1, int(round(SEAM_BLEND_S * clip.fps)))
-    for i, m in enumerate(clip.characters):
-        t = m.frames
-        turn = quat.from_axis_angle([0.0, 0.0, 1.0], _yaw(m.root_rot_w[-1]) - _yaw(m.root_rot_w[0]))
-        pos, rot, joint = [], [], []
-        r_k, p_k = quat.identity(), m.root_pos_w[0] * [1.0, 1.0, 0.0]  # cycle k's placement of frame 0
-        for k in range(cycles):
-            last = k == cycles - 1
-            n = t if last else t - 1
-            rel = m.root_pos_w[:n] - m.root_pos_w[0] * [1.0, 1.0, 0.0]
-            cp = quat.rotate(np.broadcast_to(r_k, (n, 4)), rel) + p_k
-            cr = m.root_rot_w[:n].copy()  # in cycle 0's frame; placed by r_k below
-            cj = m.joint_rot_b[:n].copy()
-            if not last:  # blend toward the next cycle's first pose
-                w = smoothstep((np.arange(n) - (n - blend)) / blend)
-                dj = quat.mul(m.joint_rot_b[0], quat.conj(m.joint_rot_b[-1]))
-                cj = quat.mul(quat.slerp(quat.identity((n,) + cj.shape[1:2]), np.broadcast_to(dj, cj.shape),
-                                         np.broadcast_to(w[:, None], cj.shape[:2])), cj)
-                dr = quat.mul(quat.mul(turn, m.root_rot_w[0]), quat.conj(m.root_rot_w[-1]))
-                cr = quat.mul(quat.slerp(quat.identity((n,)), np.broadcast_to(dr, (n, 4)), w), cr)
-                cp[:, 2] += w * (m.root_pos_w[0, 2] - m.root_pos_w[-1, 2])
-            pos.append(cp)
-            rot.append(quat.mul(np.broadcast_to(r_k, (n, 4)), cr))
-            joint.append(cj)
-            p_k = quat.rotate(r_k, (m.root_pos_w[-1] - m.root_pos_w[0]) * [1.0, 1.0, 0.0]) + p_k
-            r_k = quat.mul(turn, r_k)
-        joint = quat.continuous(np.concatenate(joint))
-        joint[:, 0] = quat.identity((joint.shape[0],))
-        out.characters[i] = CharacterMotion(m.name, np.concatenate(pos), quat.continuous(np.concatenate(rot)),
-                                            quat.normalize(joint), m.character)
-    out.meta = dict(clip.meta, looped={"cycles": cycles, "source_frames": clip.frames, "seam_blend_s": SEAM_BLEND_S})
-    return out.validate()
 
 
 def plan(clips: list[str], only: str) -> list[tuple[str, str, dict]]:

@@ -65,7 +65,7 @@ def until_pass(refined, layer, first_run: Path, run_dir: Path, warm: bool, args,
     `on_chunk(partial)` is called after every chunk (the bench writes its JSON then: a killed call keeps its chunks).
     `earlier`: this mode's record from a previous call (`--continue`): its chunks are kept and training resumes
     from the run directory's checkpoint at the budget they reached."""
-    rcfg = RecleanCfg(warm_start=warm)
+    rcfg = RecleanCfg(warm_start=warm, key_start_weight=args.key_start_weight)
     chunks, t0 = list((earlier or {}).get("chunks", [])), time.monotonic()
     passed_at = next((c for c in chunks if c["passed"]), None)
     wall0 = chunks[-1]["wall_s"] if chunks else 0.0  # wall seconds keep adding up across calls
@@ -101,6 +101,8 @@ def main() -> int:
     p.add_argument("--device", default="cuda:0" if wp.is_cuda_available() else "cpu")
     p.add_argument("--modes", default="warm,scratch", help="which re-cleans to run, in order (warm, scratch); two "
                    "processes with one mode each run them side by side on one GPU, each with its own JSON")
+    p.add_argument("--key-start-weight", type=float, default=RecleanCfg.key_start_weight,
+                   help="RSI starts in the lead-up to each key this much likelier (RecleanCfg.key_start_weight)")
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
     p.add_argument("--continue", dest="cont", action="store_true", help="extend the JSON already in --out (same "
                    "--first-run, --chunk-minutes, modes) to a larger --max-minutes, resuming each mode's run")
@@ -139,14 +141,14 @@ def main() -> int:
     result = {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "host": platform.node(),
               "device": getattr(device, "name", str(device)), "clip": args.clip, "num_envs": args.num_envs,
               "first_clean": first_info, "keys": layer.key_count(), "chunk_minutes": args.chunk_minutes,
-              "max_minutes": args.max_minutes, "speedup_train_time": None}
+              "max_minutes": args.max_minutes, "key_start_weight": args.key_start_weight, "speedup_train_time": None}
 
     earlier = {}
     if args.cont and path.exists():
         earlier = json.loads(path.read_text())
         if earlier.get("chunk_minutes") != args.chunk_minutes or earlier.get("first_clean", {}).get("run_dir") != \
-                first_info.get("run_dir"):
-            p.error(f"--continue: {path} was made with another --chunk-minutes or --first-run")
+                first_info.get("run_dir") or earlier.get("key_start_weight", 1.0) != args.key_start_weight:
+            p.error(f"--continue: {path} was made with another --chunk-minutes, --first-run or --key-start-weight")
         result["date"] = earlier.get("date", result["date"])
         result["continued"] = earlier.get("continued", []) + [datetime.now(timezone.utc).isoformat(timespec="seconds")]
 

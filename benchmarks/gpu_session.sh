@@ -16,8 +16,12 @@
 #         demofirst       the demo clip played by the shipped policy (one fine-tune iteration), run dir
 #                         /tmp/runs/demo_first: step 1 of a re-clean bench without training one
 #         kickft[:CONFIG] the kick demo fine-tuned from .gpu/policies/kick_h100_s6.pt (session 6's H100 policy)
-#         reclean:NAME:MODE   bench_reclean.py on /tmp/runs/NAME, MODE warm|scratch (run both side by side), up
-#                         to MINUTES of training in 0.5-min chunks
+#         kickdmft[:CONFIG]   the DeepMimic kick fine-tuned from .gpu/policies/kickdm_h200_s9.pt (session 9's)
+#         loop:CLIP:SECONDS   a shared DeepMimic looping clip tiled to SECONDS (benchmarks/make_loop_clip.py),
+#                         trained from scratch, run dir /tmp/runs/CLIPSECONDS (e.g. loop:walk:10 -> walk10): step 1
+#                         of a re-clean bench on a longer clip than the demo's 4 s
+#         reclean:NAME:MODE[:KSW]   bench_reclean.py on /tmp/runs/NAME, MODE warm|scratch (run both side by side),
+#                         up to MINUTES of training in 0.5-min chunks; KSW: --key-start-weight (RSI towards the keys)
 #   bash benchmarks/gpu_session.sh resume NAME TOTAL_MINUTES    continue /tmp/runs/NAME to a new total budget
 #   bash benchmarks/gpu_session.sh reclean NAME MAX_MINUTES     bench_reclean.py warm vs scratch on /tmp/runs/NAME
 #   bash benchmarks/gpu_session.sh batch CLIPS MINUTES GPUS_PER_CLIP   bench_batch.py on the one GPU (needs Ray:
@@ -111,10 +115,18 @@ for i, paths in enumerate(c for c in chunks if c):
         kickft:*) train_clip "kick_ft_${job#kickft:}" /tmp/kick.usda "$minutes" "${job#kickft:}" \
                     .gpu/policies/kick_h100_s6.pt & ;;
         reclean:*)
-          spec=${job#reclean:}; name=${spec%%:*}; mode=${spec#*:}
+          spec=${job#reclean:}; name=${spec%%:*}; mode=${spec#*:}; ksw=1; tag=${name}_$mode
+          if [ "$mode" != "${mode%%:*}" ]; then ksw=${mode#*:}; mode=${mode%%:*}; tag=${name}_${mode}_ksw$ksw; fi
           (python benchmarks/bench_reclean.py --first-run /tmp/runs/$name --modes "$mode" --chunk-minutes 0.5 \
-             --max-minutes "$minutes" --out "$OUT/reclean_${name}_$mode" > "$OUT/reclean_${name}_$mode.log" 2>&1 || true
-           rm -rf "$OUT/reclean_${name}_$mode/reclean_runs"; tail -5 "$OUT/reclean_${name}_$mode.log") & ;;
+             --max-minutes "$minutes" --key-start-weight "$ksw" --out "$OUT/reclean_$tag" > "$OUT/reclean_$tag.log" 2>&1 || true
+           rm -rf "$OUT/reclean_$tag/reclean_runs"; tail -5 "$OUT/reclean_$tag.log") & ;;
+        loop:*)
+          spec=${job#loop:}; src=${spec%%:*}; secs=${spec#*:}
+          (cd benchmarks && python make_loop_clip.py "$src" "$secs" -o "/tmp/$src$secs.usda" --force) &&
+            train_clip "$src$secs" "/tmp/$src$secs.usda" "$minutes" & ;;
+        kickdmft) train_clip kickdm_ft /tmp/kickdm.usda "$minutes" "" .gpu/policies/kickdm_h200_s9.pt & ;;
+        kickdmft:*) train_clip "kickdm_ft_${job#kickdmft:}" /tmp/kickdm.usda "$minutes" "${job#kickdmft:}" \
+                      .gpu/policies/kickdm_h200_s9.pt & ;;
         kick|duo|kickdm) train_clip "$job" "/tmp/$job.usda" "$minutes" & ;;
         kick:*|duo:*|kickdm:*) train_clip "${job%%:*}_${job#*:}" "/tmp/${job%%:*}.usda" "$minutes" "${job#*:}" & ;;
         multi:*)
