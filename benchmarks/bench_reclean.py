@@ -74,6 +74,7 @@ def until_pass(refined, layer, first_run: Path, run_dir: Path, warm: bool, args,
         minutes = min(minutes + args.chunk_minutes, args.max_minutes)
         cfg = warm_start_config(first_run, warm)
         cfg.max_minutes, cfg.max_iterations, cfg.device = minutes, None, args.device
+        cfg.ppo.critic_warmup_iterations = args.critic_warmup
         res = reclean(refined, layer, first_run, run_dir, rcfg, cfg, quiet=True, resume=bool(chunks))
         c = res.checks
         chunks.append({"train_s": round(res.train_seconds, 2), "wall_s": round(wall0 + time.monotonic() - t0, 2),
@@ -103,6 +104,8 @@ def main() -> int:
                    "processes with one mode each run them side by side on one GPU, each with its own JSON")
     p.add_argument("--key-start-weight", type=float, default=RecleanCfg.key_start_weight,
                    help="RSI starts in the lead-up to each key this much likelier (RecleanCfg.key_start_weight)")
+    p.add_argument("--critic-warmup", type=int, default=0, help="iterations that train the critic alone at the "
+                   "start of the warm start (PPOCfg.critic_warmup_iterations)")
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
     p.add_argument("--continue", dest="cont", action="store_true", help="extend the JSON already in --out (same "
                    "--first-run, --chunk-minutes, modes) to a larger --max-minutes, resuming each mode's run")
@@ -141,14 +144,17 @@ def main() -> int:
     result = {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "host": platform.node(),
               "device": getattr(device, "name", str(device)), "clip": args.clip, "num_envs": args.num_envs,
               "first_clean": first_info, "keys": layer.key_count(), "chunk_minutes": args.chunk_minutes,
-              "max_minutes": args.max_minutes, "key_start_weight": args.key_start_weight, "speedup_train_time": None}
+              "max_minutes": args.max_minutes, "key_start_weight": args.key_start_weight,
+              "critic_warmup": args.critic_warmup, "speedup_train_time": None}
 
     earlier = {}
     if args.cont and path.exists():
         earlier = json.loads(path.read_text())
         if earlier.get("chunk_minutes") != args.chunk_minutes or earlier.get("first_clean", {}).get("run_dir") != \
-                first_info.get("run_dir") or earlier.get("key_start_weight", 1.0) != args.key_start_weight:
-            p.error(f"--continue: {path} was made with another --chunk-minutes, --first-run or --key-start-weight")
+                first_info.get("run_dir") or earlier.get("key_start_weight", 1.0) != args.key_start_weight or \
+                earlier.get("critic_warmup", 0) != args.critic_warmup:
+            p.error(f"--continue: {path} was made with another --chunk-minutes, --first-run, --key-start-weight or "
+                    "--critic-warmup")
         result["date"] = earlier.get("date", result["date"])
         result["continued"] = earlier.get("continued", []) + [datetime.now(timezone.utc).isoformat(timespec="seconds")]
 

@@ -151,6 +151,35 @@ def test_playback_uses_the_best_evaluated_policy(first_run, demo, tmp_path):
     assert (tmp_path / "tune" / "best_actor.pt").is_file()
 
 
+def test_critic_warmup_trains_the_critic_alone_first(first_run, demo, tmp_path):
+    """A warm start with critic_warmup_iterations = 2: after those two iterations the actor is the starting one to
+    the bit and the critic has moved; the iteration after them trains the actor again at the schedule's rate."""
+    import torch
+
+    _, first_dir = first_run
+    start = torch.load(first_dir / "checkpoints" / "latest.pt", map_location="cpu", weights_only=False)
+
+    def trained(iterations):
+        cfg = small_config(iterations=iterations)
+        cfg.eval_every_s = None
+        cfg.init_policy = str(first_dir / "checkpoints" / "latest.pt")
+        cfg.ppo.critic_warmup_iterations = 2
+        run = tmp_path / f"warmup{iterations}"
+        clean(demo, cfg, run, quiet=True)
+        return torch.load(run / "checkpoints" / "latest.pt", map_location="cpu", weights_only=False)
+
+    def moved(a, b):
+        return any(not torch.equal(a[k], b[k]) for k in a if "normalizer" not in k)
+
+    after_warmup, after_one_more = trained(2), trained(3)
+    assert not moved(start["actor_state_dict"], after_warmup["actor_state_dict"])
+    assert moved(start["critic_state_dict"], after_warmup["critic_state_dict"])
+    assert moved(start["actor_state_dict"], after_one_more["actor_state_dict"])
+    # the actor's learning rate is the checkpoint's again after the warm-up (the warm-up ran at learning_rate)
+    assert after_warmup["optimizer_state_dict"]["param_groups"][0]["lr"] == \
+        start["optimizer_state_dict"]["param_groups"][0]["lr"]
+
+
 @pytest.mark.parametrize("case", ["other_networks", "garbage"])
 def test_unfit_init_policy_is_one_clear_error(first_run, demo, tmp_path, case):
     _, first_dir = first_run

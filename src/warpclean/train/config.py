@@ -25,6 +25,11 @@ class PPOCfg:
     learning_rate instead, a fresh Adam moves every weight by ~1e-3 in its first steps: measured on the CPU
     fine-tune of the GPU-trained demo policy, the playback that held the whole clip lost it at step 39-74 for the
     first two minutes (benchmarks/RESULTS.md)."""
+    critic_warmup_iterations: int = 0
+    """Iterations at the start of a warm start (init_policy, not a resume) that train the critic alone, the actor
+    frozen, at `learning_rate`: a re-clean changes the reward (keyed frames and joints weigh more), and the previous
+    run's critic then gives advantages that push a policy which already plays most of the clip off it (the H200
+    re-clean's first 30 s lost 37 cm on the frames outside the keys). 0: off (measured before it is turned on)."""
     schedule: str = "adaptive"
     """rsl-rl's KL-adaptive learning rate (targets desired_kl): robust across clips without per-clip tuning."""
     desired_kl: float = 0.01

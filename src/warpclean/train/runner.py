@@ -171,6 +171,32 @@ def _load_init_policy(runner, path: str, device, fresh_learning_rate: float) -> 
             group["lr"] = fresh_learning_rate
 
 
+def _critic_warmup(runner, iterations: int, max_iterations: int | None, budget_s: float | None, on_iteration,
+                   learning_rate: float) -> float:
+    """Train the critic alone for `iterations` (the actor's weights frozen, its KL then 0 so the adaptive schedule
+    holds `learning_rate`); the actor's learning rate is restored after. Returns the wall seconds it took."""
+    alg, actor = runner.alg, runner.alg.get_policy()
+    saved_lr, frozen = alg.learning_rate, [p for p in actor.parameters() if p.requires_grad]
+    stop = runner.current_learning_iteration + iterations
+    if max_iterations is not None:
+        stop = min(stop, max_iterations)
+    t0 = time.monotonic()
+    for p in frozen:
+        p.requires_grad_(False)
+    alg.learning_rate = learning_rate
+    for group in alg.optimizer.param_groups:
+        group["lr"] = learning_rate
+    try:
+        runner.learn_budget(stop, budget_s, on_iteration)
+    finally:
+        for p in frozen:
+            p.requires_grad_(True)
+        alg.learning_rate = saved_lr
+        for group in alg.optimizer.param_groups:
+            group["lr"] = saved_lr
+    return time.monotonic() - t0
+
+
 def _load_init_actor(runner, path: str, device) -> None:
     """Replace the actor by a saved actor module (`best_actor.pt`: weights and observation normaliser)."""
     try:
@@ -264,8 +290,13 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
 
     if cfg.init_policy and ck is None and cfg.eval_every_s is not None:
         evaluate()  # the starting policy is a candidate too
+    warmup = cfg.ppo.critic_warmup_iterations if cfg.init_policy and ck is None else 0
     try:
         with contextlib.redirect_stdout(log_file):
+            if warmup > 0 and hasattr(runner.alg, "get_policy"):
+                spent = _critic_warmup(runner, warmup, cfg.max_iterations, budget_s, on_iteration,
+                                       cfg.ppo.learning_rate)
+                budget_s = None if budget_s is None else max(budget_s - spent, 0.0)
             runner.learn_budget(cfg.max_iterations, budget_s, on_iteration)
     except NonFiniteTraining as err:
         bar.close()
