@@ -41,8 +41,9 @@ class RecleanCfg:
     the frame weight alone left the keys 15-25 deg off: one keyed joint is a fourteenth of the pose term)."""
     key_start_weight: float = 1.0
     """RSI starts from one window width before each blend window through its end are this much likelier than
-    elsewhere (1: uniform). Measured at 3 on the CPU (benchmarks/RESULTS.md): no better than uniform within 4
-    minutes, so off by default until a GPU run says otherwise."""
+    elsewhere (1: uniform). Measured on the CPU (benchmarks/RESULTS.md): no better than uniform within 4 minutes
+    (session 5); at 3 and 6 the warm re-clean passes one 2-minute chunk sooner (950 s against 1070 s, session 9,
+    one seed; at 6 the rest of the clip is lost for the first chunk). Off by default until a GPU run says more."""
     warm_start: bool = True
     """Start from the previous run's latest checkpoint (False: from scratch, the benchmark's baseline)."""
     max_key_error_deg: float = 5.0
