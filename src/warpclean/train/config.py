@@ -30,7 +30,8 @@ class PPOCfg:
     frozen, at `learning_rate`: a re-clean changes the reward (keyed frames and joints weigh more), and the previous
     run's critic then gives advantages that push a policy which already plays most of the clip off it (the H200
     re-clean's first 30 s lost 37 cm on the frames outside the keys). Measured on the CPU re-clean (20 iterations,
-    benchmarks/RESULTS.md, session 9): no faster, and the first chunk's loss stayed, so 0 (off) by default."""
+    benchmarks/RESULTS.md, session 9): no faster, and the first chunk's loss stayed, so 0 (off) by default.
+    rsl-rl's PPO only (one character or --shared-policy); MAPPO ignores it."""
     schedule: str = "adaptive"
     """rsl-rl's KL-adaptive learning rate (targets desired_kl): robust across clips without per-clip tuning."""
     desired_kl: float = 0.01
