@@ -76,3 +76,34 @@ def test_refined_clip_carries_the_simulated_ball(tmp_path):
     np.testing.assert_allclose(ball.pos_w[0], clip.props[0].pos_w[0], atol=1e-3)  # starts on the record
     assert not np.allclose(ball.pos_w, clip.props[0].pos_w, atol=1e-3)  # then does what the simulation did
     assert np.all(ball.pos_w[:, 2] > 0.09)  # on the ground, not through it
+
+
+def test_evaluations_of_a_clip_with_props_are_ranked_by_the_ball_too():
+    """The playback error of a clip with a ball: mean relaxed joint error plus the ball's mean distance to its
+    record (m); a ball a metre off costs a metre, a ball on its record nothing."""
+    from warpclean.kinematics import body_transforms
+    from warpclean.train.clean import tracking_and_prop_error
+
+    clip = clip_with_ball(roll_speed=0.5)
+    pos, rot = body_transforms(clip.characters[0], "cpu")
+    relaxed = np.full((clip.frames, 1), 0.1)
+    relaxed[::2] = 0.3  # mean 0.2 over the 120 frames
+    roll = {"body_pos_w": pos[:, None], "body_rot_w": rot[:, None], "max_relaxed_d": relaxed,
+            "prop_pos_w": clip.props[0].pos_w[:, None].copy(), "prop_rot_w": clip.props[0].rot_w[:, None].copy()}
+    score = tracking_and_prop_error(clip, clip.fps)
+    assert score(roll) == pytest.approx(0.2, abs=1e-9)
+    roll["prop_pos_w"][:, 0] += (0.6, 0.0, 0.8)  # 1 m off all along
+    assert score(roll) == pytest.approx(1.2, abs=1e-9)
+
+
+def test_clean_ranks_its_evaluations_with_the_ball(tmp_path):
+    import json
+
+    from warpclean.train.clean import clean
+    from warpclean.train.config import CleanConfig
+
+    cfg = CleanConfig(device="cpu", max_iterations=1, max_minutes=None, eval_every_s=0.0)
+    cfg.env.num_envs, cfg.ppo.num_steps_per_env, cfg.ppo.hidden_dims = 2, 4, (32, 32)
+    clean(clip_with_ball(roll_speed=0.5), cfg, tmp_path / "ranked", quiet=True)
+    evals = json.loads((tmp_path / "ranked" / "progress.json").read_text())["evaluations"]
+    assert evals and all(e["playback_score"] > e["mean_relaxed_d"] for e in evals)  # the ball's error is in it

@@ -105,8 +105,10 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     cold_start_s = time.monotonic() - t0
     if not quiet:
         eprint(f"env: {cfg.env.num_envs} worlds on {wp.get_device(wp_device)} ready in {cold_start_s:.1f} s")
-    score = None if playback_score is None else (
-        lambda roll: playback_score(refined_clip_from_rollout(clip, roll, reference.fps)))
+    score = tracking_and_prop_error(clip, reference.fps) if clip.props else None  # rollout -> error, or None
+    if playback_score is not None:
+        def score(roll):
+            return playback_score(refined_clip_from_rollout(clip, roll, reference.fps))
     runner, progress = train_policy(env, cfg, run_dir, resume=resume, quiet=quiet, playback_score=score)
     policy = runner.get_inference_policy(device=env.device)
     if profile:
@@ -134,6 +136,23 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     write_text_atomic(run_dir / "result.json", json.dumps(summary, indent=1))
     return CleanResult(refined, run_dir, before, after, progress["iterations"], progress["train_seconds"], lost,
                        summary["max_relaxed_error_m"], preview, props)
+
+
+def tracking_and_prop_error(clip: Clip, control_hz: float):
+    """Rollout -> error (m) for a clip with props, to rank the evaluated policies: the mean relaxed joint error plus
+    each prop's mean distance to its recorded trajectory. Ranked by joint tracking alone, a kick's fine-tune played
+    back its starting policy over later ones that sent the ball closer to the record (benchmarks/RESULTS.md,
+    sessions 6 and 7): the ball is what the clip is about."""
+    from ..analysis.props import prop_trajectory_error
+
+    recorded = {p.name: p for p in clip.props}
+
+    def score(roll: dict) -> float:
+        refined = refined_clip_from_rollout(clip, roll, control_hz)
+        props = [prop_trajectory_error(p, recorded[p.name])["mean_m"] for p in refined.props if p.name in recorded]
+        return float(np.mean(roll["max_relaxed_d"])) + (float(np.mean(props)) if props else 0.0)
+
+    return score
 
 
 def before_after_table(before, after) -> str:
