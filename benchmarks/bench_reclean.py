@@ -141,19 +141,21 @@ def main() -> int:
     device = wp.get_device(args.device)
     tag = "cuda" if device.is_cuda else "cpu"
     path = out / (f"reclean_{tag}.json" if modes == ["warm", "scratch"] else f"reclean_{tag}_{'_'.join(modes)}.json")
+    # what a --continue must share with the call it extends (missing in older JSON: the defaults of then)
+    settings = {"chunk_minutes": args.chunk_minutes, "key_start_weight": args.key_start_weight,
+                "critic_warmup": args.critic_warmup}
+    settings_then = {"chunk_minutes": None, "key_start_weight": 1.0, "critic_warmup": 0}
     result = {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "host": platform.node(),
               "device": getattr(device, "name", str(device)), "clip": args.clip, "num_envs": args.num_envs,
-              "first_clean": first_info, "keys": layer.key_count(), "chunk_minutes": args.chunk_minutes,
-              "max_minutes": args.max_minutes, "key_start_weight": args.key_start_weight,
-              "critic_warmup": args.critic_warmup, "speedup_train_time": None}
+              "first_clean": first_info, "keys": layer.key_count(), "max_minutes": args.max_minutes, **settings,
+              "speedup_train_time": None}
 
     earlier = {}
     if args.cont and path.exists():
         earlier = json.loads(path.read_text())
-        if earlier.get("chunk_minutes") != args.chunk_minutes or earlier.get("first_clean", {}).get("run_dir") != \
-                first_info.get("run_dir") or earlier.get("key_start_weight", 1.0) != args.key_start_weight or \
-                earlier.get("critic_warmup", 0) != args.critic_warmup:
-            p.error(f"--continue: {path} was made with another --chunk-minutes, --first-run, --key-start-weight or "
+        if earlier.get("first_clean", {}).get("run_dir") != first_info.get("run_dir") or \
+                any(earlier.get(k, settings_then[k]) != v for k, v in settings.items()):
+            p.error(f"--continue: {path} was made with another --first-run, --chunk-minutes, --key-start-weight or "
                     "--critic-warmup")
         result["date"] = earlier.get("date", result["date"])
         result["continued"] = earlier.get("continued", []) + [datetime.now(timezone.utc).isoformat(timespec="seconds")]

@@ -105,10 +105,11 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     cold_start_s = time.monotonic() - t0
     if not quiet:
         eprint(f"env: {cfg.env.num_envs} worlds on {wp.get_device(wp_device)} ready in {cold_start_s:.1f} s")
-    score = tracking_and_prop_error(clip, reference.fps) if clip.props else None  # rollout -> error, or None
-    if playback_score is not None:
+    if playback_score is not None:  # rollout -> error that ranks the evaluated policies, or None
         def score(roll):
             return playback_score(refined_clip_from_rollout(clip, roll, reference.fps))
+    else:
+        score = tracking_and_prop_error(clip, reference.fps) if clip.props else None
     runner, progress = train_policy(env, cfg, run_dir, resume=resume, quiet=quiet, playback_score=score)
     policy = runner.get_inference_policy(device=env.device)
     if profile:

@@ -166,9 +166,14 @@ def _load_init_policy(runner, path: str, device, fresh_learning_rate: float) -> 
                                f"activation, clip's characters): {first[1].strip() if len(first) > 1 else first[0]}"
                          ) from None
     if not with_optimizer:
-        runner.alg.learning_rate = fresh_learning_rate
-        for group in runner.alg.optimizer.param_groups:
-            group["lr"] = fresh_learning_rate
+        _set_learning_rate(runner.alg, fresh_learning_rate)
+
+
+def _set_learning_rate(alg, learning_rate: float) -> None:
+    """The algorithm's learning rate, where its adaptive schedule continues from, and its optimiser's."""
+    alg.learning_rate = learning_rate
+    for group in alg.optimizer.param_groups:
+        group["lr"] = learning_rate
 
 
 def _critic_warmup(runner, iterations: int, max_iterations: int | None, budget_s: float | None, on_iteration,
@@ -183,17 +188,13 @@ def _critic_warmup(runner, iterations: int, max_iterations: int | None, budget_s
     t0 = time.monotonic()
     for p in frozen:
         p.requires_grad_(False)
-    alg.learning_rate = learning_rate
-    for group in alg.optimizer.param_groups:
-        group["lr"] = learning_rate
+    _set_learning_rate(alg, learning_rate)
     try:
         runner.learn_budget(stop, budget_s, on_iteration)
     finally:
         for p in frozen:
             p.requires_grad_(True)
-        alg.learning_rate = saved_lr
-        for group in alg.optimizer.param_groups:
-            group["lr"] = saved_lr
+        _set_learning_rate(alg, saved_lr)
     return time.monotonic() - t0
 
 
