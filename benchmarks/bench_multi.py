@@ -61,6 +61,7 @@ def main(argv=None) -> int:
     ap.add_argument("--num-envs", type=int, help="worlds (default 2048 on a GPU, warpclean clean's 32 on the CPU)")
     ap.add_argument("--device", default="cuda:0", help="cuda:0 or cpu")
     ap.add_argument("--out", default="benchmarks/results/multi")
+    ap.add_argument("--config", help="TOML over the CleanConfig defaults (benchmarks/configs/ppo_*.toml)")
     args = ap.parse_args(argv)
 
     import warp as wp
@@ -68,7 +69,7 @@ def main(argv=None) -> int:
     wp.config.log_level = wp.LOG_WARNING
     from warpclean.analysis.mpjpe import clip_mpjpe, per_character_mpjpe
     from warpclean.train.clean import clean
-    from warpclean.train.config import CleanConfig
+    from warpclean.train.config import CleanConfig, load_config
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -76,7 +77,8 @@ def main(argv=None) -> int:
     rows = []
     for name, clip, reference in make_clips(args.clips.split(",")):
         for algo in args.algos.split(","):
-            cfg = CleanConfig(device=args.device, max_minutes=args.max_minutes, shared_policy=(algo == "shared"))
+            cfg = load_config(args.config, CleanConfig(device=args.device, max_minutes=args.max_minutes,
+                                                       shared_policy=(algo == "shared")))
             if dev == "cpu":  # what `warpclean clean` runs on the CPU
                 from warpclean.commands.clean import use_cpu_size
 

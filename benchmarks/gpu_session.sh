@@ -12,11 +12,14 @@
 #         kickdm[:CONFIG] the shared DeepMimic kick with a ball of our own making (`warpclean kick-ball`, issue 6)
 #         cleanup:RUN[:CONFIG]   one run of benchmarks/bench_cleanup.py (walk_all, run_all, ..., walk_slide, ...),
 #                         optionally with benchmarks/configs/ppo_CONFIG.toml (e.g. cleanup:walk_all:adaptive_start)
-#         multi:CLIP:ALGO one run of benchmarks/bench_multi.py (CLIP duo|cross|punch, ALGO mappo|shared)
+#         multi:CLIP:ALGO[:CONFIG]  one run of benchmarks/bench_multi.py (CLIP duo|cross|punch, ALGO mappo|shared),
+#                         optionally with benchmarks/configs/ppo_CONFIG.toml (e.g. multi:duo:mappo:slack_ramp)
 #         demofirst       the demo clip played by the shipped policy (one fine-tune iteration), run dir
 #                         /tmp/runs/demo_first: step 1 of a re-clean bench without training one
 #         kickft[:CONFIG] the kick demo fine-tuned from .gpu/policies/kick_h100_s6.pt (session 6's H100 policy)
 #         kickdmft[:CONFIG]   the DeepMimic kick fine-tuned from .gpu/policies/kickdm_h200_s9.pt (session 9's)
+#         ft:NAME:CLIP:SRC[:CONFIG]   /tmp/CLIP.usda (demo, kick, kickdm, walk10...) fine-tuned from the policy that
+#                         an earlier call on this warm machine collected for run SRC, run dir /tmp/runs/NAME
 #         loop:CLIP:SECONDS   a shared DeepMimic looping clip tiled to SECONDS (benchmarks/make_loop_clip.py),
 #                         trained from scratch, run dir /tmp/runs/CLIPSECONDS (e.g. loop:walk:10 -> walk10): step 1
 #                         of a re-clean bench on a longer clip than the demo's 4 s
@@ -129,13 +132,17 @@ for i, paths in enumerate(c for c in chunks if c):
         kickdmft) train_clip kickdm_ft /tmp/kickdm.usda "$minutes" "" .gpu/policies/kickdm_h200_s9.pt & ;;
         kickdmft:*) train_clip "kickdm_ft_${job#kickdmft:}" /tmp/kickdm.usda "$minutes" "${job#kickdmft:}" \
                       .gpu/policies/kickdm_h200_s9.pt & ;;
+        ft:*)  # ft:NAME:CLIP:SRC[:CONFIG]: /tmp/CLIP.usda fine-tuned from the policy an earlier call of this warm
+               # machine collected for run SRC (/tmp/gpuout/SRC/policy.pt), e.g. ft:kickdm_sharp:kickdm:kickdm_kick_wide:kick_sharp
+          IFS=: read -r name clip src conf <<< "${job#ft:}"
+          train_clip "$name" "/tmp/$clip.usda" "$minutes" "$conf" "/tmp/gpuout/$src/policy.pt" & ;;
         kick|duo|kickdm) train_clip "$job" "/tmp/$job.usda" "$minutes" & ;;
         kick:*|duo:*|kickdm:*) train_clip "${job%%:*}_${job#*:}" "/tmp/${job%%:*}.usda" "$minutes" "${job#*:}" & ;;
         multi:*)
-          spec=${job#multi:}; clip=${spec%%:*}; algo=${spec#*:}
+          IFS=: read -r clip algo conf <<< "${job#multi:}"; tag=${clip}_$algo${conf:+_$conf}
           (python benchmarks/bench_multi.py --clips "$clip" --algos "$algo" --max-minutes "$minutes" \
-             --out "$OUT/multi_${clip}_$algo" > "$OUT/multi_${clip}_$algo.log" 2>&1 || true
-           find "$OUT/multi_${clip}_$algo" -name checkpoints -type d -prune -exec rm -rf {} + ; tail -4 "$OUT/multi_${clip}_$algo.log") & ;;
+             ${conf:+--config benchmarks/configs/ppo_$conf.toml} --out "$OUT/multi_$tag" > "$OUT/multi_$tag.log" 2>&1 || true
+           find "$OUT/multi_$tag" -name checkpoints -type d -prune -exec rm -rf {} + ; tail -4 "$OUT/multi_$tag.log") & ;;
         cleanup:*)
           spec=${job#cleanup:}; run=${spec%%:*}; conf=(); tag=$run
           if [ "$spec" != "$run" ]; then conf=(--config "benchmarks/configs/ppo_${spec#*:}.toml"); tag=${run}_${spec#*:}; fi

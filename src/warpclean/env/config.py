@@ -118,6 +118,11 @@ class TerminationCfg:
     """Slack per metre of reference penetration: relaxed d = max(d - kappa*rho, 0) (the paper's 3.0)."""
     threshold: float = 0.5
     """Episode ends when any joint's relaxed world-space error exceeds this, m (the paper's 0.5)."""
+    slack_speed: float = 0.0
+    """m/s at which the slack kappa*rho_t builds up before a penetration and fades after it (rho dilated in time,
+    `reference.spread_penetration`). 0 is the paper: the slack is there only on the frames whose reference
+    penetrates, so a character that stepped aside of another must be back within 0.5 m on the next frame. Not in
+    the paper; benchmarks/configs/ppo_slack_ramp.toml tries it on the duo (RESULTS)."""
     rsi_max_penetration: float = 0.02
     """Reference state initialisation skips frames where the reference interpenetrates deeper than this, m:
     starting bodies inside each other makes contacts explode."""

@@ -36,7 +36,7 @@ class Reference:
     body_rot: wp.array
     body_lin_vel: wp.array
     body_ang_vel: wp.array
-    rho: wp.array
+    rho: wp.array  # [M*F] what the relaxed error subtracts kappa times: rho_host, or it spread in time (slack_speed)
     pose_weight: wp.array  # [M*F, B] weight of each body's pose error in the reward (1; more on keyed joints)
     start_frames: torch.Tensor  # frames where reference state initialisation may start an episode
     start_prob: torch.Tensor | None = None  # [len(start_frames)] RSI probability of each, None: uniform
@@ -72,6 +72,24 @@ def character_penetration(clip: Clip, device: str | None = None) -> np.ndarray:
     return rho
 
 
+def spread_penetration(rho: np.ndarray, drop_per_frame: float) -> np.ndarray:
+    """rho [M, F] dilated in time by a cone: out_t = max_u (rho_u - drop_per_frame * |t - u|).
+
+    The relaxed error max(d - kappa*rho_t, 0) gives a character slack only while its reference interpenetrates; a
+    character that stepped aside of another must leave that slack, and get it, at a speed it can move at, not within
+    one frame (issue 5: the duo's policies fail two frames after the crossing's rho drops to 0). A forward and a
+    backward pass give the cone exactly. drop_per_frame <= 0: rho unchanged."""
+    rho = np.asarray(rho, dtype=np.float64)
+    if drop_per_frame <= 0 or rho.shape[-1] < 2:
+        return rho.copy()
+    out = rho.copy()
+    for t in range(1, out.shape[-1]):
+        out[..., t] = np.maximum(out[..., t], out[..., t - 1] - drop_per_frame)
+    for t in range(out.shape[-1] - 2, -1, -1):
+        out[..., t] = np.maximum(out[..., t], out[..., t + 1] - drop_per_frame)
+    return out
+
+
 def control_frame_weight(weight: np.ndarray, clip_fps: float, control_hz: float, frames: int) -> np.ndarray:
     """Per-clip-frame weights [M, T, ...] at the control rate [M, F, ...]: each clip frame lands on its nearest
     control frame, which keeps the largest weight landing on it (a keyed 120 fps frame is not averaged away); others
@@ -86,12 +104,15 @@ def control_frame_weight(weight: np.ndarray, clip_fps: float, control_hz: float,
 
 def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: float = 0.02,
                     min_frames_left: int = 4, frame_weight: np.ndarray | None = None,
-                    pose_weight: np.ndarray | None = None, start_weight: np.ndarray | None = None) -> Reference:
+                    pose_weight: np.ndarray | None = None, start_weight: np.ndarray | None = None,
+                    slack_speed: float = 0.0, kappa: float = 3.0) -> Reference:
     """frame_weight: optional reward multiplier per character and clip frame [M, T] (keyed frames weigh more).
     pose_weight: optional weight of each body's pose error per character, clip frame and body [M, T, B] (the joints
     an animator keyed weigh more about their keys); None: 1 everywhere.
     start_weight: optional relative chance [T] that RSI starts an episode at each clip frame (the lead-up to keys);
-    None: every valid start frame alike."""
+    None: every valid start frame alike.
+    slack_speed: m/s at which the termination's slack kappa*rho builds up before and fades after a penetration
+    (`spread_penetration`); 0: rho_t as it is (the paper). RSI still skips the frames whose own rho is high."""
     ctrl = resample(clip, control_hz) if abs(clip.fps - control_hz) > 1e-9 else clip
     rho = character_penetration(ctrl, device=str(device))
     layout = JointLayout.from_character(clip.characters[0].character)
@@ -114,6 +135,8 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
         ang = np.concatenate([_angular_velocity(quat.continuous(p.rot_w), control_hz) for p in props])
     else:
         pos = rot = vel = ang = None
+    # what the termination and reward kernels relax by; rho_host stays the reference's own (settling, logs)
+    slack_rho = spread_penetration(rho, slack_speed / (kappa * control_hz)) if slack_speed > 0 and kappa > 0 else rho
     return Reference(
         frames=f, fps=control_hz, num_characters=len(ctrl.characters), host=host, rho_host=rho, asset=clip.asset,
         root_pos=arr(host.root_pos_w, wp.vec3), root_rot=arr(host.root_rot_w, wp.quat),
@@ -122,7 +145,7 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
         qd=wp.array(host.qd.astype(np.float32), dtype=float, device=dev),
         body_pos=arr(host.body_pos_w, wp.vec3), body_rot=arr(host.body_rot_w, wp.quat),
         body_lin_vel=arr(host.body_lin_vel_w, wp.vec3), body_ang_vel=arr(host.body_ang_vel_w, wp.vec3),
-        rho=wp.array(rho.reshape(-1).astype(np.float32), dtype=float, device=dev),
+        rho=wp.array(slack_rho.reshape(-1).astype(np.float32), dtype=float, device=dev),
         pose_weight=wp.array(np.ones(host.body_pos_w.shape[:2], np.float32) if pose_weight is None
                              else control_frame_weight(pose_weight, clip.fps, control_hz, f).reshape(
                                  len(ctrl.characters) * f, -1).astype(np.float32), dtype=float, device=dev),
