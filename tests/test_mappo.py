@@ -58,6 +58,41 @@ def test_failure_bootstraps_the_survivor_with_the_central_critic():
     assert alg.dones[0].tolist() == [1.0, 0.0, 1.0, 0.0]  # every agent of a reset world ends its episode
 
 
+def test_bootstrapped_value_is_clamped_to_the_return_bound():
+    """A critic extrapolating on the failed character's state (here: a bias of 100) must not feed a return larger
+    than the rewards can pay into the targets."""
+    alg, cfg = _mappo()
+    alg.max_return = 2.0
+    with torch.no_grad():
+        last = [mod for mod in alg.critic.modules() if isinstance(mod, torch.nn.Linear)][-1]
+        last.bias.fill_(100.0)
+        last.weight.zero_()
+    alg.act(torch.randn(4, 12))
+    failed = torch.tensor([[1, 0], [0, 0], [0, 0], [0, 0]], dtype=torch.int32)
+    alg.process_env_step(torch.randn(4, 12), torch.full((4, 2), 0.5), torch.tensor([1, 0, 0, 0]),
+                         {"terminated_agents": failed, "final_observations": torch.randn(4, 12)})
+    assert alg.rewards[0, 0, 1] == pytest.approx(0.5 + cfg.gamma * 2.0)
+    assert alg.rewards[0, 0, 0] == pytest.approx(0.5)
+
+
+def test_critic_loss_does_not_change_the_actors_step():
+    """Gradients are clipped per network (as rsl-rl does): a value loss 10^4 times larger leaves the actors' update
+    as it was. Clipped together, the critic's gradient would scale the actors' steps (differently every minibatch)."""
+    params = []
+    for coef in (1.0, 1e4):
+        alg, cfg = _mappo()
+        cfg.value_loss_coef = coef
+        torch.manual_seed(1)
+        for _ in range(3):
+            alg.act(torch.randn(4, 12))
+            alg.process_env_step(torch.randn(4, 12), 10.0 * torch.rand(4, 2), torch.zeros(4, dtype=torch.long),
+                                 {"terminated_agents": torch.zeros(4, 2, dtype=torch.int32)})
+        torch.manual_seed(2)
+        alg.update(torch.randn(4, 12))
+        params.append(torch.cat([p.detach().flatten() for p in alg.actors.parameters()]))
+    torch.testing.assert_close(params[0], params[1], rtol=0, atol=1e-7)
+
+
 def test_gae_stops_at_episode_ends():
     alg, cfg = _mappo(n=1, t=3)
     for k in range(3):

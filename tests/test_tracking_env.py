@@ -86,6 +86,20 @@ def test_step_advances_and_tracks(env):
     assert float(r.min()) > 0.5
 
 
+def test_rewards_stay_within_max_step_reward(env):
+    """max_step_reward bounds what MAPPO's bootstrap may add: zero residuals (good tracking) pay close to it,
+    random ones less, and no step pays more."""
+    env.reset(torch.ones(3, dtype=torch.bool), random_start=False, frame=10)
+    bound = env.max_step_reward
+    best = 0.0
+    for k in range(6):
+        a = torch.zeros(3, env.num_actions) if k < 3 else torch.randn(3, env.num_actions)
+        _, r, _, _ = env.step(a)
+        assert float(r.max()) <= bound + 1e-6
+        best = max(best, float(r.max()))
+    assert best > 0.6 * bound
+
+
 def test_termination_resets_world(env):
     """Pushing the character hard away from the reference ends the episode and restarts it at an RSI frame."""
     env.reset(torch.ones(3, dtype=torch.bool), random_start=False, frame=10)

@@ -110,6 +110,16 @@ class TrackingEnv(VecEnv):
         self.reset(torch.ones(n, dtype=torch.bool, device=self.device), random_start=True)
 
     # ---------------------------------------------------------------- rsl-rl VecEnv API
+    @property
+    def max_step_reward(self) -> float:
+        """The most one control step can pay one character: every term is w * exp(-k e) <= w (the object term only
+        with props), times the largest frame weight (keyed frames). Bounds the return, 0 <= G <= this / (1 - gamma)."""
+        rc = self.cfg.reward
+        w = (rc.w_pose + rc.w_vel + rc.w_pos + rc.w_end_effector + rc.w_root + rc.w_energy + rc.w_foot_slip
+             + rc.w_action_rate + (rc.w_object if self.num_props else 0.0))
+        fw = self.reference.frame_weight
+        return float(w) * (1.0 if fw is None else max(float(fw.max()), 1.0))
+
     def get_observations(self) -> TensorDict:
         # A copy: self.obs is a view of the Warp buffer the next step overwrites in place, and rsl-rl keeps the
         # TensorDict of step t until it stores the transition after step t+1 has run.

@@ -9,6 +9,16 @@ normaliser and Gaussian distribution). The paper's rules:
 - value bootstrapping: at such a reset, the characters that did not fail get r + gamma V(s_shared_{t+1}), with
   s_{t+1} the observation from before the automatic reset, and end their episode there; the failed ones get no
   bootstrap. A time-out at the clip's end bootstraps every character the same way.
+
+Three things keep the critic from running away (measured on the duo, CPU, session 10: without them the value loss
+grew from 2 to 10^3-10^4 over 1100 iterations, the entropy rose and the playback fell back from frame 68 to 30):
+- s_{t+1} of a synchronised reset holds a character that just failed, a state the critic is never trained on;
+  its value there is an extrapolation that the bootstrap feeds back into the targets. The rewards are bounded
+  (every term w exp(-k e) >= 0), so the bootstrapped value is clamped to [0, max_step_reward / (1 - gamma)].
+- gradients are clipped per network (each actor, the critic), as rsl-rl clips its actor and critic: a large value
+  loss must not scale the actors' steps down to nothing.
+- each actor's objective is its own surrogate minus entropy_coef times its own entropy (the single-agent PPO's
+  balance); averaging the surrogates over agents but summing the entropies made the bonus M times stronger.
 """
 
 from __future__ import annotations
@@ -54,11 +64,13 @@ class MAPPO:
     """The algorithm: actors, central critic, rollout buffer, GAE with the paper's bootstrapping, PPO update."""
 
     def __init__(self, num_agents: int, obs_dim: int, act_dim: int, num_envs: int, num_steps: int, ppo_cfg,
-                 device: str):
+                 device: str, max_return: float | None = None):
+        """max_return: the largest value a return can take (the env's max_step_reward / (1 - gamma)); bootstrapped
+        values are clamped to [0, max_return]. None: not clamped."""
         from rsl_rl.models import MLPModel
 
         self.m, self.obs_dim, self.act_dim, self.n, self.t = num_agents, obs_dim, act_dim, num_envs, num_steps
-        self.cfg, self.device = ppo_cfg, device
+        self.cfg, self.device, self.max_return = ppo_cfg, device, max_return
         example = _split(torch.zeros(num_envs, num_agents * obs_dim, device=device), num_agents)
         dist = {"class_name": "GaussianDistribution", "init_std": ppo_cfg.init_std, "std_type": "log"}
         common = {"hidden_dims": list(ppo_cfg.hidden_dims), "activation": ppo_cfg.activation, "obs_normalization": True}
@@ -114,6 +126,8 @@ class MAPPO:
             boot = dones[:, None] & ~failed  # survivors of a synchronised reset, and every agent at a time-out
             if boot.any():
                 v_next = self.critic(_split(extras["final_observations"], self.m))
+                if self.max_return is not None:
+                    v_next = v_next.clamp(0.0, self.max_return)
                 rewards += self.cfg.gamma * v_next * boot
         k = self.step_i
         self.rewards[k] = rewards
@@ -172,7 +186,8 @@ class MAPPO:
                 values = self.critic(td)
                 v_clipped = values_old[idx] + (values - values_old[idx]).clamp(-clip, clip)
                 value_loss = torch.max((values - returns[idx]).pow(2), (v_clipped - returns[idx]).pow(2)).mean()
-                loss = surrogate / self.m + self.cfg.value_loss_coef * value_loss - self.cfg.entropy_coef * entropy
+                # per actor: its surrogate - entropy_coef * its entropy (separate weights, so a sum of the agents')
+                loss = surrogate + self.cfg.value_loss_coef * value_loss - self.cfg.entropy_coef * entropy
                 kl_mean = float(torch.stack(kls).mean())
                 if self.cfg.schedule == "adaptive":
                     if kl_mean > 2.0 * self.cfg.desired_kl:
@@ -183,8 +198,8 @@ class MAPPO:
                         g["lr"] = self.learning_rate
                 self.optimizer.zero_grad()
                 loss.backward()
-                torch.nn.utils.clip_grad_norm_(list(self.actors.parameters()) + list(self.critic.parameters()),
-                                               self.cfg.max_grad_norm)
+                for net in (*self.actors, self.critic):
+                    torch.nn.utils.clip_grad_norm_(net.parameters(), self.cfg.max_grad_norm)
                 self.optimizer.step()
                 sums["value"] += value_loss.item()
                 sums["surrogate"] += surrogate.item() / self.m
@@ -225,7 +240,8 @@ class MAPPORunner:
         self.env, self.device = env, device
         self.cfg = {"num_steps_per_env": ppo_cfg.num_steps_per_env}
         self.alg = MAPPO(env.num_characters, env.obs_dim_per_agent, env.num_actions_per_agent, env.num_envs,
-                         ppo_cfg.num_steps_per_env, ppo_cfg, device)
+                         ppo_cfg.num_steps_per_env, ppo_cfg, device,
+                         max_return=env.max_step_reward / (1.0 - ppo_cfg.gamma))
         self.logger = _Stats(env.num_envs, env.num_characters, device)
         self.log_dir = log_dir
         self.writer = None
