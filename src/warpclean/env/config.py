@@ -122,7 +122,7 @@ class TerminationCfg:
     """m/s at which the slack kappa*rho_t builds up before a penetration and fades after it (rho dilated in time,
     `reference.spread_penetration`). 0 is the paper: the slack is there only on the frames whose reference
     penetrates, so a character that stepped aside of another must be back within 0.5 m on the next frame. Not in
-    the paper; benchmarks/configs/ppo_slack_ramp.toml tries it on the duo (RESULTS)."""
+    the paper; benchmarks/configs/ppo_slack_ramp.toml tried 1 m/s on the duo: no clear gain (RESULTS, session 10)."""
     rsi_max_penetration: float = 0.02
     """Reference state initialisation skips frames where the reference interpenetrates deeper than this, m:
     starting bodies inside each other makes contacts explode."""

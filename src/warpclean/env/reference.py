@@ -77,8 +77,9 @@ def spread_penetration(rho: np.ndarray, drop_per_frame: float) -> np.ndarray:
 
     The relaxed error max(d - kappa*rho_t, 0) gives a character slack only while its reference interpenetrates; a
     character that stepped aside of another must leave that slack, and get it, at a speed it can move at, not within
-    one frame (issue 5: the duo's policies fail two frames after the crossing's rho drops to 0). A forward and a
-    backward pass give the cone exactly. drop_per_frame <= 0: rho unchanged."""
+    one frame. Measured on the duo demo (CPU, RESULTS session 10): no clear gain there, its walkers stop at the
+    crossing rather than fall a little behind. A forward and a backward pass give the cone exactly.
+    drop_per_frame <= 0: rho unchanged."""
     rho = np.asarray(rho, dtype=np.float64)
     if drop_per_frame <= 0 or rho.shape[-1] < 2:
         return rho.copy()

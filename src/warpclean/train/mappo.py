@@ -16,7 +16,7 @@ grew from 2 to 10^3-10^4 over 1100 iterations, the entropy rose and the playback
   its value there is an extrapolation that the bootstrap feeds back into the targets. The rewards are bounded
   (every term w exp(-k e) >= 0), so the bootstrapped value is clamped to [0, max_step_reward / (1 - gamma)].
 - gradients are clipped per network (each actor, the critic), as rsl-rl clips its actor and critic: a large value
-  loss must not scale the actors' steps down to nothing.
+  loss must not rescale the actors' steps (by another factor every minibatch).
 - each actor's objective is its own surrogate minus entropy_coef times its own entropy (the single-agent PPO's
   balance); averaging the surrogates over agents but summing the entropies made the bonus M times stronger.
 """
