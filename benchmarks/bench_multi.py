@@ -104,6 +104,9 @@ def main(argv=None) -> int:
             row["mpjpe_to_clean_per_character"] = per_character_mpjpe(res.refined, reference, dev)
             row["self_penetration_max_after_m"] = dict(zip(res.after.characters,
                                                            res.after.self_penetration_m.max(axis=0).tolist()))
+            # who fell: a walker's pelvis near the ground says more than a small inter-character rho after
+            row["root_height_min_after_m"] = dict(zip(res.after.characters,
+                                                      res.after.root_height_m.min(axis=0).tolist()))
             rows.append(row)
             (out / f"{name}_{algo}.json").write_text(json.dumps(row, indent=1))
     (out / "multi.json").write_text(json.dumps(rows, indent=1))
