@@ -137,7 +137,7 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     else:
         pos = rot = vel = ang = None
     # what the termination and reward kernels relax by; rho_host stays the reference's own (settling, logs)
-    slack_rho = spread_penetration(rho, slack_speed / (kappa * control_hz)) if slack_speed > 0 and kappa > 0 else rho
+    slack_rho = spread_penetration(rho, slack_speed / (kappa * control_hz)) if kappa > 0 else rho
     return Reference(
         frames=f, fps=control_hz, num_characters=len(ctrl.characters), host=host, rho_host=rho, asset=clip.asset,
         root_pos=arr(host.root_pos_w, wp.vec3), root_rot=arr(host.root_rot_w, wp.quat),

@@ -8,6 +8,8 @@ cfg.sim.substeps physics steps -> reward and adaptive termination -> reset of fi
 
 from __future__ import annotations
 
+import dataclasses
+
 import newton
 import numpy as np
 import torch
@@ -114,9 +116,10 @@ class TrackingEnv(VecEnv):
     def max_step_reward(self) -> float:
         """The most one control step can pay one character: every term is w * exp(-k e) <= w (the object term only
         with props), times the largest frame weight (keyed frames). Bounds the return, 0 <= G <= this / (1 - gamma)."""
+        # every w_* of RewardCfg weighs one such term (a term added later counts without a change here)
         rc = self.cfg.reward
-        w = (rc.w_pose + rc.w_vel + rc.w_pos + rc.w_end_effector + rc.w_root + rc.w_energy + rc.w_foot_slip
-             + rc.w_action_rate + (rc.w_object if self.num_props else 0.0))
+        w = sum(getattr(rc, f.name) for f in dataclasses.fields(rc)
+                if f.name.startswith("w_") and (f.name != "w_object" or self.num_props))
         fw = self.reference.frame_weight
         return float(w) * (1.0 if fw is None else max(float(fw.max()), 1.0))
 
