@@ -13,8 +13,8 @@ from warpclean.io.usd_clip import load_clip, save_clip
 from warpclean.keys import keys_from_values
 from warpclean.train.clean import clean
 from warpclean.train.config import CleanConfig
-from warpclean.train.reclean import (RecleanCfg, distance_to_checks, reclean, reclean_checks, warm_start_config,
-                                     worse_artifacts)
+from warpclean.train.reclean import (RecleanCfg, distance_to_checks, keyed_action_std, reclean, reclean_checks,
+                                     warm_start_config, worse_artifacts)
 
 
 def small_config(iterations=1) -> CleanConfig:
@@ -171,6 +171,60 @@ def test_warm_start_plays_from_the_actor_that_made_the_refined_clip(first_run, t
     for k, v in latest["critic_state_dict"].items():
         torch.testing.assert_close(got["critic_state_dict"][k], v, rtol=0, atol=0)
     assert warm_start_config(prev, warm=False).init_actor is None
+
+
+def test_keyed_action_std_marks_the_keyed_joints_residual_dims(first_run):
+    from warpclean.env.layout import JointLayout
+
+    _, refined, _ = first_run
+    layer = keys_from_values(refined, [(None, 20, "right_elbow", (60.0,)), (None, 25, "right_shoulder", (10, 20, 0))])
+    layout = JointLayout.from_character(layer.character)
+    got = keyed_action_std(layer, refined, 0.7)
+    assert got.shape == (layout.num_coords + 1,)  # one character: its residuals, then alpha
+    expected = np.zeros(layout.num_coords + 1)
+    for joint in ("right_elbow", "right_shoulder"):
+        j = layout.names.index(joint)
+        expected[layout.coord_start[j]: layout.coord_start[j] + layout.coord_count[j]] = 0.7
+    np.testing.assert_array_equal(got, expected)
+    assert (got > 0).sum() == 4  # a revolute elbow and a spherical shoulder; alpha untouched
+    assert not keyed_action_std(layer, refined, 0.0).any()
+
+
+def test_warm_start_raises_the_keyed_joints_action_std_only(first_run, tmp_path):
+    """`key_action_std`: the warm-started policy's std on the keyed joints' dims is raised to the floor (never
+    lowered), every other dim and every weight is the previous policy's."""
+    _, refined, run_dir = first_run
+    layer = keys_from_values(refined, [(None, 20, "right_elbow", (60.0,))])
+    previous = torch.load(run_dir / "checkpoints" / "latest.pt", weights_only=False)["actor_state_dict"]
+    std_key = next(k for k in previous if k.endswith("log_std_param"))
+    before = previous[std_key].exp().numpy()
+    floor = keyed_action_std(layer, refined, 3.0)  # above the fresh policy's 1.0: a raise, whatever training did
+    cfg = warm_start_config(run_dir)
+    cfg.max_iterations = 0
+    reclean(refined, layer, run_dir, tmp_path / "warm", RecleanCfg(window_s=0.4, key_action_std=3.0), cfg, quiet=True)
+    got = torch.load(tmp_path / "warm" / "checkpoints" / "latest.pt", weights_only=False)["actor_state_dict"]
+    after = got[std_key].exp().numpy()
+    keyed = floor > 0
+    np.testing.assert_allclose(after[keyed], 3.0, rtol=1e-6)
+    np.testing.assert_array_equal(after[~keyed], before[~keyed])
+    for k, v in previous.items():
+        if k != std_key:
+            torch.testing.assert_close(got[k], v, rtol=0, atol=0)
+    # a floor below the policy's std leaves it as it is
+    from warpclean.train.runner import raise_action_std
+
+    class Actor(torch.nn.Module):
+        def __init__(self, log_std):
+            super().__init__()
+            self.distribution = type("D", (), {"std_type": "log", "output_dim": len(log_std),
+                                               "log_std_param": torch.nn.Parameter(torch.tensor(log_std))})()
+
+    a, b = Actor([0.0, -1.0]), Actor([-2.0])  # two actors (MAPPO), dims in their order
+    raise_action_std([a, b], [0.5, 0.5, 0.5])
+    np.testing.assert_allclose(a.distribution.log_std_param.detach().exp().numpy(), [1.0, 0.5], rtol=1e-6)
+    np.testing.assert_allclose(b.distribution.log_std_param.detach().exp().numpy(), [0.5], rtol=1e-6)
+    with pytest.raises(ValueError, match="3 dims, the actors 2"):
+        raise_action_std([a], [0.5, 0.5, 0.5])
 
 
 def test_checks_on_hand_made_results(first_run):

@@ -29,6 +29,9 @@ def register(sub) -> None:
                         "(default 5)")
     p.add_argument("--key-start-weight", type=float, default=1.0, metavar="W",
                    help="how much likelier a training episode starts in the lead-up to a key (default 1: uniform)")
+    p.add_argument("--key-action-std", type=float, default=0.0, metavar="S",
+                   help="at the warm start, raise the keyed joints' action std to at least S (units of the "
+                        "residual scale, a fresh policy's is 1; default 0: keep the previous policy's)")
     budget = p.add_mutually_exclusive_group()
     budget.add_argument("--max-minutes", type=float, help=f"training budget (default {DEFAULT_MAX_MINUTES:g})")
     budget.add_argument("--max-iterations", type=int, help="stop after K PPO iterations")
@@ -54,7 +57,8 @@ def run(args) -> int:
     check_keys(layer, clip)  # before the run directory: bad keys are the likelier mistake
     previous = Path(args.previous_run)
     cfg = RecleanCfg(window_s=args.window, key_weight=args.key_weight, key_joint_weight=args.key_joint_weight,
-                     key_start_weight=args.key_start_weight, warm_start=not args.from_scratch)
+                     key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,
+                     warm_start=not args.from_scratch)
     clean_cfg = warm_start_config(previous, cfg.warm_start)
     gpu = _cuda_available()
     if args.device:
@@ -74,6 +78,8 @@ def run(args) -> int:
                         ("--key-start-weight", args.key_start_weight)):
         if not value >= 1:
             raise InputError(None, f"{flag} must be >= 1")
+    if not 0 <= args.key_action_std <= 10:
+        raise InputError(None, "--key-action-std must be between 0 and 10")
     run_dir = Path(args.run_dir) if args.run_dir else previous.with_name(f"{previous.name}_reclean")
     result = reclean(clip, layer, previous, run_dir, cfg, clean_cfg, quiet=args.quiet)
     save_clip(result.refined, out, force=args.force)

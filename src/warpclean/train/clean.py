@@ -72,7 +72,8 @@ def check_resume_signature(clip: Clip, run_dir: Path, resume: bool) -> None:
 def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "runs/clean", resume: bool = False,
           quiet: bool = False, preview: bool = False, profile: bool = False,
           frame_weight: np.ndarray | None = None, pose_weight: np.ndarray | None = None,
-          start_weight: np.ndarray | None = None, playback_score=None) -> CleanResult:
+          start_weight: np.ndarray | None = None, playback_score=None,
+          action_std_floor: np.ndarray | None = None) -> CleanResult:
     """Clean `clip` under physics; returns the refined clip (input fps and frame count) and both analyses.
 
     frame_weight: optional reward multiplier per character and frame [M, T] (keyed frames, `warpclean reclean`).
@@ -80,6 +81,8 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     start_weight: optional relative chance [T] of an RSI start at each frame (the lead-up to keys).
     playback_score: optional (refined clip of an evaluation's playback) -> error, lower is better, that picks the
     evaluated policy to play back (`train_policy`); default: the mean relaxed joint error.
+    action_std_floor: optional lowest action std per action dimension [M * (Q + 1)] (0: leave) for a policy that
+    starts from `config.init_policy` (the keyed joints of a warm re-clean); not applied when resuming a run.
     """
     import warp as wp
 
@@ -111,7 +114,8 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
             return playback_score(refined_clip_from_rollout(clip, roll, reference.fps))
     else:
         score = tracking_and_prop_error(clip, reference.fps) if clip.props else None
-    runner, progress = train_policy(env, cfg, run_dir, resume=resume, quiet=quiet, playback_score=score)
+    runner, progress = train_policy(env, cfg, run_dir, resume=resume, quiet=quiet, playback_score=score,
+                                    action_std_floor=action_std_floor)
     policy = runner.get_inference_policy(device=env.device)
     if profile:
         from .profile import profile_env_step, profile_table

@@ -44,6 +44,11 @@ class RecleanCfg:
     elsewhere (1: uniform). Measured on the CPU (benchmarks/RESULTS.md): no better than uniform within 4 minutes
     (session 5); at 3 and 6 the warm re-clean passes one 2-minute chunk sooner (950 s against 1070 s, session 9,
     one seed; at 6 the rest of the clip is lost for the first chunk). Off by default until a GPU run says more."""
+    key_action_std: float = 0.0
+    """At a warm start, the action std of the keyed joints' residual coordinates is raised to at least this (in
+    units of residual_scale, as `PPOCfg.init_std`; 0: keep the previous policy's). The previous run's policy has
+    narrowed its std to 0.19-0.37 (the shipped demo policy, mean 0.29, against 1.0 fresh): it explores the keyed
+    joints, the ones the keys move, at a third of a fresh policy's noise. Off by default until measured."""
     warm_start: bool = True
     """Start from the previous run's latest checkpoint (False: from scratch, the benchmark's baseline)."""
     max_key_error_deg: float = 5.0
@@ -165,6 +170,24 @@ def warm_start_config(previous_run: str | Path, warm: bool = True) -> CleanConfi
     return cfg
 
 
+def keyed_action_std(layer: KeyLayer, clip: Clip, std: float) -> np.ndarray:
+    """Per action dimension [M * (Q + 1)] (each character's Q joint residuals then its alpha, the env's order): `std`
+    on the residual coordinates of the joints `layer` keys for that character, 0 (leave as is) on the rest."""
+    from ..env.layout import JointLayout
+
+    layout = JointLayout.from_character(layer.character)
+    per_agent = layout.num_coords + 1
+    out = np.zeros(len(clip.characters) * per_agent)
+    if std <= 0.0:
+        return out
+    for m, motion in enumerate(clip.characters):
+        for joint in layer.keys.get(motion.name, {}):
+            j = layout.names.index(joint)
+            start = m * per_agent + int(layout.coord_start[j])
+            out[start: start + int(layout.coord_count[j])] = std
+    return out
+
+
 def check_run_matches(previous_run: Path, clip: Clip) -> None:
     """Refuse a run whose policy was trained for another number of characters (its networks would not fit)."""
     roll = previous_run / "rollout.npz"
@@ -216,8 +239,9 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     start_weight = (None if cfg.key_start_weight == 1.0 else
                     key_start_weight(layer, refined, cfg.window_s, cfg.key_start_weight))
     outside = ~inside_windows(layer, refined, cfg.window_s)
+    std_floor = keyed_action_std(layer, refined, cfg.key_action_std) if clean_cfg.init_policy else None
     result = clean(blended, clean_cfg, run_dir, resume=resume, quiet=quiet, frame_weight=weight,
-                   pose_weight=pose_weight, start_weight=start_weight,
+                   pose_weight=pose_weight, start_weight=start_weight, action_std_floor=std_floor,
                    playback_score=lambda clip: distance_to_checks(clip, refined, layer, outside, cfg))
     out = result.refined
     out.name = refined.name

@@ -198,6 +198,31 @@ def _critic_warmup(runner, iterations: int, max_iterations: int | None, budget_s
     return time.monotonic() - t0
 
 
+def _actors(runner) -> list:
+    """The actor modules in action order: MAPPO's one per character, or the one PPO actor for all of them."""
+    return list(runner.alg.actors) if hasattr(runner.alg, "actors") else [runner.alg.get_policy()]
+
+
+def raise_action_std(actors: list, floor) -> None:
+    """Raise each actor's Gaussian action std to at least `floor` [sum of the actors' action dims, in their order]
+    where floor > 0; the other dims keep their std. For a warm start on a changed reference (a re-clean's keys):
+    a trained policy's narrowed std explores the changed joints too little."""
+    floor = torch.as_tensor(np.asarray(floor, dtype=np.float32))
+    dims = sum(actor.distribution.output_dim for actor in actors)
+    if floor.numel() != dims:
+        raise ValueError(f"action std floor has {floor.numel()} dims, the actors {dims}")
+    start = 0
+    for actor in actors:
+        dist = actor.distribution
+        param = dist.log_std_param if dist.std_type == "log" else dist.std_param
+        part = floor[start: start + param.numel()].to(param.device)
+        start += param.numel()
+        raise_to = part > 0
+        with torch.no_grad():
+            target = torch.log(part.clamp_min(1e-12)) if dist.std_type == "log" else part
+            param[raise_to] = torch.maximum(param[raise_to], target[raise_to])
+
+
 def _load_init_actor(runner, path: str, device) -> None:
     """Replace the actor by a saved actor module (`best_actor.pt`: weights and observation normaliser)."""
     try:
@@ -207,11 +232,13 @@ def _load_init_actor(runner, path: str, device) -> None:
 
 
 def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, quiet: bool = False,
-                 playback_score: Callable[[dict], float] | None = None):
+                 playback_score: Callable[[dict], float] | None = None, action_std_floor=None):
     """Train on `env` until the budget is spent; returns (runner, progress dict).
 
     playback_score: optional rollout -> error (lower is better) that ranks the evaluated policies instead of their
-    mean relaxed error (among those that played as much of the clip)."""
+    mean relaxed error (among those that played as much of the clip).
+    action_std_floor: optional [num_actions] lowest std per action dimension (0: leave), applied to a policy loaded
+    from `cfg.init_policy` (`raise_action_std`)."""
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "logs").mkdir(exist_ok=True)
     torch.manual_seed(cfg.seed)
@@ -235,6 +262,8 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
         _load_init_policy(runner, cfg.init_policy, env.device, cfg.ppo.finetune_learning_rate)
         if cfg.init_actor:
             _load_init_actor(runner, cfg.init_actor, env.device)
+        if action_std_floor is not None:
+            raise_action_std(_actors(runner), action_std_floor)
     write_text_atomic(run_dir / "config.json", json.dumps(config_to_dict(cfg), indent=1))
 
     budget_s = None if cfg.max_minutes is None else max(cfg.max_minutes * 60.0 - progress["train_seconds"], 0.0)
