@@ -68,7 +68,8 @@ def plan(clips: list[str], only: str) -> list[tuple[str, str, dict]]:
 
 def one_run(name: str, clean_clip: Clip, kwargs: dict, args, out_dir: Path) -> dict:
     from warpclean.analysis.artifacts import analyze
-    from warpclean.analysis.mpjpe import clip_mpjpe
+    from warpclean.analysis.mpjpe import clip_mpjpe, per_body_mpjpe
+    from warpclean.io.usd_clip import save_clip
     from warpclean.train.clean import clean
     from warpclean.train.config import load_config
 
@@ -95,10 +96,17 @@ def one_run(name: str, clean_clip: Clip, kwargs: dict, args, out_dir: Path) -> d
     summary = json.loads((run_dir / "result.json").read_text())
     err = clip_mpjpe(result.refined, clean_clip, device)
     err_input = clip_mpjpe(bad, clean_clip, device)
+    # which bodies the root-relative MPJPE comes from (the artifact's limbs or the whole pose), and the refined clip
+    # itself, so a GPU call brings back what a later look needs
+    per_body = {}
+    for which, c in (("refined", result.refined), ("corrupted", bad)):
+        (errors,) = per_body_mpjpe(c, clean_clip, device).values()  # one character
+        per_body[which] = {body: round(e, 4) for body, e in errors.items()}
+    save_clip(result.refined, run_dir / "refined.usda", force=True)
     if args.replay:
         old.update(whole_clip_played=result.lost_at_frame is None, lost_at_frame=result.lost_at_frame,
                    max_relaxed_error_m=round(result.max_relaxed_error_m, 4), after=_summary(result.after),
-                   mpjpe_refined_m={k: round(v, 4) for k, v in err.items()},
+                   mpjpe_refined_m={k: round(v, 4) for k, v in err.items()}, mpjpe_rr_per_body_m=per_body,
                    replayed={"date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                              "after_before_replay": old["after"], "whole_clip_played_before_replay":
                              old["whole_clip_played"], "mpjpe_refined_before_replay": old["mpjpe_refined_m"]})
@@ -117,6 +125,7 @@ def one_run(name: str, clean_clip: Clip, kwargs: dict, args, out_dir: Path) -> d
         "after": _summary(result.after),
         "mpjpe_refined_m": {k: round(v, 4) for k, v in err.items()},
         "mpjpe_corrupted_m": {k: round(v, 4) for k, v in err_input.items()},
+        "mpjpe_rr_per_body_m": per_body,
         "num_envs": cfg.env.num_envs, "max_minutes": args.max_minutes, "device": args.device,
     }
 

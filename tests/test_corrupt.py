@@ -12,7 +12,7 @@ import warpclean
 from conftest import DEEPMIMIC
 from warpclean import quat
 from warpclean.analysis.artifacts import analyze
-from warpclean.analysis.mpjpe import clip_mpjpe, mpjpe, per_character_mpjpe
+from warpclean.analysis.mpjpe import clip_mpjpe, mpjpe, per_body_error, per_body_mpjpe, per_character_mpjpe
 from warpclean.corrupt import CorruptConfig, corrupt_clip, gaussian_lowpass, leg_ik
 from warpclean.demo import DemoConfig, make_demo_clip
 from warpclean.kinematics import body_transforms
@@ -268,6 +268,26 @@ def test_clip_mpjpe(demo):
                                                    demo.characters[0].joint_rot_b[:10])
     with pytest.raises(warpclean.InputError):
         clip_mpjpe(short, demo)
+
+
+def test_per_body_error_against_a_loop():
+    rng = np.random.default_rng(3)
+    pos, ref = rng.normal(size=(7, 5, 3)), rng.normal(size=(7, 5, 3))
+    got = per_body_error(pos, ref)
+    for j in range(5):
+        expect = np.mean([np.linalg.norm((pos[t, j] - pos[t, 0]) - (ref[t, j] - ref[t, 0])) for t in range(7)])
+        assert got[j] == pytest.approx(expect, rel=1e-12)
+    assert got[0] == 0.0 and got[1:].mean() == pytest.approx(mpjpe(pos, ref, root_relative=True), rel=1e-12)
+
+
+def test_per_body_mpjpe_names_the_moved_limb(demo):
+    """The corrupted arm's bodies carry the error, the legs none (the arm artifact moves the arms only)."""
+    bad = corrupt_clip(demo, CorruptConfig(arm_penetration_m=0.05))
+    per = per_body_mpjpe(bad, demo, "cpu")["Performer"]
+    assert "pelvis" not in per and len(per) == len(demo.characters[0].character.bodies) - 1
+    assert max(per[b] for b in per if "thigh" in b or "shin" in b or "foot" in b) < 1e-9
+    assert max(per[b] for b in per if "lower_arm" in b or "hand" in b) > 0.01
+    assert np.mean(list(per.values())) == pytest.approx(clip_mpjpe(bad, demo, "cpu")["root_relative_m"], rel=1e-9)
 
 
 def test_per_character_mpjpe_keeps_the_characters_apart():
