@@ -48,7 +48,8 @@ class RecleanCfg:
     """At a warm start, the action std of the keyed joints' residual coordinates is raised to at least this (in
     units of residual_scale, as `PPOCfg.init_std`; 0: keep the previous policy's). The previous run's policy has
     narrowed its std to 0.19-0.37 (the shipped demo policy, mean 0.29, against 1.0 fresh): it explores the keyed
-    joints, the ones the keys move, at a third of a fresh policy's noise. Off by default until measured."""
+    joints, the ones the keys move, at a third of a fresh policy's noise. Measured on the CPU (benchmarks/RESULTS.md,
+    session 11): no clear gain (0.6 passed at 594 and 714 s in two runs, 0 at 714 s, 1.0 at 832 s), so 0 (off)."""
     warm_start: bool = True
     """Start from the previous run's latest checkpoint (False: from scratch, the benchmark's baseline)."""
     max_key_error_deg: float = 5.0
