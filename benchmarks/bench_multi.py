@@ -1,6 +1,7 @@
 """Two-character cleanup benchmark: MAPPO beside the single shared policy on clips with inter-penetration.
 
-Clips: the duo demo (`warpclean demo --duo`), crossing walkers (two shared DeepMimic walks composed face to face with
+Clips: the duo demo (`warpclean demo --duo`), its clean version as a control (`duo_clean`: the walkers 0.9 m apart,
+no push; does the pair play when nothing makes them collide?), crossing walkers (two shared DeepMimic walks composed face to face with
 their paths crossing) and two DeepMimic punchers face to face, 0.68 m apart, whose punching arms meet about 4 cm
 inside each other (measured: 0.5 m apart gives 9 cm thigh-into-thigh, 0.8 m none; the inter-character worst pair is
 the two right upper arms). Per clip and algorithm (MAPPO, `--shared-policy`), the
@@ -40,6 +41,9 @@ def make_clips(names: list[str]):
     for name in names:
         if name == "duo":
             out.append(("duo", make_duo_clip(), make_duo_clip(CleanDuoConfig())))
+        elif name == "duo_clean":  # the control: the same walkers 0.9 m apart, nobody pushes (no artifact)
+            clean = make_duo_clip(CleanDuoConfig())
+            out.append(("duo_clean", clean, clean))
         elif name == "cross" and SHARED.exists():
             walk = load_deepmimic(SHARED / "humanoid3d_walk.txt")
             # B walks towards A along the same line, offset so that their torsos pass through each other
