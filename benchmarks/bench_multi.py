@@ -1,11 +1,11 @@
 """Two-character cleanup benchmark: MAPPO beside the single shared policy on clips with inter-penetration.
 
 Clips: the duo demo (`warpclean demo --duo`), its clean version as a control (`duo_clean`: the walkers 0.9 m apart,
-no push; does the pair play when nothing makes them collide?), crossing walkers (two shared DeepMimic walks composed face to face with
-their paths crossing) and two DeepMimic punchers face to face, 0.68 m apart, whose punching arms meet about 4 cm
-inside each other (measured: 0.5 m apart gives 9 cm thigh-into-thigh, 0.8 m none; the inter-character worst pair is
-the two right upper arms). Per clip and algorithm (MAPPO, `--shared-policy`), the
-same budget: wall minutes, whole clip played without a reset, inter-character rho max before/after (target <= 1 cm),
+no push; does the pair play when nothing makes them collide?), crossing walkers (two shared DeepMimic walks composed
+face to face with their paths crossing) and two DeepMimic punchers face to face, 0.68 m apart, whose punching arms
+meet about 4 cm inside each other (measured: 0.5 m apart gives 9 cm thigh-into-thigh, 0.8 m none; the
+inter-character worst pair is the two right upper arms). Per clip and algorithm (MAPPO, `--shared-policy`), the same
+budget: wall minutes, whole clip played without a reset, inter-character rho max before/after (target <= 1 cm),
 per character self-penetration, foot skate and MPJPE to the clean originals (for the composed clips: the composed
 clean inputs).
 

@@ -14,12 +14,18 @@ from ..clip import Clip
 from ..errors import InputError
 
 
-def mpjpe(pos: np.ndarray, ref: np.ndarray, root_relative: bool = False, root: int = 0) -> float:
-    """Mean over frames and joints of |pos - ref| (m), positions [T, J, 3]; root-relative: root aligned, root left
-    out."""
+def _positions(pos, ref) -> tuple[np.ndarray, np.ndarray]:
+    """Both as float64 [T, J, 3] of the same shape, or ValueError."""
     pos, ref = np.asarray(pos, np.float64), np.asarray(ref, np.float64)
     if pos.shape != ref.shape or pos.ndim != 3 or pos.shape[-1] != 3:
         raise ValueError(f"positions must both be [T, J, 3], got {pos.shape} and {ref.shape}")
+    return pos, ref
+
+
+def mpjpe(pos: np.ndarray, ref: np.ndarray, root_relative: bool = False, root: int = 0) -> float:
+    """Mean over frames and joints of |pos - ref| (m), positions [T, J, 3]; root-relative: root aligned, root left
+    out."""
+    pos, ref = _positions(pos, ref)
     if root_relative:
         keep = [j for j in range(pos.shape[1]) if j != root]
         pos = pos[:, keep] - pos[:, root:root + 1]
@@ -54,9 +60,7 @@ def per_character_mpjpe(clip: Clip, ref: Clip, device: str | None = None) -> dic
 def per_body_error(pos: np.ndarray, ref: np.ndarray, root: int = 0) -> np.ndarray:
     """Root-relative error of each body averaged over frames [J] (m), positions [T, J, 3]; the root's entry is 0.
     Where a clip's MPJPE comes from: the mean of the non-root entries is `mpjpe(..., root_relative=True)`."""
-    pos, ref = np.asarray(pos, np.float64), np.asarray(ref, np.float64)
-    if pos.shape != ref.shape or pos.ndim != 3 or pos.shape[-1] != 3:
-        raise ValueError(f"positions must both be [T, J, 3], got {pos.shape} and {ref.shape}")
+    pos, ref = _positions(pos, ref)
     rel = (pos - pos[:, root:root + 1]) - (ref - ref[:, root:root + 1])
     return np.linalg.norm(rel, axis=-1).mean(axis=0)
 

@@ -208,15 +208,13 @@ def raise_action_std(actors: list, floor) -> None:
     where floor > 0; the other dims keep their std. For a warm start on a changed reference (a re-clean's keys):
     a trained policy's narrowed std explores the changed joints too little."""
     floor = torch.as_tensor(np.asarray(floor, dtype=np.float32))
-    dims = sum(actor.distribution.output_dim for actor in actors)
-    if floor.numel() != dims:
-        raise ValueError(f"action std floor has {floor.numel()} dims, the actors {dims}")
-    start = 0
-    for actor in actors:
+    dims = [actor.distribution.output_dim for actor in actors]
+    if floor.numel() != sum(dims):
+        raise ValueError(f"action std floor has {floor.numel()} dims, the actors {sum(dims)}")
+    for actor, part in zip(actors, floor.split(dims)):
         dist = actor.distribution
         param = dist.log_std_param if dist.std_type == "log" else dist.std_param
-        part = floor[start: start + param.numel()].to(param.device)
-        start += param.numel()
+        part = part.to(param.device)
         raise_to = part > 0
         with torch.no_grad():
             target = torch.log(part.clamp_min(1e-12)) if dist.std_type == "log" else part
