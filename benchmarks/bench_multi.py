@@ -1,7 +1,8 @@
 """Two-character cleanup benchmark: MAPPO beside the single shared policy on clips with inter-penetration.
 
 Clips: the duo demo (`warpclean demo --duo`), its clean version as a control (`duo_clean`: the walkers 0.9 m apart,
-no push; does the pair play when nothing makes them collide?), crossing walkers (two shared DeepMimic walks composed
+no push; does the pair play when nothing makes them collide?), the push alone (`duo_push`: paths 0.45 m apart, so
+only A's hand goes into B's chest, 6 cm), crossing walkers (two shared DeepMimic walks composed
 face to face with their paths crossing) and two DeepMimic punchers face to face, 0.68 m apart, whose punching arms
 meet about 4 cm inside each other (measured: 0.5 m apart gives 9 cm thigh-into-thigh, 0.8 m none; the
 inter-character worst pair is the two right upper arms). Per clip and algorithm (MAPPO, `--shared-policy`), the same
@@ -34,7 +35,7 @@ sys.path.insert(0, str(ROOT / "src"))
 def make_clips(names: list[str]):
     """(name, clip with the artifact, clean reference) per requested clip."""
     from warpclean.compose import Placement, compose_clips
-    from warpclean.demo_duo import CleanDuoConfig, make_duo_clip
+    from warpclean.demo_duo import CleanDuoConfig, DuoConfig, make_duo_clip
     from warpclean.io.deepmimic import load_deepmimic
 
     out = []
@@ -44,6 +45,8 @@ def make_clips(names: list[str]):
         elif name == "duo_clean":  # the control: the same walkers 0.9 m apart, nobody pushes (no artifact)
             clean = make_duo_clip(CleanDuoConfig())
             out.append(("duo_clean", clean, clean))
+        elif name == "duo_push":  # the arm push alone: paths 0.45 m apart (torsos and legs clear), A's hand 6 cm in B
+            out.append(("duo_push", make_duo_clip(DuoConfig(pass_gap_m=0.45)), make_duo_clip(CleanDuoConfig())))
         elif name == "cross" and SHARED.exists():
             walk = load_deepmimic(SHARED / "humanoid3d_walk.txt")
             # B walks towards A along the same line, offset so that their torsos pass through each other
