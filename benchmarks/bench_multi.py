@@ -69,6 +69,8 @@ def main(argv=None) -> int:
     ap.add_argument("--device", default="cuda:0", help="cuda:0 or cpu")
     ap.add_argument("--out", default="benchmarks/results/multi")
     ap.add_argument("--config", help="TOML over the CleanConfig defaults (benchmarks/configs/ppo_*.toml)")
+    ap.add_argument("--resume", action="store_true", help="continue each run directory under --out from its last "
+                    "checkpoint to --max-minutes of training in all (wall_minutes then counts this call only)")
     args = ap.parse_args(argv)
 
     import warp as wp
@@ -96,14 +98,15 @@ def main(argv=None) -> int:
                 cfg.env.num_envs = args.num_envs
             t0 = time.monotonic()
             try:
-                res = clean(clip, cfg, out / f"run_{name}_{algo}", quiet=True)
+                res = clean(clip, cfg, out / f"run_{name}_{algo}", quiet=True, resume=args.resume)
             except Exception as err:  # a failed run is recorded, the others go on
                 rows.append({"clip": name, "algo": algo, "error": f"{type(err).__name__}: {err}",
                              "trace": traceback.format_exc(limit=3)})
                 continue
             before, after = res.before.to_json()["summary"], res.after.to_json()["summary"]
             row = {"clip": name, "algo": algo, "device": str(wp.get_device(dev)), "date": time.strftime("%Y-%m-%d"),
-                   "wall_minutes": round((time.monotonic() - t0) / 60.0, 3), "iterations": res.iterations,
+                   "wall_minutes": round((time.monotonic() - t0) / 60.0, 3), "resumed": args.resume,
+                   "train_minutes": round(res.train_seconds / 60.0, 3), "iterations": res.iterations,
                    "whole_clip_played": res.lost_at_frame is None, "lost_at_frame": res.lost_at_frame,
                    "inter_rho_max_before_m": before["inter_penetration_max_m"],
                    "inter_rho_max_after_m": after["inter_penetration_max_m"], "before": before, "after": after}
