@@ -1,8 +1,9 @@
 """Two-character cleanup benchmark: MAPPO beside the single shared policy on clips with inter-penetration.
 
 Clips: the duo demo (`warpclean demo --duo`), its clean version as a control (`duo_clean`: the walkers 0.9 m apart,
-no push; does the pair play when nothing makes them collide?), the push alone (`duo_push`: paths 0.45 m apart, so
-only A's hand goes into B's chest, 6 cm), crossing walkers (two shared DeepMimic walks composed
+no push; does the pair play when nothing makes them collide?), the push without the walk-through (`duo_push`: paths
+0.45 m apart, so torsos and legs pass clear; A's hand goes 6 cm into B's chest, and the feet brush, 4.8 cm, under
+it), crossing walkers (two shared DeepMimic walks composed
 face to face with their paths crossing) and two DeepMimic punchers face to face, 0.68 m apart, whose punching arms
 meet about 4 cm inside each other (measured: 0.5 m apart gives 9 cm thigh-into-thigh, 0.8 m none; the
 inter-character worst pair is the two right upper arms). Per clip and algorithm (MAPPO, `--shared-policy`), the same
@@ -45,7 +46,7 @@ def make_clips(names: list[str]):
         elif name == "duo_clean":  # the control: the same walkers 0.9 m apart, nobody pushes (no artifact)
             clean = make_duo_clip(CleanDuoConfig())
             out.append(("duo_clean", clean, clean))
-        elif name == "duo_push":  # the arm push alone: paths 0.45 m apart (torsos and legs clear), A's hand 6 cm in B
+        elif name == "duo_push":  # the push without the walk-through: paths 0.45 m apart, A's hand 6 cm in B's chest
             out.append(("duo_push", make_duo_clip(DuoConfig(pass_gap_m=0.45)), make_duo_clip(CleanDuoConfig())))
         elif name == "cross" and SHARED.exists():
             walk = load_deepmimic(SHARED / "humanoid3d_walk.txt")
