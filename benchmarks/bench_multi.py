@@ -6,7 +6,9 @@ no push; does the pair play when nothing makes them collide?), the push without 
 it), crossing walkers (two shared DeepMimic walks composed
 face to face with their paths crossing) and two DeepMimic punchers face to face, 0.68 m apart, whose punching arms
 meet about 4 cm inside each other (measured: 0.5 m apart gives 9 cm thigh-into-thigh, 0.8 m none; the
-inter-character worst pair is the two right upper arms). Per clip and algorithm (MAPPO, `--shared-policy`), the same
+inter-character worst pair is the two right upper arms: the shared punch is a jab at head height), and the issue's
+punch that lands 5 cm inside the other's torso (`punch_torso`, benchmarks/punch_clip.py: the jab aimed at the
+chest of a receiver standing in the clip's first pose). Per clip and algorithm (MAPPO, `--shared-policy`), the same
 budget: wall minutes, whole clip played without a reset, inter-character rho max before/after (target <= 1 cm),
 per character self-penetration, foot skate and MPJPE to the clean originals (for the composed clips: the composed
 clean inputs).
@@ -58,12 +60,17 @@ def make_clips(names: list[str]):
             punch = load_deepmimic(SHARED / "humanoid3d_punch.txt")
             clip = compose_clips([punch, punch], [Placement(), Placement(offset_m=(0.68, 0.0, 0.0), yaw_deg=180.0)])
             out.append(("punch", clip, clip))
+        elif name == "punch_torso" and SHARED.exists():  # the punch: the fist 5 cm inside a standing torso
+            from punch_clip import punch_into_torso
+
+            clip, _ = punch_into_torso(load_deepmimic(SHARED / "humanoid3d_punch.txt"), depth_m=0.05)
+            out.append(("punch_torso", clip, clip))  # the placement is the artifact: each motion is its own original
     return out
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--clips", default="duo,cross,punch")
+    ap.add_argument("--clips", default="duo,cross,punch,punch_torso")
     ap.add_argument("--algos", default="mappo,shared")
     ap.add_argument("--max-minutes", type=float, default=10.0)
     ap.add_argument("--num-envs", type=int, help="worlds (default 2048 on a GPU, warpclean clean's 32 on the CPU)")
