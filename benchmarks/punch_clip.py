@@ -20,14 +20,10 @@ import numpy as np
 from warpclean import quat
 from warpclean.clip import CharacterMotion, Clip
 from warpclean.compose import place_motion
+from warpclean.corrupt import smoothstep
 from warpclean.kinematics import body_transforms
 
 UP = np.array([0.0, 0.0, 1.0])
-
-
-def _smoothstep(x: np.ndarray) -> np.ndarray:
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
 
 
 def _sphere_centre(motion: CharacterMotion, frame: int, body: str, shape: str) -> tuple[np.ndarray, float]:
@@ -59,7 +55,7 @@ def aim_arm(motion: CharacterMotion, side: str, target_z: float, reach_from: flo
         raise ValueError(f"a hand {length:.2f} m from the shoulder cannot reach {target_z:.2f} m")
     theta = float(np.arctan2(v, h) - np.arcsin(drop / length))
     reach = np.clip(arm @ punch_dir, 0.0, None) / max(horiz[peak], 1e-9)
-    weight = _smoothstep((reach - reach_from) / (reach_full - reach_from))
+    weight = smoothstep((reach - reach_from) / (reach_full - reach_from))
     swing = quat.from_axis_angle(np.broadcast_to(axis, (motion.frames, 3)), theta * weight)
     parent_w = quat.normalize(rot[:, ch.parents[ua]])
     out = motion.copy()
@@ -76,11 +72,6 @@ def held_pose(motion: CharacterMotion, frame: int, frames: int, name: str) -> Ch
     idx = np.full(frames, frame)
     return CharacterMotion(name, motion.root_pos_w[idx].copy(), motion.root_rot_w[idx].copy(),
                            motion.joint_rot_b[idx].copy(), motion.character)
-
-
-def _facing_deg(motion: CharacterMotion, frame: int) -> float:
-    fwd = quat.rotate(motion.root_rot_w[frame], np.array([1.0, 0.0, 0.0]))
-    return float(np.degrees(np.arctan2(fwd[1], fwd[0])))
 
 
 def _inter_max(clip: Clip, device: str) -> float:
@@ -103,7 +94,7 @@ def punch_into_torso(punch: Clip, depth_m: float = 0.05, side: str = "right", re
     peak = aim["peak_frame"]
     d = np.asarray(aim["punch_dir"])
     hand_c, hand_r = _sphere_centre(puncher, peak, f"{side}_hand", f"{side}_hand")
-    yaw = _facing_deg(puncher, peak) + 180.0 - _facing_deg(receiver, 0)
+    yaw = float(np.degrees(quat.yaw(puncher.root_rot_w[peak]) - quat.yaw(receiver.root_rot_w[0]))) + 180.0
     turned = place_motion(receiver, yaw_deg=yaw)
     c, _ = _sphere_centre(turned, 0, "torso", "torso")
     touch = hand_c + d * (hand_r + torso_r) - c  # receiver offset with the torso touching the fist at full reach

@@ -15,7 +15,7 @@ from warpclean.character import HUMANOID
 from warpclean.cli import main
 from warpclean.clip import CharacterMotion, Clip, Prop
 from warpclean.compose import (Placement, check_characters, compose_clips, import_sources, parse_shift,
-                               place_motion, placements_from_args, unique_names)
+                               place_motion, placements_from_args, unique_names, yaw_quaternion)
 from warpclean.demo import DemoConfig, make_demo_clip
 from warpclean.demo_duo import NAMES, CleanDuoConfig, DuoConfig, make_duo_clip
 from warpclean.env.reference_math import resample
@@ -330,3 +330,13 @@ def test_cli_bad_input_exit_2_one_line_nothing_written(tmp_path, capsys, demo):
     before = out.read_bytes()
     _existing = ["compose", str(solo), str(solo), "-o", str(out), "--offset", "0,0,0", "--offset", "0,3,0"]
     assert main(_existing) == 2 and "--force" in capsys.readouterr().err and out.read_bytes() == before
+
+
+def test_quat_yaw_is_the_heading_of_the_turned_x_axis():
+    rng = np.random.default_rng(3)
+    deg = rng.uniform(-179.0, 179.0, 16)
+    turns = np.stack([yaw_quaternion(d) for d in deg])
+    assert np.allclose(np.degrees(quat.yaw(turns)), deg, atol=1e-9)
+    # a pitch about the turned frame's own Y does not change the heading while it stays under 90 deg
+    pitch = quat.from_axis_angle(np.broadcast_to([0.0, 1.0, 0.0], (16, 3)), rng.uniform(-1.2, 1.2, 16))
+    assert np.allclose(np.degrees(quat.yaw(quat.mul(turns, pitch))), deg, atol=1e-9)

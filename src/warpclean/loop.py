@@ -17,11 +17,6 @@ SEAM_BLEND_S = 0.1
 """Blend over the last 0.1 s of each cycle: three frames at 30 fps, short enough to leave the cycle's own motion."""
 
 
-def _yaw(q: np.ndarray) -> float:
-    f = quat.rotate(q, np.array([1.0, 0.0, 0.0]))
-    return float(np.arctan2(f[1], f[0]))
-
-
 def loop_clip(clip: Clip, seconds: float, seam_blend_s: float = SEAM_BLEND_S) -> Clip:
     """Tile a looping clip to at least `seconds`: cycle k+1 starts where cycle k's last frame is (root position and
     heading), the duplicate frame dropped; each seam's pose jump (last frame vs first) is blended in over the last
@@ -33,7 +28,7 @@ def loop_clip(clip: Clip, seconds: float, seam_blend_s: float = SEAM_BLEND_S) ->
     blend = max(1, int(round(seam_blend_s * clip.fps)))
     for i, m in enumerate(clip.characters):
         t = m.frames
-        turn = quat.from_axis_angle([0.0, 0.0, 1.0], _yaw(m.root_rot_w[-1]) - _yaw(m.root_rot_w[0]))
+        turn = quat.from_axis_angle([0.0, 0.0, 1.0], float(quat.yaw(m.root_rot_w[-1]) - quat.yaw(m.root_rot_w[0])))
         pos, rot, joint = [], [], []
         r_k, p_k = quat.identity(), m.root_pos_w[0] * [1.0, 1.0, 0.0]  # cycle k's placement of frame 0
         for k in range(cycles):

@@ -70,6 +70,12 @@ def to_rotvec(q: np.ndarray) -> np.ndarray:
     return q[..., :3] * k
 
 
+def yaw(q: np.ndarray) -> np.ndarray:
+    """Heading about world +Z of the frame q turns +X to, radians in (-pi, pi] (the character's facing)."""
+    f = rotate(q, np.array([1.0, 0.0, 0.0]))
+    return np.arctan2(f[..., 1], f[..., 0])
+
+
 def angle(q: np.ndarray) -> np.ndarray:
     """Rotation angle of q in [0, pi]."""
     q = normalize(q)
