@@ -79,7 +79,12 @@ def main(argv=None) -> int:
     ap.add_argument("--config", help="TOML over the CleanConfig defaults (benchmarks/configs/ppo_*.toml)")
     ap.add_argument("--resume", action="store_true", help="continue each run directory under --out from its last "
                     "checkpoint to --max-minutes of training in all (wall_minutes then counts this call only)")
+    ap.add_argument("--init-from", help="fine-tune each run from the run directory of the same clip and algorithm "
+                    "under this earlier --out (its latest checkpoint, optimiser included, and its best evaluated "
+                    "actor): e.g. a played policy under another --config")
     args = ap.parse_args(argv)
+    if args.init_from and args.resume:
+        ap.error("--init-from starts new run directories; --resume continues existing ones")
 
     import warp as wp
 
@@ -104,6 +109,9 @@ def main(argv=None) -> int:
                 cfg.env.num_envs = 2048
             if args.num_envs:
                 cfg.env.num_envs = args.num_envs
+            if args.init_from:
+                src = Path(args.init_from) / f"run_{name}_{algo}"
+                cfg.init_policy, cfg.init_actor = str(src / "checkpoints" / "latest.pt"), str(src / "best_actor.pt")
             t0 = time.monotonic()
             try:
                 res = clean(clip, cfg, out / f"run_{name}_{algo}", quiet=True, resume=args.resume)
@@ -114,6 +122,7 @@ def main(argv=None) -> int:
             before, after = res.before.to_json()["summary"], res.after.to_json()["summary"]
             row = {"clip": name, "algo": algo, "device": str(wp.get_device(dev)), "date": time.strftime("%Y-%m-%d"),
                    "wall_minutes": round((time.monotonic() - t0) / 60.0, 3), "resumed": args.resume,
+                   "init_from": args.init_from, "config": args.config,
                    "train_minutes": round(res.train_seconds / 60.0, 3), "iterations": res.iterations,
                    "whole_clip_played": res.lost_at_frame is None, "lost_at_frame": res.lost_at_frame,
                    "inter_rho_max_before_m": before["inter_penetration_max_m"],

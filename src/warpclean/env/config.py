@@ -33,6 +33,15 @@ class SimCfg:
     """Contacts per world: feet boxes plus self- and inter-character contacts. 64 overflowed mujoco-warp's
     narrowphase on the H100 with self-collision on (contacts dropped); its own estimate overflowed on the CPU."""
     njmax_per_world: int | None = 256
+    body_contact_timeconst: float | None = 0.01
+    """MuJoCo contact time constant (s, damping ratio 1) between the characters' own bodies: self-contacts and
+    contacts between characters; None (or 0.02) keeps Newton's default, as every other contact. MuJoCo's soft
+    contact lets a body moving at v into another sink about 0.37 v timeconst before it stops it: a swing foot at
+    3 m/s into the other walker's shin, 2.5 cm at 0.02 s (duo_push), and the demo's hands 1.65 cm into the torso.
+    The same policies at 0.01 (no retraining): 0.73 and 0.71 cm, the rest of the playback unchanged (RESULTS,
+    session 14). Contacts with the ground and with props keep 0.02 s (the characters' shapes get a tiny solmix, so
+    MuJoCo takes those contacts' parameters almost wholly from the other geom). Not below 2 physics steps (8.3 ms
+    at 240 Hz): MuJoCo's refsafe clamps it there."""
     use_mujoco_cpu: bool | None = None
     """MuJoCo C instead of mujoco-warp; None picks MuJoCo C on the CPU device and mujoco-warp on CUDA. On the CPU
     MuJoCo C gives about 18x the control steps/s of mujoco-warp on Warp's CPU device (1.2-1.4 k vs 60-80, 2-core

@@ -94,6 +94,24 @@ def rest_overlap_filter_pairs(indices: CharacterIndices) -> list[tuple[int, int]
     return pairs
 
 
+BODY_SOLMIX = 1e-3
+"""solmix of the characters' shapes when their contact time constant is set: against the ground's and the props'
+1.0, MuJoCo takes 99.9% of such a contact's solref from the other geom, so only body-body contacts change."""
+
+
+def set_body_contact_timeconst(builder: newton.ModelBuilder, indices: CharacterIndices, timeconst: float) -> None:
+    """Give one added character's shapes MuJoCo contact solref (timeconst, 1) through Newton's shape material
+    (SolverMuJoCo maps ke = 1/tc^2, kd = 2/tc to exactly that solref) and a tiny solmix (`BODY_SOLMIX`)."""
+    if not timeconst > 0.0:
+        raise ValueError(f"body_contact_timeconst must be > 0 s, got {timeconst}")
+    solmix = builder.custom_attributes["mujoco:geom_solmix"].values
+    for shapes in indices.shapes:
+        for s in shapes:
+            builder.shape_material_ke[s] = 1.0 / timeconst**2
+            builder.shape_material_kd[s] = 2.0 / timeconst
+            solmix[s] = BODY_SOLMIX
+
+
 def world_spacing_for(extent_xy: tuple[float, float], margin: float = 4.0) -> tuple[float, float, float]:
     """Offset between neighbouring world copies sharing one simulated world (MuJoCo C): along the axis the clip
     travels least, by its reach plus a margin (a body's reach around its root, and a ball rolling a little)."""
@@ -143,6 +161,8 @@ def build_scene(num_worlds: int, num_characters: int = 1, cfg: SimCfg | None = N
         idx = add_character(template, asset_path, xform=xf, character=character, enable_self_collisions=True)
         for a, b in rest_overlap_filter_pairs(idx):
             template.add_shape_collision_filter_pair(a, b)
+        if cfg.body_contact_timeconst is not None:
+            set_body_contact_timeconst(template, idx, cfg.body_contact_timeconst)
         indices.append(idx)
     prop_body, prop_coord, prop_dof = [], [], []
     for p in props or []:

@@ -1,0 +1,57 @@
+"""SimCfg.body_contact_timeconst: body-body contacts (self and between characters) get the configured MuJoCo
+solref, contacts with the ground keep the default, read from the contacts MuJoCo C made."""
+
+import numpy as np
+import pytest
+
+from warpclean.env.config import SimCfg
+from warpclean.env.scene import build_scene
+
+DEFAULT_SOLREF = (0.02, 1.0)  # Newton's shape material ke 2500, kd 100
+
+
+def contact_solrefs(timeconst, mujoco_c=True):
+    """(solref of body-body contacts, solref of ground contacts) after a few physics steps of two characters whose
+    rest poses overlap (0.3 m apart), from MuJoCo C's or mujoco-warp's contact list."""
+    scene = build_scene(1, 2, SimCfg(use_mujoco_cpu=mujoco_c, body_contact_timeconst=timeconst), device="cpu",
+                        spacing=0.3)
+    for _ in range(2):
+        scene.simulate()
+    if mujoco_c:
+        m, d = scene.solver.mj_model, scene.solver.mj_data
+        geom = np.array([c.geom for c in d.contact[: d.ncon]]).reshape(-1, 2)
+        solref = np.array([c.solref for c in d.contact[: d.ncon]]).reshape(-1, 2)
+        geom_type = m.geom_type
+    else:
+        m, d = scene.solver.mjw_model, scene.solver.mjw_data
+        n = int(d.nacon.numpy()[0])
+        geom, solref, geom_type = d.contact.geom.numpy()[:n], d.contact.solref.numpy()[:n], m.geom_type.numpy()
+    plane = geom_type == 0  # mjGEOM_PLANE: the ground
+    on_ground = plane[geom[:, 0]] | plane[geom[:, 1]]
+    assert on_ground.any() and (~on_ground).any(), "the scene should make both kinds of contact"
+    return solref[~on_ground], solref[on_ground]
+
+
+BACKENDS = pytest.mark.parametrize("mujoco_c", [True, False], ids=["mujoco_c", "mujoco_warp"])
+
+
+@BACKENDS
+def test_none_keeps_newtons_contacts(mujoco_c):
+    body, ground = contact_solrefs(None, mujoco_c)
+    np.testing.assert_allclose(body, np.broadcast_to(DEFAULT_SOLREF, body.shape), rtol=1e-6)
+    np.testing.assert_allclose(ground, np.broadcast_to(DEFAULT_SOLREF, ground.shape), rtol=1e-6)
+
+
+@BACKENDS
+def test_stiffer_body_contacts_leave_the_ground_alone(mujoco_c):
+    assert SimCfg().body_contact_timeconst == 0.01  # the default
+    body, ground = contact_solrefs(0.01, mujoco_c)
+    np.testing.assert_allclose(body, np.broadcast_to((0.01, 1.0), body.shape), rtol=1e-5)
+    # solmix 1e-3 against the ground's 1.0: 99.9% of the ground's time constant
+    np.testing.assert_allclose(ground[:, 0], 0.02, atol=2e-5)
+    np.testing.assert_allclose(ground[:, 1], 1.0, rtol=1e-5)
+
+
+def test_nonpositive_timeconst_is_refused():
+    with pytest.raises(ValueError, match="body_contact_timeconst"):
+        build_scene(1, 1, SimCfg(use_mujoco_cpu=True, body_contact_timeconst=0.0), device="cpu")
