@@ -20,7 +20,7 @@ import numpy as np
 from warpclean import quat
 from warpclean.clip import CharacterMotion, Clip
 from warpclean.compose import place_motion
-from warpclean.corrupt import smoothstep
+from warpclean.curves import smoothstep
 from warpclean.kinematics import body_transforms
 
 UP = np.array([0.0, 0.0, 1.0])

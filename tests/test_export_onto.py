@@ -13,7 +13,7 @@ from conftest import CMU_BVH, needs_shared
 from test_retarget import foreign_bvh, our_motion
 from warpclean import quat
 from warpclean.cli import main
-from warpclean.demo import smoothstep
+from warpclean.curves import smoothstep
 from warpclean.errors import InputError
 from warpclean.io.bvh import BvhJoint, BvhMotion, format_bvh, read_bvh
 from warpclean.io.importers import export_bvh, import_motion

@@ -35,6 +35,7 @@ from . import quat
 from .analysis import artifacts as art
 from .character import REVOLUTE, SPHERICAL
 from .clip import CharacterMotion, Clip
+from .curves import smoothstep
 from .errors import InputError
 from .kinematics import body_transforms, body_transforms_wp
 
@@ -94,11 +95,6 @@ def runs_of(mask: np.ndarray) -> list[list[int]]:
     """[start, end) runs of True in a boolean [T] mask."""
     edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
     return [[int(s), int(e)] for s, e in zip(edges[::2], edges[1::2])]
-
-
-def smoothstep(x: np.ndarray) -> np.ndarray:
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
 
 
 # ------------------------------------------------------------------------------------------------ arm penetration

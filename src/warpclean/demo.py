@@ -17,6 +17,7 @@ import numpy as np
 from . import quat
 from .character import HUMANOID
 from .clip import CharacterMotion, Clip
+from .curves import smoothstep
 
 THIGH = 0.421546  # hip -> knee, m (HUMANOID right_shin offset)
 SHIN = 0.409870  # knee -> ankle, m
@@ -36,11 +37,6 @@ class DemoConfig:
     """How far the planted left foot slides backwards during the weight shift, m (0 turns it off)."""
     arm_into_chest: bool = True
     """Drive the reaching hand into the chest (False keeps it in front of the chest)."""
-
-
-def smoothstep(x: np.ndarray) -> np.ndarray:
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
 
 
 def keyed(t: np.ndarray, keys: list[tuple[float, np.ndarray]]) -> np.ndarray:

@@ -22,7 +22,8 @@ from . import quat
 from .character import HUMANOID
 from .clip import CharacterMotion, Clip
 from .compose import place_motion
-from .demo import ANKLE_HEIGHT, leg_ik, smoothstep
+from .curves import smoothstep
+from .demo import ANKLE_HEIGHT, leg_ik
 
 NAMES = ("WalkerA", "WalkerB")
 TORSO_RADIUS = 0.11  # torso sphere, m (HUMANOID torso shape)
