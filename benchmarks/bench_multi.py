@@ -17,6 +17,9 @@ clean inputs).
         [--max-minutes 10] [--num-envs 2048] [--device cuda:0|cpu] [--out DIR]
     CPU smoke check: --clips duo --max-minutes 0.2 --num-envs 2 --device cpu
     CPU figures: --device cpu (warpclean clean's CPU settings: MuJoCo C, 32 worlds x 24 steps)
+    Longer budgets: --resume continues the run directories under --out; --init-from DIR starts new ones from the
+        runs under an earlier --out (e.g. a played policy under another --config; --max-minutes 0.01 plays it back
+        with next to no training)
 """
 
 from __future__ import annotations
