@@ -112,12 +112,13 @@ def main(argv=None) -> int:
                 cfg.env.num_envs = 2048
             if args.num_envs:
                 cfg.env.num_envs = args.num_envs
+            run_name = f"run_{name}_{algo}"
             if args.init_from:
-                src = Path(args.init_from) / f"run_{name}_{algo}"
+                src = Path(args.init_from) / run_name
                 cfg.init_policy, cfg.init_actor = str(src / "checkpoints" / "latest.pt"), str(src / "best_actor.pt")
             t0 = time.monotonic()
             try:
-                res = clean(clip, cfg, out / f"run_{name}_{algo}", quiet=True, resume=args.resume)
+                res = clean(clip, cfg, out / run_name, quiet=True, resume=args.resume)
             except Exception as err:  # a failed run is recorded, the others go on
                 rows.append({"clip": name, "algo": algo, "error": f"{type(err).__name__}: {err}",
                              "trace": traceback.format_exc(limit=3)})

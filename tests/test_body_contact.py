@@ -1,5 +1,5 @@
 """SimCfg.body_contact_timeconst: body-body contacts (self and between characters) get the configured MuJoCo
-solref, contacts with the ground keep the default, read from the contacts MuJoCo C made."""
+solref, contacts with the ground keep the default, read from the contacts MuJoCo C and mujoco-warp made."""
 
 import numpy as np
 import pytest
@@ -19,9 +19,7 @@ def contact_solrefs(timeconst, mujoco_c=True):
         scene.simulate()
     if mujoco_c:
         m, d = scene.solver.mj_model, scene.solver.mj_data
-        geom = np.array([c.geom for c in d.contact[: d.ncon]]).reshape(-1, 2)
-        solref = np.array([c.solref for c in d.contact[: d.ncon]]).reshape(-1, 2)
-        geom_type = m.geom_type
+        geom, solref, geom_type = d.contact.geom[: d.ncon], d.contact.solref[: d.ncon], m.geom_type
     else:
         m, d = scene.solver.mjw_model, scene.solver.mjw_data
         n = int(d.nacon.numpy()[0])
