@@ -12,7 +12,7 @@
 #         kickdm[:CONFIG] the shared DeepMimic kick with a ball of our own making (`warpclean kick-ball`, issue 6)
 #         cleanup:RUN[:CONFIG]   one run of benchmarks/bench_cleanup.py (walk_all, run_all, ..., walk_slide, ...),
 #                         optionally with benchmarks/configs/ppo_CONFIG.toml (e.g. cleanup:walk_all:adaptive_start)
-#         multi:CLIP:ALGO[:CONFIG]  one run of benchmarks/bench_multi.py (CLIP duo|duo_clean|duo_push|cross|punch|punch_torso, ALGO mappo|shared),
+#         multi:CLIP:ALGO[:CONFIG]  one run of benchmarks/bench_multi.py (CLIP duo|duo_clean|duo_push|cross|cross_near|punch|punch_torso, ALGO mappo|shared),
 #                         optionally with benchmarks/configs/ppo_CONFIG.toml (e.g. multi:duo:mappo:slack_ramp)
 #         demofirst       the demo clip played by the shipped policy (one fine-tune iteration), run dir
 #                         /tmp/runs/demo_first: step 1 of a re-clean bench without training one
