@@ -3,9 +3,9 @@
 Clips: the duo demo (`warpclean demo --duo`), its clean version as a control (`duo_clean`: the walkers 0.9 m apart,
 no push; does the pair play when nothing makes them collide?), the push without the walk-through (`duo_push`: paths
 0.45 m apart, so torsos and legs pass clear; A's hand goes 6 cm into B's chest, and the feet brush, 4.8 cm, under
-it), crossing walkers (two shared DeepMimic walks composed
-face to face with their paths crossing, torsos 18 cm through each other; `cross_near`: the same walkers passing
-0.4 m apart, the torsos clear and the left arms swinging 8 cm into each other) and two DeepMimic punchers face to face, 0.68 m apart, whose punching arms
+it), crossing walkers (two shared DeepMimic walks composed face to face with their paths crossing, torsos 18 cm
+through each other; `cross_near`: the same walkers passing 0.4 m apart, the torsos clear and the left arms swinging
+8 cm into each other) and two DeepMimic punchers face to face, 0.68 m apart, whose punching arms
 meet about 4 cm inside each other (measured: 0.5 m apart gives 9 cm thigh-into-thigh, 0.8 m none; the
 inter-character worst pair is the two right upper arms: the shared punch is a jab at head height), and the issue's
 punch that lands 5 cm inside the other's torso (`punch_torso`, benchmarks/punch_clip.py: the jab aimed at the
