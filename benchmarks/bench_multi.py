@@ -4,15 +4,15 @@ Clips: the duo demo (`warpclean demo --duo`), its clean version as a control (`d
 no push; does the pair play when nothing makes them collide?), the push without the walk-through (`duo_push`: paths
 0.45 m apart, so torsos and legs pass clear; A's hand goes 6 cm into B's chest, and the feet brush, 4.8 cm, under
 it), crossing walkers (two shared DeepMimic walks composed face to face with their paths crossing, torsos 18 cm
-through each other; `cross_near`: the same walkers passing 0.4 m apart, the torsos clear and the left arms swinging
-8 cm into each other) and two DeepMimic punchers face to face, 0.68 m apart, whose punching arms
-meet about 4 cm inside each other (measured: 0.5 m apart gives 9 cm thigh-into-thigh, 0.8 m none; the
-inter-character worst pair is the two right upper arms: the shared punch is a jab at head height), and the issue's
-punch that lands 5 cm inside the other's torso (`punch_torso`, benchmarks/punch_clip.py: the jab aimed at the
-chest of a receiver standing in the clip's first pose). Per clip and algorithm (MAPPO, `--shared-policy`), the same
-budget: wall minutes, whole clip played without a reset, inter-character rho max before/after (target <= 1 cm),
-per character self-penetration, foot skate and MPJPE to the clean originals (for the composed clips: the composed
-clean inputs).
+through each other; `cross_near`: the same walkers 0.4 m apart sideways, the torsos clear but the left shoulders,
+1-3 cm apart sideways, passing through each other: the upper arms 8 cm deep) and two DeepMimic punchers face to
+face, 0.68 m apart, whose punching arms meet about 4 cm inside each other (measured: 0.5 m apart gives 9 cm
+thigh-into-thigh, 0.8 m none; the inter-character worst pair is the two right upper arms: the shared punch is a jab
+at head height), and the issue's punch that lands 5 cm inside the other's torso (`punch_torso`,
+benchmarks/punch_clip.py: the jab aimed at the chest of a receiver standing in the clip's first pose). Per clip and
+algorithm (MAPPO, `--shared-policy`), the same budget: wall minutes, whole clip played without a reset,
+inter-character rho max before/after (target <= 1 cm), per character self-penetration, foot skate and MPJPE to the
+clean originals (for the composed clips: the composed clean inputs).
 
     PYTHONPATH=src python benchmarks/bench_multi.py [--clips duo,cross,punch] [--algos mappo,shared]
         [--max-minutes 10] [--num-envs 2048] [--device cuda:0|cpu] [--out DIR]
@@ -60,8 +60,8 @@ def make_clips(names: list[str]):
             clip = compose_clips([walk, walk], [Placement(), Placement(offset_m=(1.4, 0.05, 0.0), yaw_deg=180.0)])
             # each walker's clean original is its own input: only the placement put them into each other
             out.append(("cross", clip, clip))
-        elif name == "cross_near" and SHARED.exists():  # the walkers pass 0.4 m apart: their torsos clear,
-            walk = load_deepmimic(SHARED / "humanoid3d_walk.txt")  # the left arms swing 8 cm into each other
+        elif name == "cross_near" and SHARED.exists():  # 0.4 m apart: the torsos clear, the left shoulders
+            walk = load_deepmimic(SHARED / "humanoid3d_walk.txt")  # meet head-on (upper arms 8 cm deep)
             clip = compose_clips([walk, walk], [Placement(), Placement(offset_m=(1.4, 0.4, 0.0), yaw_deg=180.0)])
             out.append(("cross_near", clip, clip))
         elif name == "punch" and SHARED.exists():
