@@ -38,6 +38,10 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("WARPCLEAN_DEEPMIMIC_DIR", ROOT.parent / "shared" / "data" / "motions" / "deepmimic"))
 sys.path.insert(0, str(ROOT / "src"))
 
+# The crossing walkers' paths, sideways apart (m): 0.05, the torsos through each other; 0.4, the torsos clear and the
+# left shoulders meeting head-on (upper arms 8 cm deep).
+CROSS_SIDEWAYS_M = {"cross": 0.05, "cross_near": 0.4}
+
 
 def make_clips(names: list[str]):
     """(name, clip with the artifact, clean reference) per requested clip."""
@@ -54,16 +58,13 @@ def make_clips(names: list[str]):
             out.append(("duo_clean", clean, clean))
         elif name == "duo_push":  # the push without the walk-through: paths 0.45 m apart, A's hand 6 cm in B's chest
             out.append(("duo_push", make_duo_clip(DuoConfig(pass_gap_m=0.45)), make_duo_clip(CleanDuoConfig())))
-        elif name == "cross" and SHARED.exists():
+        elif name in CROSS_SIDEWAYS_M and SHARED.exists():
             walk = load_deepmimic(SHARED / "humanoid3d_walk.txt")
-            # B walks towards A along the same line, offset so that their torsos pass through each other
-            clip = compose_clips([walk, walk], [Placement(), Placement(offset_m=(1.4, 0.05, 0.0), yaw_deg=180.0)])
+            # B walks towards A along a line CROSS_SIDEWAYS_M[name] to the side of A's
+            side = CROSS_SIDEWAYS_M[name]
+            clip = compose_clips([walk, walk], [Placement(), Placement(offset_m=(1.4, side, 0.0), yaw_deg=180.0)])
             # each walker's clean original is its own input: only the placement put them into each other
-            out.append(("cross", clip, clip))
-        elif name == "cross_near" and SHARED.exists():  # 0.4 m apart: the torsos clear, the left shoulders
-            walk = load_deepmimic(SHARED / "humanoid3d_walk.txt")  # meet head-on (upper arms 8 cm deep)
-            clip = compose_clips([walk, walk], [Placement(), Placement(offset_m=(1.4, 0.4, 0.0), yaw_deg=180.0)])
-            out.append(("cross_near", clip, clip))
+            out.append((name, clip, clip))
         elif name == "punch" and SHARED.exists():
             punch = load_deepmimic(SHARED / "humanoid3d_punch.txt")
             clip = compose_clips([punch, punch], [Placement(), Placement(offset_m=(0.68, 0.0, 0.0), yaw_deg=180.0)])
