@@ -1,7 +1,8 @@
 """Cleanup benchmark: shared DeepMimic clips corrupted by `warpclean corrupt`, cleaned by `warpclean.train.clean`.
 
 Runs (the issue's eight): walk, run, jump and kick each with all artifacts together (`--only all`), and the walk with
-each artifact on its own (`--only single`); both sets by default. Artifacts: arm penetration 5 cm, stance feet
+each artifact on its own; both sets by default. `--only single` gives each named clip with each artifact on its own
+(`--clips jump --only single --runs jump_smooth_root`). Artifacts: arm penetration 5 cm, stance feet
 sliding at 0.3 m/s, root height low-passed (Gaussian, FWHM 0.5 s: it removes the walk's step bounce and most of the
 run's, keeps a jump's crouch and flight partly), +5 cm float; no jitter.
 
@@ -60,9 +61,10 @@ def plan(clips: list[str], only: str) -> list[tuple[str, str, dict]]:
     runs = []
     if only in ("all", "both"):
         runs += [(f"{c}_all", c, dict(ALL)) for c in clips]
-    if only in ("single", "both") and "walk" in clips:
-        short = {"arm_penetration_m": "arm", "slide_m_s": "slide", "smooth_root_s": "smooth_root", "float_m": "float"}
-        runs += [(f"walk_{short[k]}", "walk", {k: v}) for k, v in ALL.items()]
+    # the issue's single-artifact runs are the walk's; --only single gives them for every clip named (jump_float)
+    short = {"arm_penetration_m": "arm", "slide_m_s": "slide", "smooth_root_s": "smooth_root", "float_m": "float"}
+    for c in clips if only == "single" else ["walk"] if only == "both" and "walk" in clips else []:
+        runs += [(f"{c}_{short[k]}", c, {k: v}) for k, v in ALL.items()]
     return runs
 
 

@@ -132,6 +132,12 @@ class TerminationCfg:
     `reference.spread_penetration`). 0 is the paper: the slack is there only on the frames whose reference
     penetrates, so a character that stepped aside of another must be back within 0.5 m on the next frame. Not in
     the paper; benchmarks/configs/ppo_slack_ramp.toml tried 1 m/s on the duo: no clear gain (RESULTS, session 10)."""
+    float_slack: float = 0.0
+    """Times the reference's unsupported height (`analysis.support`: its lowest point above the ground on frames
+    where its centre of mass does not fall at g, i.e. it floats) added to the slack kappa*rho_t. A character on the
+    ground must be that far under a floating reference, which the penetration slack does not forgive: the corrupted
+    jump's smoothed root leaves its crouching feet 15-20 cm up (RESULTS, session 15). 0 is the paper; 1 forgives the
+    whole height (benchmarks/configs/ppo_float_slack.toml)."""
     rsi_max_penetration: float = 0.02
     """Reference state initialisation skips frames where the reference interpenetrates deeper than this, m:
     starting bodies inside each other makes contacts explode."""
