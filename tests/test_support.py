@@ -68,3 +68,28 @@ def test_float_slack_adds_the_floating_height_to_the_kernels_slack():
     assert grounded[mid] < 0.02  # the same frame on the ground gets (almost) nothing
     with pytest.raises(ValueError, match="kappa"):
         build_reference(make_demo_clip(DemoConfig(seconds=2.0)), 30.0, "cpu", kappa=0.0, float_slack=1.0)
+
+
+def _hop(clip, start_s: float, flight_s: float):
+    """The clip with its whole body thrown up on a ballistic arc of flight_s from start_s (a hop without legs)."""
+    out = clip.copy()
+    t = np.arange(clip.frames) / clip.fps - start_s
+    inside = (t > 0) & (t < flight_s)
+    arc = np.where(inside, 0.5 * GRAVITY * t * (flight_s - t), 0.0)
+    out.characters[0].root_pos_w = out.characters[0].root_pos_w + arc[:, None] * np.array([0.0, 0.0, 1.0])
+    return out
+
+
+def test_analysis_floating_held_up_leaves_a_flight_out():
+    from warpclean.analysis.artifacts import analyze
+
+    ground = make_demo_clip(DemoConfig(seconds=2.0, float_height=0.0, arm_into_chest=False, slide_distance=0.0))
+    hop = analyze(_hop(ground, 0.6, 0.4), device="cpu").summary
+    lifted = ground.copy()
+    lifted.characters[0].root_pos_w = lifted.characters[0].root_pos_w + np.array([0.0, 0.0, 0.08])
+    held = analyze(lifted, device="cpu")
+    assert hop.floating_mm > 20.0  # PhysDiff's floating counts the 0.2-m flight
+    assert hop.floating_unsupported_mm < 0.15 * hop.floating_mm  # the held-up figure does not
+    assert held.summary.floating_unsupported_mm == pytest.approx(held.summary.floating_mm, rel=0.05)
+    assert held.summary.floating_unsupported_mm > 60.0
+    assert held.unsupported_height_m.shape == held.lowest_point_m.shape

@@ -328,15 +328,17 @@ def analyze(clip: Clip, device: str | None = None, config: AnalysisConfig = Anal
         skate_frames[:, f] = inner_frames(runs, t, config.stance_trim)
 
     root_height = np.stack([m.root_pos_w[:, 2] for m in clip.characters], axis=1).astype(np.float64)
+    lowest_h = lowest.numpy().astype(np.float64)
+    unsupported = held_up_height(pos.numpy(), rot.numpy(), clip, lowest_h, config.ground_tolerance_m)
     self_pen = max_depth[:, :n_chars]
     inter_pen = max_depth[:, n_chars] if n_chars > 1 else None
     inter_worst = worst[:, n_chars] if n_chars > 1 else None
     report = ArtifactReport(
         clip=clip.name, fps=fps, frames=t, characters=[c for c, _ in chars], excluded_pairs=pairs.excluded,
         pair_names=pairs.names, self_penetration_m=self_pen, self_worst_pair=worst[:, :n_chars],
-        inter_penetration_m=inter_pen, inter_worst_pair=inter_worst, lowest_point_m=lowest.numpy().astype(np.float64),
-        root_height_m=root_height, foot_names=foot_names, foot_lowest_m=foot_low, foot_speed_m_s=foot_speed,
-        foot_stance=stance, foot_skate_frames=skate_frames, jitter_m_s2=jitter,
+        inter_penetration_m=inter_pen, inter_worst_pair=inter_worst, lowest_point_m=lowest_h,
+        unsupported_height_m=unsupported, root_height_m=root_height, foot_names=foot_names, foot_lowest_m=foot_low,
+        foot_speed_m_s=foot_speed, foot_stance=stance, foot_skate_frames=skate_frames, jitter_m_s2=jitter,
         summary=ArtifactSummary(), skate_speed_m_s=config.skate_speed_m_s)
     report.summary = summarize(report, config)
     if clip.props:
@@ -344,6 +346,21 @@ def analyze(clip: Clip, device: str | None = None, config: AnalysisConfig = Anal
 
         report.props = analyze_props(clip, pos, rot, dev, shapes.names, device)
     return report
+
+
+def held_up_height(pos: np.ndarray, rot: np.ndarray, clip: Clip, lowest: np.ndarray, tolerance_m: float) -> np.ndarray:
+    """[T, C] `support.unsupported_height` of each character from the flattened poses `device_poses` made
+    (character by character, [T*B] each) and the lowest points [T, C]."""
+    from .support import centre_of_mass, unsupported_height
+
+    out, base = np.zeros_like(lowest), 0
+    for c, m in enumerate(clip.characters):
+        n, b = m.frames * m.character.body_count, m.character.body_count
+        com = centre_of_mass(pos[base:base + n].reshape(m.frames, b, 3), rot[base:base + n].reshape(m.frames, b, 4),
+                             m.character)
+        out[:, c] = unsupported_height(lowest[:, c], com[:, 2], float(clip.fps), tolerance_m)
+        base += n
+    return out
 
 
 def summarize(report: ArtifactReport, config: AnalysisConfig = AnalysisConfig()) -> ArtifactSummary:
@@ -359,6 +376,7 @@ def summarize(report: ArtifactReport, config: AnalysisConfig = AnalysisConfig())
         inter_penetration_max_m=None if report.inter_penetration_m is None else float(report.inter_penetration_m.max()),
         ground_penetration_mm=float(np.maximum(0.0, -(h + tol)).mean() * 1000.0),
         floating_mm=float(np.maximum(0.0, h - tol).mean() * 1000.0),
+        floating_unsupported_mm=float(report.unsupported_height_m.mean() * 1000.0),
         foot_skate_m_s=float(speeds.mean()) if speeds.size else None,
         foot_skate_ratio=float((speeds > config.skate_speed_m_s).mean()) if speeds.size else None,
         jitter_m_s2=float(report.jitter_m_s2.mean()) if report.jitter_m_s2.size else None,

@@ -4,11 +4,11 @@ JSON (`ArtifactReport.to_json`), the issue's layout; per-character entries are k
 {"clip", "fps", "frames", "characters": [names],
  "excluded_pairs": [{"pair": [char, body, char, body], "shapes": [shape, shape], "reason": "adjacent"|"rest_overlap"}],
  "summary": {"self_penetration_max_m", "self_penetration_mean_m", "self_penetration_frames", "inter_penetration_max_m",
-             "ground_penetration_mm", "floating_mm", "foot_skate_m_s", "foot_skate_ratio", "jitter_m_s2",
-             "root_height_min_m", "root_height_max_m"},
+             "ground_penetration_mm", "floating_mm", "floating_unsupported_mm", "foot_skate_m_s", "foot_skate_ratio",
+             "jitter_m_s2", "root_height_min_m", "root_height_max_m"},
  "per_frame": {"self_penetration_m": {char: [T]}, "inter_penetration_m": [T] | null,
                "worst_pair": {"self": {char: [[char, body, char, body] | null] * T}, "inter": [...] * T | null},
-               "lowest_point_m": {char: [T]}, "root_height_m": {char: [T]},
+               "lowest_point_m": {char: [T]}, "unsupported_height_m": {char: [T]}, "root_height_m": {char: [T]},
                "foot_stance": {char: {foot body: [bool] * T}}, "foot_speed_m_s": {char: {foot body: [T]}}},
  "props": [one entry per prop, see `warpclean.analysis.props.analyze_props`; [] when the clip has none],
  "props_vs_reference": [with `analyze --against`: `warpclean.analysis.props.compare_props` rows]}
@@ -24,10 +24,11 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 SUMMARY_KEYS = ("self_penetration_max_m", "self_penetration_mean_m", "self_penetration_frames",
-                "inter_penetration_max_m", "ground_penetration_mm", "floating_mm", "foot_skate_m_s",
+                "inter_penetration_max_m", "ground_penetration_mm", "floating_mm", "floating_unsupported_mm",
+                "foot_skate_m_s",
                 "foot_skate_ratio", "jitter_m_s2", "root_height_min_m", "root_height_max_m")
-PER_FRAME_KEYS = ("self_penetration_m", "inter_penetration_m", "worst_pair", "lowest_point_m", "root_height_m",
-                  "foot_stance", "foot_speed_m_s")
+PER_FRAME_KEYS = ("self_penetration_m", "inter_penetration_m", "worst_pair", "lowest_point_m", "unsupported_height_m",
+                  "root_height_m", "foot_stance", "foot_speed_m_s")
 
 
 @dataclass
@@ -39,7 +40,8 @@ class ArtifactSummary:
     self_penetration_frames: int = 0  # frames where some character's rho_t > 1 cm
     inter_penetration_max_m: float | None = None
     ground_penetration_mm: float = 0.0  # PhysDiff: mean_t max(0, -(h_t + 5 mm))
-    floating_mm: float = 0.0  # PhysDiff: mean_t max(0, h_t - 5 mm)
+    floating_mm: float = 0.0  # PhysDiff: mean_t max(0, h_t - 5 mm); a jump's flight counts
+    floating_unsupported_mm: float = 0.0  # mean_t of the same height on frames nothing holds up (`support`): no flight
     foot_skate_m_s: float | None = None  # mean horizontal foot speed over the inner 60% of stances
     foot_skate_ratio: float | None = None  # fraction of those frames faster than 0.2 m/s
     jitter_m_s2: float | None = None
@@ -62,6 +64,7 @@ class ArtifactReport:
     inter_penetration_m: np.ndarray | None  # [T], None for one character
     inter_worst_pair: np.ndarray | None  # [T]
     lowest_point_m: np.ndarray  # [T, C] lowest collision point h_t
+    unsupported_height_m: np.ndarray  # [T, C] h_t - 5 mm where the centre of mass does not fall at g, else 0
     root_height_m: np.ndarray  # [T, C] pelvis origin height
     foot_names: list[tuple[str, str]]  # (character, foot body) per foot
     foot_lowest_m: np.ndarray  # [T, F]
@@ -98,6 +101,7 @@ class ArtifactReport:
                                                                      for p in self.inter_worst_pair],
             },
             "lowest_point_m": {c: r6(self.lowest_point_m[:, i]) for i, c in enumerate(names)},
+            "unsupported_height_m": {c: r6(self.unsupported_height_m[:, i]) for i, c in enumerate(names)},
             "root_height_m": {c: r6(self.root_height_m[:, i]) for i, c in enumerate(names)},
             "foot_stance": {c: {b: [bool(x) for x in self.foot_stance[:, f]] for b, f in feet[c].items()}
                             for c in names},
@@ -131,6 +135,7 @@ class ArtifactReport:
              + self._worst_text(self.inter_penetration_m[:, None], self.inter_worst_pair[:, None])),
             ("ground penetration", f"{s.ground_penetration_mm:.1f} mm"),
             ("floating", f"{s.floating_mm:.1f} mm"),
+            ("floating, held up (no flight)", f"{s.floating_unsupported_mm:.1f} mm"),
             ("foot skate", "n/a (no stance)" if s.foot_skate_m_s is None else
              f"{s.foot_skate_m_s:.3f} m/s, {s.foot_skate_ratio * 100:.0f}% of stance frames > "
              f"{self.skate_speed_m_s:g} m/s"),

@@ -3,10 +3,11 @@
 A character whose lowest point is above the ground touches nothing, so its centre of mass must fall at g. Where the
 clip's centre of mass does not (a smoothed or offset root: the capture's classic floating), the height of its
 lowest point above the ground is how far a simulated character, standing on the ground, must be under it. A real
-flight is ballistic and gets nothing. The tracking env can add this height to the relaxed error's slack beside
-kappa * rho (`TerminationCfg.float_slack`; not in the paper, which relaxes penetration only).
+flight is ballistic and gets nothing, where PhysDiff's floating figure counts it. `analyze` reports it per frame
+(`unsupported_height_m`) and as `floating_unsupported_mm`; the tracking env can add it to the relaxed error's slack
+beside kappa * rho (`TerminationCfg.float_slack`; not in the paper, which relaxes penetration only).
 
-Plain float64 NumPy on arrays the analysis and the reference already hold; no kernel: it runs once per clip.
+Plain float64 NumPy on the poses and lowest points the analysis kernels produced; it runs once per clip.
 """
 
 from __future__ import annotations

@@ -63,28 +63,19 @@ class Reference:
 
 def character_penetration(clip: Clip, device: str | None = None) -> np.ndarray:
     """rho_t per character [M, T]: the max of its self-penetration and its inter-character penetration."""
-    return _penetration_and_lowest(clip, device)[0]
+    return _penetration_and_floating(clip, device)[0]
 
 
-def _penetration_and_lowest(clip: Clip, device: str | None) -> tuple[np.ndarray, np.ndarray]:
-    """rho_t [M, T] (`character_penetration`) and each character's lowest point above the ground [M, T], m."""
+def _penetration_and_floating(clip: Clip, device: str | None) -> tuple[np.ndarray, np.ndarray]:
+    """rho_t [M, T] (`character_penetration`) and how high each character floats where nothing holds it up [M, T]
+    (the analysis' `unsupported_height_m`, `analysis.support`), m."""
     from ..analysis.artifacts import analyze
 
     report = analyze(clip, device=device)
     rho = np.asarray(report.self_penetration_m, dtype=np.float64).T.copy()
     if report.inter_penetration_m is not None:  # any contact across characters counts for each of them
         rho = np.maximum(rho, np.asarray(report.inter_penetration_m, dtype=np.float64)[None])
-    return rho, np.asarray(report.lowest_point_m, dtype=np.float64).T.copy()
-
-
-def floating_height(host: ReferenceArrays, lowest: np.ndarray, character, fps: float) -> np.ndarray:
-    """[M, F]: each character's unsupported height (`analysis.support.unsupported_height`): how far its reference
-    floats on the frames where nothing could hold it up, from the stacked reference's bodies."""
-    from ..analysis.support import centre_of_mass, unsupported_height
-
-    m, f = lowest.shape
-    com = centre_of_mass(host.body_pos_w, host.body_rot_w, character).reshape(m, f, 3)
-    return np.stack([unsupported_height(lowest[i], com[i, :, 2], fps) for i in range(m)])
+    return rho, np.asarray(report.unsupported_height_m, dtype=np.float64).T.copy()
 
 
 def spread_penetration(rho: np.ndarray, drop_per_frame: float) -> np.ndarray:
@@ -129,12 +120,12 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     None: every valid start frame alike.
     slack_speed: m/s at which the termination's slack kappa*rho builds up before and fades after a penetration
     (`spread_penetration`); 0: rho_t as it is (the paper). RSI still skips the frames whose own rho is high.
-    float_slack: times the reference's unsupported height (`floating_height`) added to the slack kappa*rho; 0: the
+    float_slack: times the reference's unsupported height (`analysis.support`) added to the slack kappa*rho; 0: the
     paper (needs kappa > 0: the kernels relax by kappa times the slack array)."""
     if float_slack > 0 and kappa <= 0:
         raise ValueError("float_slack needs kappa > 0: the relaxed error subtracts kappa times the slack array")
     ctrl = resample(clip, control_hz) if abs(clip.fps - control_hz) > 1e-9 else clip
-    rho, lowest = _penetration_and_lowest(ctrl, device=str(device))
+    rho, floating = _penetration_and_floating(ctrl, device=str(device))
     layout = JointLayout.from_character(clip.characters[0].character)
     host = stack_references([reference_arrays(c, control_hz, layout) for c in ctrl.characters])
     f = ctrl.frames
@@ -158,7 +149,6 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     # what the termination and reward kernels relax by; rho_host stays the reference's own (settling, logs)
     slack_rho = spread_penetration(rho, slack_speed / (kappa * control_hz)) if kappa > 0 else rho
     if float_slack > 0:  # in rho's units: the kernels subtract kappa * slack_rho
-        floating = floating_height(host, lowest, clip.characters[0].character, control_hz)
         slack_rho = slack_rho + float_slack * floating / kappa
     return Reference(
         frames=f, fps=control_hz, num_characters=len(ctrl.characters), host=host, rho_host=rho, asset=clip.asset,

@@ -33,6 +33,7 @@ METRIC_LABELS = {
     "inter_penetration_max_m": ("inter-character penetration max", "cm", 100.0, ".2f"),
     "ground_penetration_mm": ("ground penetration", "mm", 1.0, ".2f"),
     "floating_mm": ("floating", "mm", 1.0, ".2f"),
+    "floating_unsupported_mm": ("floating, held up (no flight)", "mm", 1.0, ".2f"),
     "foot_skate_m_s": ("foot skate (mean stance speed)", "m/s", 1.0, ".3f"),
     "foot_skate_ratio": ("stance frames sliding", "%", 100.0, ".1f"),
     "jitter_m_s2": ("jitter", "m/s²", 1.0, ".2f"),
