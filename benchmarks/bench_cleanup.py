@@ -50,10 +50,11 @@ from warpclean.corrupt import CorruptConfig, corrupt_clip  # noqa: E402
 from warpclean.loop import loop_clip  # noqa: E402
 
 # ../shared beside the checkout; WARPCLEAN_DEEPMIMIC_DIR where it is elsewhere (the GPU machine gets a carried copy)
-DEEPMIMIC = Path(os.environ.get("WARPCLEAN_DEEPMIMIC_DIR", ROOT.parent / "shared" / "data" / "motions" / "deepmimic"))
+DEEPMIMIC = Path(os.environ.get("WARPCLEAN_DEEPMIMIC_DIR",
+                                ROOT.parent / "shared" / "data" / "motions" / "deepmimic"))
 ALL = dict(arm_penetration_m=0.05, slide_m_s=0.3, smooth_root_s=0.5, float_m=0.05)
-SUMMARY = ("self_penetration_max_m", "ground_penetration_mm", "floating_mm", "foot_skate_m_s", "foot_skate_ratio",
-           "jitter_m_s2")
+SUMMARY = ("self_penetration_max_m", "ground_penetration_mm", "floating_mm", "floating_unsupported_mm",
+           "foot_skate_m_s", "foot_skate_ratio", "jitter_m_s2")
 
 
 def plan(clips: list[str], only: str) -> list[tuple[str, str, dict]]:
@@ -143,11 +144,11 @@ def fmt(v, spec=".3g") -> str:
 
 def markdown(rows: list[dict], header: str) -> str:
     lines = [header, "", "| run | s | wall min | train min | iters | cold s | whole clip | self-pen cm before/after "
-             "| skate m/s clean/before/after | ground pen mm after | floating mm clean/after | MPJPE rr cm | "
-             "MPJPE global cm |", "|" + "---|" * 13]
+             "| skate m/s clean/before/after | ground pen mm after | floating mm clean/after | held-up floating mm "
+             "clean/after | MPJPE rr cm | MPJPE global cm |", "|" + "---|" * 14]
     for r in rows:
         if "error" in r:
-            lines.append(f"| {r['run']} | | | | | | error: {r['error']} | | | | | | |")
+            lines.append(f"| {r['run']} | | | | | | error: {r['error']} | | | | | | | |")
             continue
         b, a, c = r["before"], r["after"], r["clean"]
         lines.append(
@@ -155,8 +156,10 @@ def markdown(rows: list[dict], header: str) -> str:
             f"{r['iterations']} | {r['cold_start_s']:.0f} | "
             f"{'yes' if r['whole_clip_played'] else 'no (frame %s)' % r['lost_at_frame']} | "
             f"{b['self_penetration_max_m'] * 100:.1f} / {a['self_penetration_max_m'] * 100:.1f} | "
-            f"{fmt(c['foot_skate_m_s'])} / {fmt(b['foot_skate_m_s'])} / {fmt(a['foot_skate_m_s'])} | {a['ground_penetration_mm']:.1f} | "
-            f"{c['floating_mm']:.1f} / {a['floating_mm']:.1f} | {r['mpjpe_refined_m']['root_relative_m'] * 100:.1f} | "
+            f"{fmt(c['foot_skate_m_s'])} / {fmt(b['foot_skate_m_s'])} / {fmt(a['foot_skate_m_s'])} | "
+            f"{a['ground_penetration_mm']:.1f} | {c['floating_mm']:.1f} / {a['floating_mm']:.1f} | "
+            f"{fmt(c.get('floating_unsupported_mm'), '.1f')} / {fmt(a.get('floating_unsupported_mm'), '.1f')} | "
+            f"{r['mpjpe_refined_m']['root_relative_m'] * 100:.1f} | "
             f"{r['mpjpe_refined_m']['global_m'] * 100:.1f} |")
     return "\n".join(lines) + "\n"
 
