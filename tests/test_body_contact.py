@@ -1,5 +1,6 @@
-"""SimCfg.body_contact_timeconst: body-body contacts (self and between characters) get the configured MuJoCo
-solref, contacts with the ground keep the default, read from the contacts MuJoCo C and mujoco-warp made."""
+"""SimCfg.body_contact_timeconst and body_friction: body-body contacts (self and between characters) get the
+configured MuJoCo solref and friction, contacts with the ground keep theirs, read from the contacts MuJoCo C and
+mujoco-warp made."""
 
 import numpy as np
 import pytest
@@ -10,24 +11,31 @@ from warpclean.env.scene import build_scene
 DEFAULT_SOLREF = (0.02, 1.0)  # Newton's shape material ke 2500, kd 100
 
 
-def contact_solrefs(timeconst, mujoco_c=True):
-    """(solref of body-body contacts, solref of ground contacts) after a few physics steps of two characters whose
-    rest poses overlap (0.3 m apart), from MuJoCo C's or mujoco-warp's contact list."""
-    scene = build_scene(1, 2, SimCfg(use_mujoco_cpu=mujoco_c, body_contact_timeconst=timeconst), device="cpu",
-                        spacing=0.3)
+def body_and_ground_contacts(mujoco_c=True, **sim):
+    """(body-body, ground) contacts as (solref [n, 2], sliding friction [n]) after a few physics steps of two
+    characters whose rest poses overlap (0.3 m apart), from MuJoCo C's or mujoco-warp's contact list."""
+    scene = build_scene(1, 2, SimCfg(use_mujoco_cpu=mujoco_c, **sim), device="cpu", spacing=0.3)
     for _ in range(2):
         scene.simulate()
     if mujoco_c:
         m, d = scene.solver.mj_model, scene.solver.mj_data
-        geom, solref, geom_type = d.contact.geom[: d.ncon], d.contact.solref[: d.ncon], m.geom_type
+        geom, solref, friction, geom_type = (d.contact.geom[: d.ncon], d.contact.solref[: d.ncon],
+                                             d.contact.friction[: d.ncon, 0], m.geom_type)
     else:
         m, d = scene.solver.mjw_model, scene.solver.mjw_data
         n = int(d.nacon.numpy()[0])
         geom, solref, geom_type = d.contact.geom.numpy()[:n], d.contact.solref.numpy()[:n], m.geom_type.numpy()
+        friction = d.contact.friction.numpy()[:n, 0]
     plane = geom_type == 0  # mjGEOM_PLANE: the ground
     on_ground = plane[geom[:, 0]] | plane[geom[:, 1]]
     assert on_ground.any() and (~on_ground).any(), "the scene should make both kinds of contact"
-    return solref[~on_ground], solref[on_ground]
+    return (solref[~on_ground], friction[~on_ground]), (solref[on_ground], friction[on_ground])
+
+
+def contact_solrefs(timeconst, mujoco_c=True):
+    """(solref of body-body contacts, solref of ground contacts)."""
+    body, ground = body_and_ground_contacts(mujoco_c, body_contact_timeconst=timeconst)
+    return body[0], ground[0]
 
 
 BACKENDS = pytest.mark.parametrize("mujoco_c", [True, False], ids=["mujoco_c", "mujoco_warp"])
@@ -53,3 +61,14 @@ def test_stiffer_body_contacts_leave_the_ground_alone(mujoco_c):
 def test_nonpositive_timeconst_is_refused():
     with pytest.raises(ValueError, match="body_contact_timeconst"):
         build_scene(1, 1, SimCfg(use_mujoco_cpu=True, body_contact_timeconst=0.0), device="cpu")
+
+
+@BACKENDS
+def test_body_friction_changes_body_contacts_and_leaves_the_ground_alone(mujoco_c):
+    (_, body), (_, ground) = body_and_ground_contacts(mujoco_c)
+    np.testing.assert_allclose(np.concatenate([body, ground]), 1.0, rtol=1e-6)  # SimCfg.friction everywhere
+    (_, body), (_, ground) = body_and_ground_contacts(mujoco_c, body_friction=0.3)
+    np.testing.assert_allclose(body, 0.3, rtol=1e-6)
+    np.testing.assert_allclose(ground, 1.0, rtol=1e-6)  # MuJoCo takes the larger: the ground's
+    with pytest.raises(ValueError, match="body_friction"):
+        build_scene(1, 1, SimCfg(use_mujoco_cpu=True, body_friction=-1.0), device="cpu")

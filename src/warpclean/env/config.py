@@ -20,6 +20,11 @@ class SimCfg:
     Even, so that a CUDA graph of the substep loop (which swaps the two states) leaves state_0 in place."""
     friction: float = 1.0
     """Ground and body friction coefficient (the reference MJCF uses 1.0)."""
+    body_friction: float | None = None
+    """Friction of the characters' own shapes, None: `friction`. MuJoCo takes the larger of two geoms' friction, so
+    below `friction` it changes body-body contacts (an arm against the torso, two characters) and leaves the feet on
+    the ground as they are (a prop's contacts take the larger of the two too). Not in the paper: made to test whether
+    arms driven into the torso stick there (the jump with the arm artifact, RESULTS session 16)."""
     solver: str = "newton"
     """MuJoCo constraint solver; Newton's default, as MimicKit uses it."""
     integrator: str = "implicitfast"

@@ -112,6 +112,15 @@ def set_body_contact_timeconst(builder: newton.ModelBuilder, indices: CharacterI
             solmix[s] = BODY_SOLMIX
 
 
+def set_body_friction(builder: newton.ModelBuilder, indices: CharacterIndices, mu: float) -> None:
+    """One added character's shapes get friction coefficient mu (MuJoCo's geom friction, sliding)."""
+    if not mu >= 0.0:
+        raise ValueError(f"body_friction must be >= 0, got {mu}")
+    for shapes in indices.shapes:
+        for s in shapes:
+            builder.shape_material_mu[s] = mu
+
+
 def world_spacing_for(extent_xy: tuple[float, float], margin: float = 4.0) -> tuple[float, float, float]:
     """Offset between neighbouring world copies sharing one simulated world (MuJoCo C): along the axis the clip
     travels least, by its reach plus a margin (a body's reach around its root, and a ball rolling a little)."""
@@ -163,6 +172,8 @@ def build_scene(num_worlds: int, num_characters: int = 1, cfg: SimCfg | None = N
             template.add_shape_collision_filter_pair(a, b)
         if cfg.body_contact_timeconst is not None:
             set_body_contact_timeconst(template, idx, cfg.body_contact_timeconst)
+        if cfg.body_friction is not None:
+            set_body_friction(template, idx, cfg.body_friction)
         indices.append(idx)
     prop_body, prop_coord, prop_dof = [], [], []
     for p in props or []:
