@@ -348,6 +348,23 @@ def analyze(clip: Clip, device: str | None = None, config: AnalysisConfig = Anal
     return report
 
 
+def pose_self_penetration(character: Character, body_pos: np.ndarray, body_rot: np.ndarray, device=None,
+                          config: AnalysisConfig = AnalysisConfig()) -> np.ndarray:
+    """Self-penetration depth [K] of K poses of one character given as world body origins [K, B, 3] and
+    orientations [K, B, 4] (a simulated state, not a clip), with the pairs `analyze` tests."""
+    device = wp.get_device(device)
+    k = int(body_pos.shape[0])
+    chars = [("c", character)]
+    shapes = build_shape_table(chars)
+    pairs = build_pairs(chars, config, device)
+    dev = DeviceShapes(shapes, [character.body_count], k, device)
+    pos = wp.array(np.asarray(body_pos, np.float32).reshape(-1, 3), dtype=wp.vec3, device=device)
+    rot = wp.array(np.asarray(body_rot, np.float32).reshape(-1, 4), dtype=wp.quat, device=device)
+    seg0, seg1 = shape_segments(dev, pos, rot, k, device)
+    depth, _ = penetration_per_frame(seg0, seg1, dev.radius, pairs, k, _launch_mode(config, device), device)
+    return depth[:, 0]
+
+
 def held_up_height(pos: np.ndarray, rot: np.ndarray, clip: Clip, lowest: np.ndarray, tolerance_m: float) -> np.ndarray:
     """[T, C] `support.unsupported_height` of each character from the flattened poses `device_poses` made
     (character by character, [T*B] each) and the lowest points [T, C]."""

@@ -158,6 +158,13 @@ class TerminationCfg:
 class StartCfg:
     """Where reference state initialisation starts training episodes."""
 
+    resolve_penetrating: bool = False
+    """RSI also starts at frames whose reference penetrates itself (deeper than rsi_max_penetration), from a pose
+    settled once at env construction (the playback's `settle_start`: the contacts push the limbs out of the body,
+    the root held): the issue's "unless resolved first". Without it a clip whose arms are near the body all through
+    leaves RSI few frames (the corrupted jump: 3 of 160, none in the run-up to the take-off). Frames where two
+    characters overlap stay out (settling cannot part them). Off by default until the runs measured with it are
+    redone (RESULTS, session 16); not used with the re-clean's key-weighted starts."""
     adaptive: bool = False
     """Start more episodes shortly before the frames where episodes fail (BeyondMimic's adaptive sampling): with
     uniform RSI the hard seconds of a clip (a jump's landing, a turn) get no more samples than the easy ones, and a

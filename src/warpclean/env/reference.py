@@ -39,6 +39,7 @@ class Reference:
     rho: wp.array  # [M*F] what the relaxed error subtracts kappa times: rho_host, or it spread in time (slack_speed)
     pose_weight: wp.array  # [M*F, B] weight of each body's pose error in the reward (1; more on keyed joints)
     start_frames: torch.Tensor  # frames where reference state initialisation may start an episode
+    resolvable_frames: torch.Tensor  # frames self-penetration alone keeps from RSI (settled first, they may start)
     start_prob: torch.Tensor | None = None  # [len(start_frames)] RSI probability of each, None: uniform
     frame_weight: torch.Tensor | None = None  # [M*F] reward multiplier per reference frame (keyed frames), None: 1
     props: list = None  # the control-rate clip's props (radius, mass, material), for the scene
@@ -66,16 +67,18 @@ def character_penetration(clip: Clip, device: str | None = None) -> np.ndarray:
     return _penetration_and_floating(clip, device)[0]
 
 
-def _penetration_and_floating(clip: Clip, device: str | None) -> tuple[np.ndarray, np.ndarray]:
-    """rho_t [M, T] (`character_penetration`) and how high each character floats where nothing holds it up [M, T]
-    (the analysis' `unsupported_height_m`, `analysis.support`), m."""
+def _penetration_and_floating(clip: Clip, device: str | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """rho_t [M, T] (`character_penetration`), the inter-character part of it [T] (zeros for one character) and how
+    high each character floats where nothing holds it up [M, T] (the analysis' `unsupported_height_m`), m."""
     from ..analysis.artifacts import analyze
 
     report = analyze(clip, device=device)
     rho = np.asarray(report.self_penetration_m, dtype=np.float64).T.copy()
+    inter = np.zeros(clip.frames)
     if report.inter_penetration_m is not None:  # any contact across characters counts for each of them
-        rho = np.maximum(rho, np.asarray(report.inter_penetration_m, dtype=np.float64)[None])
-    return rho, np.asarray(report.unsupported_height_m, dtype=np.float64).T.copy()
+        inter = np.asarray(report.inter_penetration_m, dtype=np.float64)
+        rho = np.maximum(rho, inter[None])
+    return rho, inter, np.asarray(report.unsupported_height_m, dtype=np.float64).T.copy()
 
 
 def spread_penetration(rho: np.ndarray, drop_per_frame: float) -> np.ndarray:
@@ -125,14 +128,18 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     if float_slack > 0 and kappa <= 0:
         raise ValueError("float_slack needs kappa > 0: the relaxed error subtracts kappa times the slack array")
     ctrl = resample(clip, control_hz) if abs(clip.fps - control_hz) > 1e-9 else clip
-    rho, floating = _penetration_and_floating(ctrl, device=str(device))
+    rho, inter, floating = _penetration_and_floating(ctrl, device=str(device))
     layout = JointLayout.from_character(clip.characters[0].character)
     host = stack_references([reference_arrays(c, control_hz, layout) for c in ctrl.characters])
     f = ctrl.frames
-    ok = (rho.max(axis=0) <= rsi_max_penetration)
-    ok[max(f - min_frames_left, 1):] = False  # an episode needs a few frames to play
+    playable = np.ones(f, bool)
+    playable[max(f - min_frames_left, 1):] = False  # an episode needs a few frames to play
+    ok = (rho.max(axis=0) <= rsi_max_penetration) & playable
+    # frames only self-penetration excludes: settling moves the joints out of each other (the root stays), which
+    # cannot part two characters (`TrackingEnv._resolve_start_frames`, StartCfg.resolve_penetrating)
+    resolvable = ~ok & playable & (inter <= rsi_max_penetration)
     if not ok.any():
-        ok[0] = True  # a clip penetrating everywhere still trains from its first frame
+        ok[0] = True  # a clip penetrating everywhere still trains from its first frame (resolved, if it may be)
     dev = device
 
     def arr(x, dtype):
@@ -163,6 +170,7 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
                              else control_frame_weight(pose_weight, clip.fps, control_hz, f).reshape(
                                  len(ctrl.characters) * f, -1).astype(np.float32), dtype=float, device=dev),
         start_frames=torch.as_tensor(np.flatnonzero(ok), dtype=torch.long),
+        resolvable_frames=torch.as_tensor(np.flatnonzero(resolvable), dtype=torch.long),
         start_prob=None if start_weight is None else _start_prob(start_weight, ok, clip.fps, control_hz, f),
         frame_weight=None if frame_weight is None else torch.as_tensor(
             control_frame_weight(frame_weight, clip.fps, control_hz, f).reshape(-1), dtype=torch.float32,

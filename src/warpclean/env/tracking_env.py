@@ -104,11 +104,14 @@ class TrackingEnv(VecEnv):
         self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=self.device)
         self.start_frames = reference.start_frames.to(self.device)
         self.start_prob = None if reference.start_prob is None else reference.start_prob.to(self.device)
-        self.adaptive_start = (AdaptiveStart(cfg.start, reference.frames, reference.fps, self.start_frames,
-                                             self.start_prob, self.device) if cfg.start.adaptive else None)
+        self.start_q = reference.q  # the joint coordinates resets put a character at: the reference's, or resolved
         self.rollout_mode = False  # True: no resets and no termination-driven dones (the deterministic rollout)
 
         self.scene.capture()
+        if cfg.start.resolve_penetrating and reference.resolvable_frames.numel() and self.start_prob is None:
+            self._resolve_start_frames(reference.resolvable_frames.to(self.device))
+        self.adaptive_start = (AdaptiveStart(cfg.start, reference.frames, reference.fps, self.start_frames,
+                                             self.start_prob, self.device) if cfg.start.adaptive else None)
         self.reset(torch.ones(n, dtype=torch.bool, device=self.device), random_start=True)
 
     # ---------------------------------------------------------------- rsl-rl VecEnv API
@@ -183,31 +186,55 @@ class TrackingEnv(VecEnv):
                 starts = self.start_frames[pick].to(torch.int32)
             else:
                 starts = torch.full((count,), frame, dtype=torch.int32, device=self.device)
-            self.frame[worlds] = starts[:, None].expand(-1, self.num_characters)
-            self.episode_length_buf[worlds] = 0
-            self.reset_world.copy_(worlds.to(torch.int32))
-            self._reference_reset_coords()
-            self._write_reset_states()
-            ref, s = self.reference, self.scene
-            if self.num_props:
-                frame_world = self.frame_wp.reshape((self.num_worlds, self.num_characters))
-                for state in (s.state_0, s.state_1):
-                    wp.launch(prop_kernels.write_prop_reset, dim=(self.num_worlds, self.num_props),
-                              inputs=[self.reset_world_wp, frame_world, ref.prop_pos, ref.prop_rot, ref.prop_vel,
-                                      ref.prop_ang_vel, s.prop_coord, s.prop_dof, s.coords_per_world,
-                                      s.dofs_per_world, ref.frames, s.world_offset],
-                              outputs=[state.joint_q, state.joint_qd], device=self.wp_device)
-            mask = wp.to_torch(self.articulation_mask)
-            mask.copy_(worlds.repeat_interleave(self.articulations_per_world))
-            newton.eval_fk(s.model, s.state_0.joint_q, s.state_0.joint_qd, s.state_0, mask=self.articulation_mask)
-            # a world put on its reference has no tracking error; without this the flag of the step that ended
-            # the previous episode would still be read (a rollout from frame 0 would look lost at frame 0)
-            self.max_relaxed_d[worlds] = 0.0
-            # a new episode's first action is not compared with the last one of the episode before
-            wp.to_torch(self.has_prev_action_wp).view(self.num_worlds, self.num_characters)[worlds] = 0
-            self.reset_world.zero_()
+            self._put_at_frames(worlds, starts)
         self._gather()
         self._observe()
+
+    def _put_at_frames(self, worlds: torch.Tensor, starts: torch.Tensor) -> None:
+        """The flagged worlds at the reference state (`start_q`) of `starts`, one frame per flagged world."""
+        self.frame[worlds] = starts[:, None].expand(-1, self.num_characters)
+        self.episode_length_buf[worlds] = 0
+        self.reset_world.copy_(worlds.to(torch.int32))
+        self._reference_reset_coords()
+        self._write_reset_states()
+        ref, s = self.reference, self.scene
+        if self.num_props:
+            frame_world = self.frame_wp.reshape((self.num_worlds, self.num_characters))
+            for state in (s.state_0, s.state_1):
+                wp.launch(prop_kernels.write_prop_reset, dim=(self.num_worlds, self.num_props),
+                          inputs=[self.reset_world_wp, frame_world, ref.prop_pos, ref.prop_rot, ref.prop_vel,
+                                  ref.prop_ang_vel, s.prop_coord, s.prop_dof, s.coords_per_world,
+                                  s.dofs_per_world, ref.frames, s.world_offset],
+                          outputs=[state.joint_q, state.joint_qd], device=self.wp_device)
+        mask = wp.to_torch(self.articulation_mask)
+        mask.copy_(worlds.repeat_interleave(self.articulations_per_world))
+        newton.eval_fk(s.model, s.state_0.joint_q, s.state_0.joint_qd, s.state_0, mask=self.articulation_mask)
+        # a world put on its reference has no tracking error; without this the flag of the step that ended
+        # the previous episode would still be read (a rollout from frame 0 would look lost at frame 0)
+        self.max_relaxed_d[worlds] = 0.0
+        # a new episode's first action is not compared with the last one of the episode before
+        wp.to_torch(self.has_prev_action_wp).view(self.num_worlds, self.num_characters)[worlds] = 0
+        self.reset_world.zero_()
+
+    def _resolve_start_frames(self, frames: torch.Tensor) -> None:
+        """Make RSI start episodes at `frames` too, frames whose reference penetrates itself: each is settled once
+        (`settle_start`, all worlds at a time) and resets there write the settled joint coordinates (`start_q`).
+        A clip whose arms are near the body all through (the corrupted jump) otherwise leaves RSI three frames of
+        160, and no episode is ever started in the run-up to the take-off."""
+        ref, n, m, q = self.reference, self.num_worlds, self.num_characters, self.q_dim
+        start_q = wp.to_torch(ref.q).clone()  # [M*F, q]
+        every = torch.ones(n, dtype=torch.bool, device=self.device)
+        for chunk in frames.split(n):
+            starts = torch.full((n,), int(chunk[-1]), dtype=torch.int32, device=self.device)
+            starts[:chunk.numel()] = chunk.to(torch.int32)
+            self._put_at_frames(every, starts)
+            self.settle_start(self.cfg.termination.settle_control_steps)
+            settled = wp.to_torch(self.q).view(n, m, q)[:chunk.numel()]
+            for c in range(m):
+                start_q[c * ref.frames + chunk.long()] = settled[:, c]
+        self._start_q_torch = start_q  # the Warp view below does not own the memory
+        self.start_q = wp.from_torch(start_q)
+        self.start_frames = torch.unique(torch.cat([self.start_frames, frames.to(self.start_frames.dtype)]))
 
     def settle_start(self, control_steps: int) -> None:
         """Push apart the bodies of every world's start pose (after `reset`, all worlds at a reference frame).
@@ -250,7 +277,7 @@ class TrackingEnv(VecEnv):
         ref = self.reference
         wp.launch(tk.reset_coords, dim=self.num_agents,
                   inputs=[self._agent_reset_mask(), self.ref_index_wp, self.frame_wp, ref.root_pos, ref.root_rot,
-                          ref.root_lin_vel, ref.root_ang_vel, ref.q, ref.qd, ref.frames],
+                          ref.root_lin_vel, ref.root_ang_vel, self.start_q, ref.qd, ref.frames],
                   outputs=[self.reset_q_wp, self.reset_qd_wp], device=self.wp_device)
 
     def _write_reset_states(self) -> None:
