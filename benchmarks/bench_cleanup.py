@@ -1,8 +1,8 @@
 """Cleanup benchmark: shared DeepMimic clips corrupted by `warpclean corrupt`, cleaned by `warpclean.train.clean`.
 
 Runs (the issue's eight): walk, run, jump and kick each with all artifacts together (`--only all`), and the walk with
-each artifact on its own; both sets by default. `--only single` gives each named clip with each artifact on its own
-(`--clips jump --only single --runs jump_smooth_root`). Artifacts: arm penetration 5 cm, stance feet
+each artifact on its own; both sets by default. `--only single` gives each named clip with each artifact on its own,
+and `--runs` picks any of either set (`--runs jump_smooth_root`). Artifacts: arm penetration 5 cm, stance feet
 sliding at 0.3 m/s, root height low-passed (Gaussian, FWHM 0.5 s: it removes the walk's step bounce and most of the
 run's, keeps a jump's crouch and flight partly), +5 cm float; no jitter.
 
@@ -191,9 +191,11 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     names = [c.strip() for c in args.clips.split(",") if c.strip()]
     runs = plan(names, args.only)
-    if args.runs:
+    if args.runs:  # any run of the named clips: with all artifacts or one of them (jump_smooth_root)
         keep = set(args.runs.split(","))
-        runs = [r for r in runs if r[0] in keep]
+        runs = [r for r in plan(names, "all") + plan(names, "single") if r[0] in keep]
+        if missing := keep - {r[0] for r in runs}:
+            p.error(f"no such run for clips {args.clips}: {', '.join(sorted(missing))}")
     clips = {}
     for c in {clip for _, clip, _ in runs}:
         clips[c] = loop_clip(load_deepmimic(DEEPMIMIC / f"humanoid3d_{c}.txt"), args.loop_seconds)
