@@ -40,9 +40,10 @@ def test_resolvable_frames_are_the_self_penetrating_ones(arms_in_torso):
 def test_resets_at_resolved_frames_start_out_of_the_body(arms_in_torso):
     ref = arms_in_torso
     cfg = TrackingEnvCfg(num_envs=4)
-    plain = TrackingEnv(ref, cfg, device="cpu", seed=0)
-    cfg.start.resolve_penetrating = True
+    assert cfg.start.resolve_penetrating  # the default
     env = TrackingEnv(ref, cfg, device="cpu", seed=0)
+    cfg.start.resolve_penetrating = False
+    plain = TrackingEnv(ref, cfg, device="cpu", seed=0)
     expect = np.union1d(ref.start_frames.numpy(), ref.resolvable_frames.numpy())
     np.testing.assert_array_equal(np.sort(env.start_frames.numpy()), expect)
     np.testing.assert_array_equal(plain.start_frames.numpy(), ref.start_frames.numpy())

@@ -22,8 +22,9 @@ def arms_in_torso():
 
 def _playback(clip, ref, settle: bool):
     cfg = TrackingEnvCfg(num_envs=2)
-    if not settle:
+    if not settle:  # neither the playback's settling nor the resolved RSI starts (which frame 0 is one of)
         cfg.termination.settle_above = float("inf")
+        cfg.start.resolve_penetrating = False
     env = TrackingEnv(ref, cfg, device="cpu", seed=0)
     roll = rollout(env, lambda obs: torch.zeros(obs.shape[0], env.num_actions))
     out = refined_clip_from_rollout(clip, roll, 30.0)

@@ -158,13 +158,15 @@ class TerminationCfg:
 class StartCfg:
     """Where reference state initialisation starts training episodes."""
 
-    resolve_penetrating: bool = False
+    resolve_penetrating: bool = True
     """RSI also starts at frames whose reference penetrates itself (deeper than rsi_max_penetration), from a pose
     settled once at env construction (the playback's `settle_start`: the contacts push the limbs out of the body,
     the root held): the issue's "unless resolved first". Without it a clip whose arms are near the body all through
-    leaves RSI few frames (the corrupted jump: 3 of 160, none in the run-up to the take-off). Frames where two
-    characters overlap stay out (settling cannot part them). Off by default until the runs measured with it are
-    redone (RESULTS, session 16); not used with the re-clean's key-weighted starts."""
+    leaves RSI few frames: the corrupted jump 3 of 160, none in the run-up to the take-off, and no training got past
+    it; with it the jump with the arm artifact played past the take-off within 8 CPU minutes (RESULTS, session 16).
+    Frames where two characters overlap stay out (settling cannot part them); not used with the re-clean's
+    key-weighted starts. False: session 15's RSI (benchmarks/configs/ppo_plain_rsi.toml), as every run before
+    session 16 was measured."""
     adaptive: bool = False
     """Start more episodes shortly before the frames where episodes fail (BeyondMimic's adaptive sampling): with
     uniform RSI the hard seconds of a clip (a jump's landing, a turn) get no more samples than the easy ones, and a
