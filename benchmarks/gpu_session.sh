@@ -10,7 +10,8 @@
 #         kick[:CONFIG] | duo[:CONFIG]
 #                         the kick demo (a ball) / the duo demo (two characters, MAPPO), run dir /tmp/runs/<job>
 #         kickdm[:CONFIG] the shared DeepMimic kick with a ball of our own making (`warpclean kick-ball`, issue 6)
-#         cleanup:RUN[:CONFIG]   one run of benchmarks/bench_cleanup.py (walk_all, run_all, ..., walk_slide, ...),
+#         cleanup:RUN[:CONFIG]   one run of benchmarks/bench_cleanup.py (walk_all, run_all, ..., walk_slide, ...,
+#                         or any clip's single artifact: jump_arm, jump_smooth_root),
 #                         optionally with benchmarks/configs/ppo_CONFIG.toml (e.g. cleanup:walk_all:adaptive_start)
 #         multi:CLIP:ALGO[:CONFIG]  one run of benchmarks/bench_multi.py (CLIP duo|duo_clean|duo_push|cross|cross_near|punch|punch_torso, ALGO mappo|shared),
 #                         optionally with benchmarks/configs/ppo_CONFIG.toml (e.g. multi:duo:mappo:slack_ramp)
