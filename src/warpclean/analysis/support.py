@@ -33,21 +33,29 @@ def centre_of_mass(body_pos: np.ndarray, body_rot: np.ndarray, character) -> np.
     return (masses[:, None] * world).sum(axis=-2) / masses.sum()
 
 
+def _curvature_weights(offsets: np.ndarray, fps: float) -> np.ndarray:
+    """Weights w with d2z/dt2 = sum_k w_k z(offset_k) for the least-squares parabola through those frames."""
+    s = offsets / fps
+    return 2.0 * np.linalg.pinv(np.stack([s**2, s, np.ones_like(s)], axis=1))[0]
+
+
 def vertical_acceleration(z: np.ndarray, fps: float, window_s: float = 0.07) -> np.ndarray:
     """d2z/dt2 [F] of a height track by a least-squares parabola over +-window_s around each frame (Savitzky-Golay,
-    the window clipped at the ends): capture noise doubled-differentiated frame to frame swamps g."""
+    the window clipped at the ends): capture noise doubled-differentiated frame to frame swamps g. Interior frames
+    share one set of weights (a correlation over the track); only the few frames near the ends fit their own."""
     z = np.asarray(z, np.float64)
     f = z.shape[0]
     half = max(int(round(window_s * fps)), 1)
     out = np.zeros(f)
     if f < 3:
         return out
-    for t in range(f):
+    if f > 2 * half:
+        out[half:f - half] = np.correlate(z, _curvature_weights(np.arange(-half, half + 1.0), fps), mode="valid")
+    for t in [*range(min(half, f)), *range(max(f - half, half), f)]:  # the ends: windows clipped to the track
         lo, hi = max(t - half, 0), min(t + half + 1, f)
         if hi - lo < 3:  # a parabola needs three points
             lo, hi = (0, 3) if lo == 0 else (f - 3, f)
-        s = (np.arange(lo, hi) - t) / fps
-        out[t] = 2.0 * np.polyfit(s, z[lo:hi], 2)[0]
+        out[t] = _curvature_weights(np.arange(lo, hi) - float(t), fps) @ z[lo:hi]
     return out
 
 
