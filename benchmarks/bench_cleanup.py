@@ -63,8 +63,11 @@ def plan(clips: list[str], only: str) -> list[tuple[str, str, dict]]:
     if only in ("all", "both"):
         runs += [(f"{c}_all", c, dict(ALL)) for c in clips]
     # the single-artifact runs are the walk's; --only single gives them for every clip named (jump_float)
+    single = clips if only == "single" else []
+    if only == "both" and "walk" in clips:
+        single = ["walk"]
     short = {"arm_penetration_m": "arm", "slide_m_s": "slide", "smooth_root_s": "smooth_root", "float_m": "float"}
-    for c in clips if only == "single" else ["walk"] if only == "both" and "walk" in clips else []:
+    for c in single:
         runs += [(f"{c}_{short[k]}", c, {k: v}) for k, v in ALL.items()]
     return runs
 

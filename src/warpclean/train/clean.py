@@ -104,16 +104,14 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
                                 slack_speed=cfg.env.termination.slack_speed, kappa=cfg.env.termination.kappa,
                                 float_slack=cfg.env.termination.float_slack)
     if not quiet:
-        settled = (len(set(reference.resolvable_frames.tolist()) - set(reference.start_frames.tolist()))
-                   if cfg.env.start.resolve_penetrating and start_weight is None else 0)  # as TrackingEnv does
         eprint(f"reference: {reference.frames} control frames at {reference.fps:g} Hz, "
-               f"{reference.start_frames.numel()} start frames for RSI"
-               + (f" and {settled} penetrating ones, settled first" if settled else "")
-               + f", max rho {reference.rho_host.max():.3f} m")
+               f"{reference.start_frames.numel()} start frames for RSI, max rho {reference.rho_host.max():.3f} m")
     env = TrackingEnv(reference, cfg.env, device=wp_device, seed=cfg.seed)
     cold_start_s = time.monotonic() - t0
     if not quiet:
-        eprint(f"env: {cfg.env.num_envs} worlds on {wp.get_device(wp_device)} ready in {cold_start_s:.1f} s")
+        settled = env.start_frames.numel() - reference.start_frames.numel()  # StartCfg.resolve_penetrating
+        eprint(f"env: {cfg.env.num_envs} worlds on {wp.get_device(wp_device)} ready in {cold_start_s:.1f} s"
+               + (f", RSI also from {settled} penetrating frames, settled first" if settled else ""))
     if playback_score is not None:  # rollout -> error that ranks the evaluated policies, or None
         def score(roll):
             return playback_score(refined_clip_from_rollout(clip, roll, reference.fps))
