@@ -1,6 +1,7 @@
 """Where a bench_cleanup run's playback leaves its reference: per control step, the bodies furthest off.
 
-    PYTHONPATH=src python benchmarks/rollout_breakdown.py OUT/runs/jump_all [--clip jump] [--seed 0] [--every 2]
+    PYTHONPATH=src python benchmarks/rollout_breakdown.py OUT/runs/jump_all [--seed 0] [--every 2]
+        [--run jump_all] [--clip jump]   (a copied run directory: name its run)
 
 Reads the run's `rollout.npz` (the deterministic playback from frame 0 that `clean()` keeps), rebuilds the run's
 corrupted reference the way bench_cleanup made it (the clean DeepMimic clip, tiled, `corrupt_clip` with the run's
@@ -55,17 +56,18 @@ def main(argv=None) -> int:
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("run_dir", type=Path, help="a bench_cleanup run directory (OUT/runs/NAME) with rollout.npz")
+    p.add_argument("--run", help="the bench_cleanup run name (default: the directory's name, e.g. jump_all)")
     p.add_argument("--clip", help="DeepMimic clip name (default: the run name's first part)")
     p.add_argument("--seed", type=int, default=0, help="the run's --seed")
     p.add_argument("--loop-seconds", type=float, default=4.0)
     p.add_argument("--control-hz", type=float, default=30.0)
     p.add_argument("--every", type=int, default=1, help="print every n-th step")
     args = p.parse_args(argv)
-    name = args.run_dir.name
+    name = args.run or args.run_dir.name  # a copied run directory keeps its run name only here
     clip_name = args.clip or name.split("_")[0]
     runs = {r[0]: r[2] for r in plan([clip_name], "all") + plan([clip_name], "single")}
     if name not in runs or not (args.run_dir / "rollout.npz").is_file():
-        print(f"error: {args.run_dir}: not a bench_cleanup run of {clip_name} with a rollout.npz")
+        print(f"error: {args.run_dir}: not a bench_cleanup run of {clip_name} ({name!r}) with a rollout.npz")
         return 2
     clean = loop_clip(load_deepmimic(DEEPMIMIC / f"humanoid3d_{clip_name}.txt"), args.loop_seconds)
     bad = corrupt_clip(clean, CorruptConfig(**runs[name], seed=args.seed, device="cpu"))
