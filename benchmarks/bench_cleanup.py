@@ -47,6 +47,7 @@ wp.config.log_level = wp.LOG_WARNING
 
 from warpclean.clip import Clip  # noqa: E402
 from warpclean.corrupt import CorruptConfig, corrupt_clip  # noqa: E402
+from warpclean.io.deepmimic import load_deepmimic  # noqa: E402
 from warpclean.loop import loop_clip  # noqa: E402
 
 # ../shared beside the checkout; WARPCLEAN_DEEPMIMIC_DIR where it is elsewhere (the GPU machine gets a carried copy)
@@ -72,6 +73,21 @@ def plan(clips: list[str], only: str) -> list[tuple[str, str, dict]]:
     return runs
 
 
+def every_run(clips: list[str]) -> list[tuple[str, str, dict]]:
+    """Every run `--runs` may name for these clips: each with all artifacts, then each with one of them."""
+    return plan(clips, "all") + plan(clips, "single")
+
+
+def load_clean_clip(name: str, loop_seconds: float) -> Clip:
+    """The shared DeepMimic clip humanoid3d_<name>.txt, tiled to at least `loop_seconds` (the MPJPE reference)."""
+    return loop_clip(load_deepmimic(DEEPMIMIC / f"humanoid3d_{name}.txt"), loop_seconds)
+
+
+def corrupted(clean: Clip, artifacts: dict, seed: int, device: str) -> Clip:
+    """The run's input: `clean` with the run's artifacts put in by `warpclean corrupt`."""
+    return corrupt_clip(clean, CorruptConfig(**artifacts, seed=seed, device=device))
+
+
 def one_run(name: str, clean_clip: Clip, kwargs: dict, args, out_dir: Path) -> dict:
     from warpclean.analysis.artifacts import analyze
     from warpclean.analysis.mpjpe import clip_mpjpe, per_body_mpjpe
@@ -80,7 +96,7 @@ def one_run(name: str, clean_clip: Clip, kwargs: dict, args, out_dir: Path) -> d
     from warpclean.train.config import load_config
 
     device = "cuda:0" if args.device.startswith("cuda") else "cpu"
-    bad = corrupt_clip(clean_clip, CorruptConfig(**kwargs, seed=args.seed, device=device))
+    bad = corrupted(clean_clip, kwargs, args.seed, device)
     cfg = load_config(args.config)
     cfg.device, cfg.seed = args.device, args.seed
     cfg.max_minutes, cfg.max_iterations = args.max_minutes, None
@@ -171,7 +187,6 @@ def main(argv=None) -> int:
     import torch
 
     from warpclean.atomic import write_text_atomic
-    from warpclean.io.deepmimic import load_deepmimic
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--clips", default="walk,run,jump,kick", help="DeepMimic clip names (humanoid3d_<name>.txt)")
@@ -196,12 +211,12 @@ def main(argv=None) -> int:
     runs = plan(names, args.only)
     if args.runs:  # any run of the named clips: with all artifacts or one of them (jump_smooth_root)
         keep = set(args.runs.split(","))
-        runs = [r for r in plan(names, "all") + plan(names, "single") if r[0] in keep]
+        runs = [r for r in every_run(names) if r[0] in keep]
         if missing := keep - {r[0] for r in runs}:
             p.error(f"no such run for clips {args.clips}: {', '.join(sorted(missing))}")
     clips = {}
     for c in {clip for _, clip, _ in runs}:
-        clips[c] = loop_clip(load_deepmimic(DEEPMIMIC / f"humanoid3d_{c}.txt"), args.loop_seconds)
+        clips[c] = load_clean_clip(c, args.loop_seconds)
     device_name = torch.cuda.get_device_name(0) if args.device.startswith("cuda") else platform.processor() or "cpu"
     rows = []
     for name, c, kwargs in runs:

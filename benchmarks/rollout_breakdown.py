@@ -14,11 +14,12 @@ corrupted jump's crouch held 20 cm up while the simulated one crouches like the 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
 
-from bench_cleanup import DEEPMIMIC, plan  # also puts src/ on the path
+from bench_cleanup import corrupted, every_run, load_clean_clip  # also puts src/ on the path
 
 from warpclean.clip import Clip
 from warpclean.env.reference_math import resample
@@ -50,10 +51,6 @@ def breakdown(sim_pos: np.ndarray, relaxed: np.ndarray, reference: Clip, clean: 
 
 
 def main(argv=None) -> int:
-    from warpclean.corrupt import CorruptConfig, corrupt_clip
-    from warpclean.io.deepmimic import load_deepmimic
-    from warpclean.loop import loop_clip
-
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("run_dir", type=Path, help="a bench_cleanup run directory (OUT/runs/NAME) with rollout.npz")
     p.add_argument("--run", help="the bench_cleanup run name (default: the directory's name, e.g. jump_all)")
@@ -65,12 +62,13 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     name = args.run or args.run_dir.name  # a copied run directory keeps its run name only here
     clip_name = args.clip or name.split("_")[0]
-    runs = {r[0]: r[2] for r in plan([clip_name], "all") + plan([clip_name], "single")}
+    runs = {run: artifacts for run, _, artifacts in every_run([clip_name])}
     if name not in runs or not (args.run_dir / "rollout.npz").is_file():
-        print(f"error: {args.run_dir}: not a bench_cleanup run of {clip_name} ({name!r}) with a rollout.npz")
+        print(f"error: {args.run_dir}: not a bench_cleanup run of {clip_name} ({name!r}) with a rollout.npz",
+              file=sys.stderr)
         return 2
-    clean = loop_clip(load_deepmimic(DEEPMIMIC / f"humanoid3d_{clip_name}.txt"), args.loop_seconds)
-    bad = corrupt_clip(clean, CorruptConfig(**runs[name], seed=args.seed, device="cpu"))
+    clean = load_clean_clip(clip_name, args.loop_seconds)
+    bad = corrupted(clean, runs[name], args.seed, "cpu")
     roll = np.load(args.run_dir / "rollout.npz")
     rows = breakdown(roll["body_pos_w"][:, 0], roll["max_relaxed_d"][:, 0], bad, clean, args.control_hz)
     for r in rows[::args.every]:
