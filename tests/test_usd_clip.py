@@ -354,6 +354,8 @@ BAD_INPUTS = {
         2.0))), "not unit quaternions"),
     "bone_lengths": (lambda p, t: _edit_copy(p, t / "bones.usda", _set_sample("translations", 0.0, lambda v: v.__setitem__(
         (10, 2), -0.3))), "'pelvis/right_thigh/right_shin' translation differs"),
+    "far_root": (lambda p, t: _edit_copy(p, t / "far.usda", _set_sample(
+        "translations", 2.0, lambda v: v.__setitem__((0, 0), 3.0e7))), "root 3e.07 m from the origin at frame 2"),
     "zero_frames": (lambda p, t: _edit_copy(p, t / "zero.usda", lambda layer: setattr(layer, "endTimeCode", -1.0)),
                     "zero frames"),
     "fps_low": (lambda p, t: _edit_copy(p, t / "slow.usda", lambda layer: setattr(layer, "timeCodesPerSecond", 0.5)),

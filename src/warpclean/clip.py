@@ -14,6 +14,7 @@ from .character import HUMANOID, Character
 from .errors import InputError
 
 MIN_FPS, MAX_FPS = 1.0, 1000.0  # fps must lie in (1, 1000]
+MAX_ROOT_DISTANCE_M = 1.0e4  # a capture volume is metres wide; a root 10 km out is a unit slip or a corrupt frame
 
 
 @dataclass
@@ -112,6 +113,12 @@ class Clip:
                 bad = ~np.isfinite(arr).all(axis=tuple(range(1, arr.ndim)))
                 if bad.any():
                     raise InputError(src, f"character {c.name!r}: non-finite {label} at frame {int(np.argmax(bad))}")
+            far = np.abs(c.root_pos_w).max(axis=1) > MAX_ROOT_DISTANCE_M
+            if far.any():
+                f = int(np.argmax(far))
+                raise InputError(src, f"character {c.name!r}: root {np.abs(c.root_pos_w[f]).max():.3g} m from the "
+                                      f"origin at frame {f} (more than {MAX_ROOT_DISTANCE_M:g} m: wrong units or a "
+                                      "corrupt frame)")
             for arr, label in ((c.root_rot_w, "root rotations"), (c.joint_rot_b, "joint rotations")):
                 n = np.linalg.norm(arr, axis=-1)
                 if (np.abs(n - 1.0) > 1e-3).any():

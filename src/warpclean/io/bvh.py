@@ -295,14 +295,19 @@ def read_bvh(path: str | os.PathLike) -> BvhMotion:
     if not path.is_file():
         raise InputError(path, "file not found" if not path.exists() else "not a file")
     try:
-        text = path.read_text(encoding="utf-8-sig")
-    except UnicodeDecodeError:
-        try:
-            text = path.read_bytes().decode("latin-1")
-        except Exception as err:  # pragma: no cover - latin-1 decodes every byte
-            raise InputError(path, f"cannot read: {err}") from None
+        data = path.read_bytes()
     except OSError as err:
         raise InputError(path, f"cannot read: {err.strerror}") from None
+    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):  # UTF-16 with a BOM (Windows tools, PowerShell's '>' redirect)
+        try:
+            text = data.decode("utf-16")
+        except UnicodeDecodeError as err:
+            raise InputError(path, f"cannot read: UTF-16 BOM but {err.reason}") from None
+    else:
+        try:
+            text = data.decode("utf-8-sig")
+        except UnicodeDecodeError:
+            text = data.decode("latin-1")  # decodes every byte; a non-BVH then fails on its first line
     return parse_bvh(text, path)
 
 

@@ -42,8 +42,9 @@ _END_SITES = {"head": (0.0, 0.0, 0.27), "right_hand": (0.0, -0.04, 0.0), "left_h
               "right_foot": (0.1335, 0.0, -0.05), "left_foot": (0.1335, 0.0, -0.05)}  # metres, body frame
 
 
-def parse_units(value: str | float | None) -> float | None:
-    """'cm', 'm', 'mm', 'inch', 'ft', 'dm' or a number (metres per unit) -> metres per unit; None stays None."""
+def parse_units(value: str | float | None, source: str | os.PathLike | None = None) -> float | None:
+    """'cm', 'm', 'mm', 'inch', 'ft', 'dm' or a number (metres per unit) -> metres per unit; None stays None.
+    source: the file the units are for, named in the error (the one-line rule: file and problem)."""
     if value is None or isinstance(value, (int, float)):
         units = value
     else:
@@ -56,9 +57,10 @@ def parse_units(value: str | float | None) -> float | None:
             try:
                 units = float(text)
             except ValueError:
-                raise InputError(None, f"--units {value!r}: expected {'|'.join(KNOWN_UNITS)} or metres per unit") from None
+                raise InputError(source, f"--units {value!r}: expected {'|'.join(KNOWN_UNITS)} or metres per "
+                                         "unit") from None
     if units is not None and not (math.isfinite(units) and units > 0):
-        raise InputError(None, f"--units {value!r}: must be a positive number of metres per unit")
+        raise InputError(source, f"--units {value!r}: must be a positive number of metres per unit")
     return units
 
 
@@ -128,7 +130,7 @@ def import_motion(src: str | os.PathLike, units: str | float | None = None,
         return clip
 
 
-    units_m = parse_units(units)
+    units_m = parse_units(units, path)
     mapping, map_source = _load_map(joint_map)
     bvh = read_bvh(path)
     fps = _fps(path, bvh.frame_time)

@@ -2,8 +2,10 @@
 
 Steps, in order:
 1. Map joints: each of our 15 bodies gets one source joint, from `--map` entries first, then name tables (CMU, CMU's
-   ASF names, Mixamo-style rigs, Daz/MotionBuilder, UE-style "thigh_l"); the torso, unless named in the map, is the
-   lowest common ancestor of the head and both upper arms (CMU's Spine1, Mixamo's Spine2), whose rotation carries
+   ASF names, Mixamo-style rigs, Daz/MotionBuilder, UE-style "thigh_l", 3ds Max Biped "Bip01 L Thigh", DeepMotion
+   "l_upleg_JNT", DAZ Genesis "lThighBend"); the torso, unless named in the map, is the
+   lowest common ancestor of the head and both upper arms (CMU's Spine1, Mixamo's Spine2; the spine joint below it
+   when that is a neck, as in Biped), whose rotation carries
    the whole spine. Every body except the hands is required; the hands need a wrist/hand joint for the forearm's
    direction. A child's joint must lie below its parent's joint in the source tree.
 2. Axes: the source's up axis is the coordinate axis nearest to hips -> head in its zero pose (all channels zero,
@@ -71,12 +73,18 @@ class RetargetInfo:
     mapping: dict[str, str] = field(default_factory=dict)  # our body -> source joint
     ground_offset_m: float = 0.0
     hinge_loss_deg: dict[str, float] = field(default_factory=dict)  # mean bone-direction error a hinge left, deg
+    upright_fraction: float = 1.0  # frames whose head is above the hips (hips -> head within 60° of up)
 
     def messages(self) -> list[str]:
         how = "given" if self.units_given else "guessed"
-        return [f"units: {self.units:.3g} m per unit ({how}; hip height {self.hip_height_units:.1f} units"
-                f" = {self.hip_height_units * self.units:.2f} m)",
-                f"scale: {self.scale:.4g} m per unit (leg length ratio), ground offset {self.ground_offset_m:+.3f} m"]
+        out = [f"units: {self.units:.3g} m per unit ({how}; hip height {self.hip_height_units:.1f} units"
+               f" = {self.hip_height_units * self.units:.2f} m)",
+               f"scale: {self.scale:.4g} m per unit (leg length ratio), ground offset {self.ground_offset_m:+.3f} m"]
+        if self.upright_fraction < 0.5:
+            out.append(f"warning: the head is above the hips in only {100 * self.upright_fraction:.0f}% of the frames "
+                       "(up is taken from the zero pose): the motion's world axes may differ from the skeleton's "
+                       "(a rotated root?), or the clip is floor work")
+        return out
 
     def to_meta(self) -> dict:
         return {"units_m": self.units, "units_given": self.units_given, "hip_height_units": self.hip_height_units,
@@ -88,18 +96,41 @@ class RetargetInfo:
 
 
 def _normalise(names: list[str]) -> list[str]:
-    """Lower case, namespace ("mixamorig:") and punctuation removed, and a prefix all joints share ("bip01")."""
+    """Lower case, namespace ("mixamorig:") and punctuation removed, and a prefix or suffix (3+ characters) all
+    joints share ("bip01", DeepMotion's "_JNT"), or all but the root (a "root"/"Reference" joint above the rig).
+
+    A name that is only the prefix or suffix stays as it is: 3ds Max Biped rigs (Truebones, Max exports) have a
+    root called "Bip01" above "Bip01 Pelvis", "Bip01 L Thigh", ...; requiring every name to be longer than the
+    prefix left the prefix on and nothing mapped."""
     out = ["".join(ch for ch in n.rsplit(":", 1)[-1].lower() if ch.isalnum()) for n in names]
-    prefix = os.path.commonprefix(out) if len(out) > 1 else ""
-    if len(prefix) >= 3 and all(len(n) > len(prefix) for n in out):
-        out = [n[len(prefix):] for n in out]
+    if len(out) < 3:
+        return out
+    for side in ("prefix", "suffix"):
+        flip = (lambda s: s[::-1]) if side == "suffix" else (lambda s: s)
+        common = flip(os.path.commonprefix([flip(n) for n in out]))
+        if len(common) < 3:
+            common = flip(os.path.commonprefix([flip(n) for n in out[1:]]))
+        if len(common) >= 3:
+            k = len(common)
+            out = [n if len(n) <= k or not (n.startswith(common) if side == "prefix" else n.endswith(common))
+                   else (n[k:] if side == "prefix" else n[:-k]) for n in out]
     return out
+
+
+# Words some rigs put after a joint's name, tried only when no name matches exactly: DAZ Genesis 3/8 has
+# "lThighBend" -> "lThighTwist", "lShldrBend", "lForearmBend" (the Bend joint is the bone's pivot); "_jnt" etc. on
+# rigs where not every joint carries it (so `_normalise` cannot strip it as a common suffix).
+_QUALIFIERS = ("bend", "jnt", "joint", "bone")
 
 
 def _find(norm: list[str], candidates: list[str]) -> int | None:
     for cand in candidates:
         if cand in norm:
             return norm.index(cand)
+    for cand in candidates:
+        for q in _QUALIFIERS:
+            if cand + q in norm:
+                return norm.index(cand + q)
     return None
 
 
@@ -148,6 +179,11 @@ def map_joints(bvh: BvhMotion, joint_map: dict[str, str] | None = None, map_sour
     arms_head = [b for b in ("head", "left_upper_arm", "right_upper_arm") if b in out]
     if "torso" not in out and len(arms_head) == 3:
         lca = _lowest_common_ancestor(bvh, [out[b] for b in arms_head])
+        # 3ds Max Biped hangs the clavicles under the neck: the common ancestor is then "Neck", whose rotation is a
+        # head nod, not the chest's. Take the spine joint below it.
+        parent = bvh.joints[lca].parent
+        if "neck" in norm[lca] and parent >= 0 and parent != out["pelvis"] and parent in bvh.descendants(out["pelvis"]):
+            lca = parent
         if lca != out["pelvis"] and lca in bvh.descendants(out["pelvis"]):
             out["torso"] = lca
     missing = [b for b in HUMANOID.body_names if b not in out]
@@ -281,6 +317,25 @@ def lowest_foot_point(motion: CharacterMotion) -> np.ndarray:
     return np.min(lows, axis=0)
 
 
+def _check_zero_pose(bvh: BvhMotion, src: dict[str, int], rest: np.ndarray) -> None:
+    """InputError when two joints the rest-pose alignment takes a direction between coincide in the zero pose
+    (zero OFFSETs): the directions would be 0/0, i.e. NaN rotations and numpy warnings instead of one clear line."""
+    size = float(np.ptp(rest, axis=0).max()) if len(rest) > 1 else 0.0
+    if size <= 0.0:
+        raise InputError(bvh.source, "all joints are at the same point in the zero pose (all OFFSETs zero?)")
+    pairs = [("left_thigh", "right_thigh"), ("left_upper_arm", "right_upper_arm"), ("torso", "head")]
+    pairs += [(f"{s}_{a}", f"{s}_{b}") for s in ("left", "right")
+              for a, b in (("upper_arm", "lower_arm"), ("lower_arm", "hand"), ("thigh", "shin"), ("shin", "foot"))]
+    for a, b in pairs:
+        if np.linalg.norm(rest[src[b]] - rest[src[a]]) <= 1e-6 * size:
+            raise InputError(bvh.source, f"joints {bvh.names[src[a]]!r} ({a}) and {bvh.names[src[b]]!r} ({b}) are at "
+                                         "the same point in the zero pose (OFFSET zero?): cannot retarget")
+    hips = 0.5 * (rest[src["left_thigh"]] + rest[src["right_thigh"]])
+    if np.linalg.norm(rest[src["torso"]] - hips) <= 1e-6 * size:
+        raise InputError(bvh.source, f"the torso joint {bvh.names[src['torso']]!r} is at the hip centre in the zero "
+                                     "pose: cannot find the spine's direction")
+
+
 def retarget(bvh: BvhMotion, units: float | None = None, joint_map: dict[str, str] | None = None,
              map_source: str | None = None, name: str = "Performer") -> tuple[CharacterMotion, RetargetInfo]:
     """Retarget every frame of `bvh` onto HUMANOID (see the module docstring). Returns the motion and what was done."""
@@ -288,6 +343,7 @@ def retarget(bvh: BvhMotion, units: float | None = None, joint_map: dict[str, st
     ours = HUMANOID
     rest_src = bvh.rest_positions()
     lt, rt = src["left_thigh"], src["right_thigh"]
+    _check_zero_pose(bvh, src, rest_src)
 
     # axes: source vector -> ours
     hip_rest = 0.5 * (rest_src[lt] + rest_src[rt])
@@ -308,7 +364,9 @@ def retarget(bvh: BvhMotion, units: float | None = None, joint_map: dict[str, st
     offsets["torso"] = quat.from_matrix(_frame(rest[src["head"]] - rest[src["torso"]],
                                                rest[src["left_upper_arm"]] - rest[src["right_upper_arm"]], 2, 1))
     head_dir = tip_dir("head")
-    offsets["head"] = quat.identity() if head_dir is None else _between(np.array([0, 0, 1.0]), head_dir)
+    # (a zero head End Site OFFSET gives no direction: keep the head upright rather than a NaN rotation)
+    offsets["head"] = (quat.identity() if head_dir is None or np.linalg.norm(head_dir) < 1e-9
+                       else _between(np.array([0, 0, 1.0]), head_dir))
     for side in ("left", "right"):
         for part, child in (("upper_arm", "lower_arm"), ("lower_arm", "hand"), ("thigh", "shin"), ("shin", "foot")):
             b, k = f"{side}_{part}", f"{side}_{child}"
@@ -382,6 +440,11 @@ def retarget(bvh: BvhMotion, units: float | None = None, joint_map: dict[str, st
     ground = float(lowest_foot_point(CharacterMotion(name, root_pos[:1], motion.root_rot_w[:1],
                                                      motion.joint_rot_b[:1]))[0])
     motion.root_pos_w[:, 2] -= ground
+    # A file whose every frame turns the root by a fixed tilt (world axes other than the skeleton's) imports lying
+    # on its side with nothing said: the up axis comes from the zero pose. Not corrected (floor work looks the
+    # same), but reported.
+    spine = pos_w[:, src["head"]] - hip_w
+    upright = float(np.mean(spine[:, 2] > 0.5 * np.linalg.norm(spine, axis=1)))
     info = RetargetInfo(units, units_given, hip_height, scale, {b: bvh.names[j] for b, j in src.items()},
-                        -ground, hinge_loss)
+                        -ground, hinge_loss, upright)
     return motion, info
