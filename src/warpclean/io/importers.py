@@ -1,4 +1,10 @@
-"""Bring motion files in as Clips (DeepMimic JSON, BVH of any skeleton) and write our clips out as BVH.
+"""Bring motion files in as Clips (DeepMimic JSON, BVH or UsdSkel animation of any skeleton) and write our clips
+out as BVH.
+
+A UsdSkel file (.usd/.usda/.usdc/.usdz from Blender, Maya, Houdini, a mocap vendor) is read by `usd_skel` as the
+BvhMotion its rig would be in a BVH (zero pose = its rest pose) and retargeted like one; metersPerUnit, when
+authored, is the units unless --units is given. A USD file whose skeleton is ours (one of our clips) is loaded with
+`load_clip` as it is (all its characters and props; --start/--end trim it; --units and --map are refused).
 
 Our BVH (`export_bvh`), chosen for what DCCs expect of BVH:
 - Y up, metres, the character facing +Z with its left along +X (CMU's and most mocap BVH's convention). Our axes map
@@ -38,6 +44,7 @@ _P_Q = quat.from_matrix(_P)
 ROTATION_CHANNELS = ["Zrotation", "Xrotation", "Yrotation"]
 ROOT_CHANNELS = ["Xposition", "Yposition", "Zposition", *ROTATION_CHANNELS]
 OWN_OFFSET_TOLERANCE_M = 1e-4
+USD_SKEL_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")  # read by usd_skel (imported when needed: pxr is slow)
 _END_SITES = {"head": (0.0, 0.0, 0.27), "right_hand": (0.0, -0.04, 0.0), "left_hand": (0.0, 0.04, 0.0),
               "right_foot": (0.1335, 0.0, -0.05), "left_foot": (0.1335, 0.0, -0.05)}  # metres, body frame
 
@@ -90,11 +97,14 @@ def _kind(path: Path) -> str:
         return "bvh"
     if head[:1] in (b"{", b"["):
         return "deepmimic"
+    if head[:5] == b"#usda" or head[:8] == b"PXR-USDC" or path.suffix.lower() in USD_SKEL_SUFFIXES:
+        return "usd"
     if path.suffix.lower() == ".bvh":
         return "bvh"
     if path.suffix.lower() in (".json", ".txt"):
         return "deepmimic"
-    raise InputError(path, "unknown file type (expected a BVH or a DeepMimic JSON clip)")
+    raise InputError(path, "unknown file type (expected a BVH, a UsdSkel .usd/.usda/.usdc/.usdz or a DeepMimic "
+                           "JSON clip)")
 
 
 def _fps(path: Path, frame_time: float) -> float:
@@ -108,12 +118,14 @@ def _fps(path: Path, frame_time: float) -> float:
 
 def import_motion(src: str | os.PathLike, units: str | float | None = None,
                   joint_map: str | os.PathLike | dict | None = None, start: int | None = None,
-                  end: int | None = None, name: str | None = None) -> Clip:
-    """Read a DeepMimic JSON or BVH file as a Clip on our humanoid (Z up, metres).
+                  end: int | None = None, name: str | None = None, skeleton: str | None = None) -> Clip:
+    """Read a DeepMimic JSON, BVH or UsdSkel file as a Clip on our humanoid (Z up, metres).
 
-    units: metres per source unit (or 'cm', 'inch', ...), BVH only; guessed from the hip height when None.
-    joint_map: {our_body: their_joint} (or a JSON file of it), BVH only, for rigs the name tables miss.
+    units: metres per source unit (or 'cm', 'inch', ...), BVH and UsdSkel only; for UsdSkel the stage's authored
+    metersPerUnit when None, else (and for BVH) guessed from the hip height.
+    joint_map: {our_body: their_joint} (or a JSON file of it), BVH and UsdSkel only, for rigs the name tables miss.
     start/end: keep frames [start, end) of the file (0-based, end exclusive), e.g. start=1 drops CMU's T-pose.
+    skeleton: UsdSkel only, the Skeleton prim path to import (default: the first one bound to an animation).
     Messages for the user (unit guess, scale, resampling) are in clip.meta["notes"].
     """
     path = Path(src)
@@ -121,35 +133,78 @@ def import_motion(src: str | os.PathLike, units: str | float | None = None,
     for label, v in (("start", start), ("end", end)):
         if v is not None and v < 0:
             raise InputError(path, f"--{label} {v}: frames count from 0")
+    if skeleton is not None and kind != "usd":
+        raise InputError(path, "--skeleton applies to USD files only")
     if kind == "deepmimic":
         if units is not None or joint_map is not None:
-            raise InputError(path, "--units and --map apply to BVH files only (DeepMimic clips are in metres, on "
-                                   "our skeleton)")
+            raise InputError(path, "--units and --map apply to BVH files only (and UsdSkel files): DeepMimic "
+                                   "clips are in metres, on our skeleton")
         clip = load_deepmimic(path, start, end, name)
         clip.meta["notes"] = [clip.meta["resampled"]] if "resampled" in clip.meta else []
         return clip
 
-
     units_m = parse_units(units, path)
     mapping, map_source = _load_map(joint_map)
-    bvh = read_bvh(path)
-    fps = _fps(path, bvh.frame_time)
+    notes: list[str] = []
+    meta: dict = {}
+    if kind == "usd":
+        from .usd_skel import read_usd_skel  # pxr only when a USD file comes
+
+        skel = read_usd_skel(path, skeleton)
+        if skel is None:
+            if units is not None or joint_map is not None:
+                raise InputError(path, "--units and --map do not apply: this is a warpclean clip (our skeleton, "
+                                       "in metres)")
+            return _own_usd_clip(path, start, end, name)
+        bvh, fps = skel.motion, skel.fps
+        if units_m is None and skel.meters_per_unit is not None:
+            units_m = skel.meters_per_unit
+            notes.append(f"units: {units_m:g} m per unit from the stage's metersPerUnit")
+        meta.update(importer="usd_skel", **skel.to_meta())
+    else:
+        bvh = read_bvh(path)
+        fps = _fps(path, bvh.frame_time)
+        meta["importer"] = "bvh"
     total = bvh.frames
     bvh = bvh.trimmed(start, end)
     if bvh.frames == 0:
         raise InputError(path, f"zero frames after trimming to [{start}, {end}) of {total}")
-    meta = {"importer": "bvh", "source_frames": total, "trim": [start or 0, end if end is not None else total]}
-    own = None if mapping else own_skeleton_units(bvh, units_m)
+    meta.update(source_frames=total, trim=[start or 0, end if end is not None else total])
+    # a USD file with our skeleton was caught above (its joint paths); the rest-pose bake leaves no own-BVH layout
+    own = None if mapping or kind == "usd" else own_skeleton_units(bvh, units_m)
     if own is not None:
         motion = _own_motion(bvh, own, CHARACTER_NAME)
         meta.update(own_skeleton=True, units_m=own)
-        notes = [f"units: {own:g} m per unit (warpclean's own skeleton: imported as it is, no retarget)"]
+        notes.append(f"units: {own:g} m per unit (warpclean's own skeleton: imported as it is, no retarget)")
     else:
         motion, info = retarget(bvh, units_m, mapping, map_source, CHARACTER_NAME)
         meta.update(own_skeleton=False, **info.to_meta())
-        notes = info.messages()
+        notes += info.messages()
     meta["notes"] = notes
     clip = Clip(fps, [motion], name or path.stem, os.fspath(path), meta=meta)
+    return clip.validate()
+
+
+def _own_usd_clip(path: Path, start: int | None, end: int | None, name: str | None) -> Clip:
+    """One of our clips, loaded as it is (every character and prop), trimmed to frames [start, end)."""
+    from .usd_clip import load_clip
+
+    clip = load_clip(path)
+    total = clip.frames
+    keep = slice(start, end)
+    for m in clip.characters:
+        m.root_pos_w, m.root_rot_w, m.joint_rot_b = m.root_pos_w[keep], m.root_rot_w[keep], m.joint_rot_b[keep]
+    for p in clip.props:
+        p.pos_w, p.rot_w = p.pos_w[keep], p.rot_w[keep]
+    if clip.frames == 0:
+        raise InputError(path, f"zero frames after trimming to [{start}, {end}) of {total}")
+    clip.name = name or clip.name
+    if start is not None or end is not None:
+        # the clip's own provenance (importer, trim, joint map: what `export --onto` replays) describes the untrimmed
+        # frames; kept aside so --onto refuses this clip clearly instead of replaying the wrong frames
+        clip.meta = {"importer": "usd_clip", "own_skeleton": True, "source_meta": clip.meta, "source_frames": total,
+                     "trim": [start or 0, end if end is not None else total]}
+    clip.meta["notes"] = [f"warpclean clip: loaded as it is ({len(clip.characters)} character(s), no retarget)"]
     return clip.validate()
 
 
