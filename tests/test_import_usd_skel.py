@@ -56,7 +56,8 @@ def author_usd(bvh: BvhMotion, path: Path, start: float = 1001.0) -> Path:
     wr = rest_rotations(bvh)
     u = quat.mul(rot_w, wr[None])  # the USD joints' world rotations
     parents = bvh.parents
-    inv_x = lambda p: quat.rotate(quat.conj(X_Q), p - X_T) / X_SCALE  # world -> skeleton space
+    def inv_x(p):
+        return quat.rotate(quat.conj(X_Q), p - X_T) / X_SCALE  # world -> skeleton space
 
     rest_q, rest_t = [], []
     anim_q, anim_t = np.zeros((t, len(parents), 4)), np.zeros((t, len(parents), 3))
