@@ -193,6 +193,50 @@ def test_a_hip_joint_below_a_static_root_gets_position_channels(files, tmp_path)
     np.testing.assert_allclose(a.root_pos_w, b.root_pos_w, atol=1e-4)
 
 
+def test_bind_transforms_are_the_rest_pose_when_rest_transforms_hold_a_frame(files, tmp_path):
+    """Blender 5.0's layout: bindTransforms = the armature's rest, restTransforms = the pose of the first exported
+    frame. The zero pose must be the bind pose (else the retarget reads its axes and bone offsets off frame 0)."""
+    usd, _, bvh = files
+    stage = Usd.Stage.Open(str(usd))
+    skel = _skel(stage)
+    joints = list(skel.GetJointsAttr().Get())
+    parents = UsdSkel.Topology(joints).GetParentIndices()
+    rest = [np.array(m) for m in skel.GetRestTransformsAttr().Get()]
+    bind = []
+    for j, p in enumerate(parents):  # skeleton space, row vectors
+        bind.append(rest[j] if p < 0 else rest[j] @ bind[p])
+    skel.CreateBindTransformsAttr(Vt.Matrix4dArray([Gf.Matrix4d(m.tolist()) for m in bind]))
+    query = UsdSkel.Cache().GetSkelQuery(skel)
+    skel.GetRestTransformsAttr().Set(query.ComputeJointLocalTransforms(Usd.TimeCode(1001)))
+    assert not np.allclose(np.array(skel.GetRestTransformsAttr().Get()), np.array(rest), atol=1e-3)
+    path = tmp_path / "blender_layout.usda"
+    stage.GetRootLayer().Export(str(path))
+    got = read_usd_skel(path).motion
+    offsets = np.array([j.offset for j in got.joints])
+    np.testing.assert_allclose(offsets[1:], np.array([j.offset for j in bvh.joints])[1:], atol=1e-4)
+    a, b = import_motion(path).characters[0], import_motion(usd).characters[0]
+    (pa, ra), (pb, rb) = body_transforms(a, "cpu"), body_transforms(b, "cpu")
+    np.testing.assert_allclose(pa, pb, atol=1e-4)
+    assert quat.angle(quat.mul(quat.conj(rb), ra)).max() < 1e-4
+
+
+def test_our_skeleton_in_a_y_up_stage_is_turned_to_z_up(files, tmp_path):
+    """Blender's export with axis conversion: our joints, rotateX -90 on the root prim, upAxis Y, centimetres."""
+    clip = import_motion(files[1])
+    save_clip(clip, tmp_path / "ours.usda")
+    stage = Usd.Stage.Open(str(tmp_path / "ours.usda"))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, 0.01)
+    root = UsdGeom.Xform(stage.GetPrimAtPath("/Clip"))
+    root.AddRotateXOp().Set(-90.0)
+    root.AddScaleOp().Set(Gf.Vec3f(100.0, 100.0, 100.0))
+    stage.GetRootLayer().Export(str(tmp_path / "y_up.usda"))
+    back = import_motion(tmp_path / "y_up.usda").characters[0]
+    want = clip.characters[0]
+    np.testing.assert_allclose(back.root_pos_w, want.root_pos_w, atol=1e-5)
+    assert quat.angle(quat.mul(quat.conj(want.root_rot_w), back.root_rot_w)).max() < 1e-5
+
+
 # ------------------------------------------------------------------------------------------------ bad input
 
 

@@ -41,7 +41,8 @@ Choices written down here:
 - Reading accepts stages from other tools as long as the skeleton is ours: every Skeleton bound (directly or
   inherited) to a SkelAnimation is a character, named after the skeleton's parent prim; the animation's joint order
   may differ from ours; `metersPerUnit` and a rigid (optionally uniformly scaled) transform above the skeleton are
-  applied to the root. Non-root translations must equal our body offsets (within 0.1 mm); scales are ignored.
+  applied to the root, and a Y-up stage is turned to Z up. Non-root translations must equal our body offsets
+  (within 0.1 mm); scales are ignored.
 """
 
 from __future__ import annotations
@@ -269,6 +270,14 @@ def load_clip(path: str | os.PathLike, character: Character = HUMANOID) -> Clip:
     if info.get("source") and "source" not in meta:
         meta["source"] = info["source"]
     props = [read_prop(path, prim, times, mpu) for prim in prop_prims(stage)]
+    if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.y:
+        # a Y-up stage (Blender's export with axis conversion puts rotateX -90 on its root prim and says upAxis Y):
+        # its world is turned back to our Z up by +90° about X (Y -> Z, Z -> -Y), root and props alike
+        up = quat.from_axis_angle([1.0, 0.0, 0.0], np.pi / 2)
+        for m in motions:
+            m.root_pos_w, m.root_rot_w = quat.rotate(up, m.root_pos_w), quat.mul(up, m.root_rot_w)
+        for p in props:
+            p.pos_w, p.rot_w = quat.rotate(up, p.pos_w), quat.mul(up, p.rot_w)
     clip = Clip(fps, motions, name=str(info.get("name", path.stem)), source=str(path), props=props, meta=meta,
                 asset=_referenced_asset(path, [skel for _, skel, _ in bound]))
     clip.validate()

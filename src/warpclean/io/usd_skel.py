@@ -8,7 +8,8 @@ Reading:
 - The skeleton: the one named by `skeleton`, else the first Skeleton (stage order) bound to a SkelAnimation
   (`skel:animationSource` on it or inherited from a SkelRoot). Joints are its `joints` paths ("Hips/Spine/...");
   a joint's name is its last path component (the full path where that is not unique), its parent from the path.
-- Rest pose: `restTransforms` (local), else `bindTransforms` (skeleton space) made local.
+- Rest pose: `bindTransforms` (skeleton space) made local, else `restTransforms` (local). The bind pose is the
+  DCC's rest; restTransforms need not be (Blender 5.0 writes its first exported frame's pose there).
 - The animation's `joints` may be in another order than the skeleton's and a subset of them: joints it lacks, and
   components (translations/rotations/scales) it does not author, keep their rest values. Values are read at every
   integer time code from startTimeCode to endTimeCode (the sampled span when the stage authors none), so sparse keys
@@ -118,12 +119,15 @@ def _decompose(path: Path, mats: np.ndarray, names: list[str], what: str):
 
 
 def _rest_locals(path: Path, skel: UsdSkel.Skeleton, names: list[str], parents: np.ndarray):
+    # bindTransforms first: they are the DCC's rest pose (Blender's edit bones, Maya's bind pose). Blender 5.0's
+    # exporter writes the pose of the first exported frame as restTransforms, and taking that for the zero pose
+    # turned a clip whose first frame faces 46° off an axis by 90° (the retarget reads up/left off the zero pose).
     n = len(names)
-    rest = skel.GetRestTransformsAttr().Get()
-    if rest is not None and len(rest) == n:
-        return _decompose(path, np.asarray(rest, np.float64).reshape(n, 4, 4), names, "rest transform")
     bind = skel.GetBindTransformsAttr().Get()
     if bind is None or len(bind) != n:
+        rest = skel.GetRestTransformsAttr().Get()
+        if rest is not None and len(rest) == n:
+            return _decompose(path, np.asarray(rest, np.float64).reshape(n, 4, 4), names, "rest transform")
         raise InputError(path, f"skeleton {skel.GetPath()} has neither restTransforms nor bindTransforms for its "
                                f"{n} joints")
     world = np.asarray(bind, np.float64).reshape(n, 4, 4)
