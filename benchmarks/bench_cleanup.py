@@ -10,6 +10,8 @@ run's, keeps a jump's crouch and flight partly), +5 cm float; no jitter.
         [--max-minutes 10] [--num-envs 4096] [--device cuda:0|cpu] [--loop-seconds 4] [--out DIR]
     CPU smoke check: --clips walk --only all --max-minutes 0.2 --num-envs 2 --device cpu
     CPU figures: --device cpu (warpclean clean's CPU settings: MuJoCo C, 32 worlds x 24 steps)
+    Longer budgets: --resume continues the run directories under --out from their last checkpoint to a new
+        --max-minutes of training in all; the row's wall minutes are the sum over the calls
 
 Clips: DeepMimic's looping clips ("Loop": "wrap": walk, run, jump) are tiled, cycle after cycle with the cycle's
 root displacement and turn carried on and a 0.1 s blend over each seam's pose jump, to at least --loop-seconds
@@ -112,8 +114,12 @@ def one_run(name: str, clean_clip: Clip, kwargs: dict, args, out_dir: Path) -> d
         progress = json.loads((run_dir / "progress.json").read_text())
         cfg.max_iterations = progress["iterations"]
         old = json.loads(previous.read_text())
+    if args.resume:  # more training for the same run: what it had reached so far goes into the row
+        if not (run_dir / "checkpoints" / "latest.pt").is_file() or not previous.is_file():
+            raise FileNotFoundError(f"--resume: no checkpoint or row of run {name} under {out_dir}")
+        earlier = json.loads(previous.read_text())
     t0 = time.monotonic()
-    result = clean(bad, cfg, run_dir, quiet=not args.progress, resume=args.replay)
+    result = clean(bad, cfg, run_dir, quiet=not args.progress, resume=args.replay or args.resume)
     wall = time.monotonic() - t0
     summary = json.loads((run_dir / "result.json").read_text())
     err = clip_mpjpe(result.refined, clean_clip, device)
@@ -133,7 +139,7 @@ def one_run(name: str, clean_clip: Clip, kwargs: dict, args, out_dir: Path) -> d
                              "after_before_replay": old["after"], "whole_clip_played_before_replay":
                              old["whole_clip_played"], "mpjpe_refined_before_replay": old["mpjpe_refined_m"]})
         return old
-    return {
+    row = {
         "run": name, "clip": clean_clip.name, "frames": clean_clip.frames, "fps": clean_clip.fps,
         "seconds": round(clean_clip.duration, 3), "looped": clean_clip.meta.get("looped"), "artifacts": kwargs,
         "corruption_frames": {k: v for k, v in bad.meta["corruptions"]["artifacts"].items()},
@@ -150,6 +156,11 @@ def one_run(name: str, clean_clip: Clip, kwargs: dict, args, out_dir: Path) -> d
         "mpjpe_rr_per_body_m": per_body,
         "num_envs": cfg.env.num_envs, "max_minutes": args.max_minutes, "device": args.device,
     }
+    if args.resume:
+        row["wall_minutes"] = round(earlier["wall_minutes"] + wall / 60.0, 3)  # the run's wall time is the sum
+        row["resumed_from"] = {k: earlier.get(k) for k in ("train_minutes", "iterations", "wall_minutes",
+                                                            "whole_clip_played", "lost_at_frame", "date")}
+    return row
 
 
 def _summary(report) -> dict:
@@ -204,7 +215,11 @@ def main(argv=None) -> int:
     p.add_argument("--progress", action="store_true", help="show clean()'s progress bar")
     p.add_argument("--replay", action="store_true", help="no training: play the policies of the runs already in "
                    "--out back again (after a change to the playback) and update their rows")
+    p.add_argument("--resume", action="store_true", help="continue the runs already in --out from their last "
+                   "checkpoint to --max-minutes of training in all, and rewrite their rows")
     args = p.parse_args(argv)
+    if args.resume and args.replay:
+        p.error("--replay plays the runs back without training; --resume trains them on")
 
     args.out.mkdir(parents=True, exist_ok=True)
     names = [c.strip() for c in args.clips.split(",") if c.strip()]
