@@ -233,15 +233,8 @@ def _json_default(obj):
 # ------------------------------------------------------------------------------------------------------------ read
 
 
-def load_clip(path: str | os.PathLike, character: Character = HUMANOID) -> Clip:
-    """Read a clip stage (written by `save_clip` or another tool, with our skeleton) into a validated Clip.
-
-    fps comes from timeCodesPerSecond; frames are the time codes start..end (every one must have samples).
-    `source` is `path`; the source recorded at save time goes to `meta["source"]` unless meta already has one.
-    Raises InputError naming the file for a missing, unreadable or malformed file, no characters, a foreign
-    skeleton, missing samples, zero frames, NaN and fps outside (1, 1000].
-    """
-    path = Path(path)
+def open_stage(path: Path) -> Usd.Stage:
+    """The stage of `path`; InputError for a missing, unreadable or non-USD file."""
     if not path.exists():
         raise InputError(path, "file not found")
     if not path.is_file():
@@ -252,6 +245,19 @@ def load_clip(path: str | os.PathLike, character: Character = HUMANOID) -> Clip:
         raise InputError(path, f"not a readable USD layer ({_first_line(e)})") from None
     if stage is None:
         raise InputError(path, "not a readable USD layer")
+    return stage
+
+
+def load_clip(path: str | os.PathLike, character: Character = HUMANOID) -> Clip:
+    """Read a clip stage (written by `save_clip` or another tool, with our skeleton) into a validated Clip.
+
+    fps comes from timeCodesPerSecond; frames are the time codes start..end (every one must have samples).
+    `source` is `path`; the source recorded at save time goes to `meta["source"]` unless meta already has one.
+    Raises InputError naming the file for a missing, unreadable or malformed file, no characters, a foreign
+    skeleton, missing samples, zero frames, NaN and fps outside (1, 1000].
+    """
+    path = Path(path)
+    stage = open_stage(path)
 
     fps = float(stage.GetTimeCodesPerSecond())
     if not np.isfinite(fps) or not (MIN_FPS < fps <= MAX_FPS):

@@ -36,14 +36,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pxr import Tf, Usd, UsdGeom, UsdSkel
+from pxr import Usd, UsdGeom, UsdSkel
 
 from .. import quat
 from ..character import HUMANOID
 from ..clip import MAX_FPS, MIN_FPS
 from ..errors import InputError
 from .bvh import BvhJoint, BvhMotion
-from .usd_clip import _first_line, _frame_times, _skeleton_placement
+from .usd_clip import _frame_times, _skeleton_placement, open_stage
 
 _ROT_CHANNELS = ["Xrotation", "Yrotation", "Zrotation"]
 _POS_CHANNELS = ["Xposition", "Yposition", "Zposition"]
@@ -65,21 +65,6 @@ class UsdSkelMotion:
     def to_meta(self) -> dict:
         return {"usd_skeleton": self.skeleton, "usd_animation": self.animation, "usd_up_axis": self.up_axis,
                 "usd_meters_per_unit": self.meters_per_unit, "usd_time_codes": list(self.time_codes)}
-
-
-def open_stage(path: Path) -> Usd.Stage:
-    """The stage of `path`; InputError for a missing, unreadable or non-USD file."""
-    if not path.exists():
-        raise InputError(path, "file not found")
-    if not path.is_file():
-        raise InputError(path, "not a file")
-    try:
-        stage = Usd.Stage.Open(str(path))
-    except Tf.ErrorException as e:
-        raise InputError(path, f"not a readable USD layer ({_first_line(e)})") from None
-    if stage is None:
-        raise InputError(path, "not a readable USD layer")
-    return stage
 
 
 def _find_skeleton(stage: Usd.Stage, path: Path, skeleton: str | None) -> tuple[UsdSkel.Skeleton, UsdSkel.Animation]:
