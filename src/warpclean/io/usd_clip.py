@@ -248,6 +248,14 @@ def open_stage(path: Path) -> Usd.Stage:
     return stage
 
 
+def stage_fps(stage: Usd.Stage, path: Path) -> float:
+    """The stage's timeCodesPerSecond as fps; InputError outside (MIN_FPS, MAX_FPS]."""
+    fps = float(stage.GetTimeCodesPerSecond())
+    if not np.isfinite(fps) or not (MIN_FPS < fps <= MAX_FPS):
+        raise InputError(path, f"fps {fps:g} (timeCodesPerSecond) is outside ({MIN_FPS:g}, {MAX_FPS:g}]")
+    return fps
+
+
 def load_clip(path: str | os.PathLike, character: Character = HUMANOID) -> Clip:
     """Read a clip stage (written by `save_clip` or another tool, with our skeleton) into a validated Clip.
 
@@ -259,9 +267,7 @@ def load_clip(path: str | os.PathLike, character: Character = HUMANOID) -> Clip:
     path = Path(path)
     stage = open_stage(path)
 
-    fps = float(stage.GetTimeCodesPerSecond())
-    if not np.isfinite(fps) or not (MIN_FPS < fps <= MAX_FPS):
-        raise InputError(path, f"fps {fps:g} (timeCodesPerSecond) is outside ({MIN_FPS:g}, {MAX_FPS:g}]")
+    fps = stage_fps(stage, path)
     bound = _bound_skeletons(stage, path)
     if not bound:
         errors = [str(e) for e in stage.GetCompositionErrors()]

@@ -40,10 +40,9 @@ from pxr import Usd, UsdGeom, UsdSkel
 
 from .. import quat
 from ..character import HUMANOID
-from ..clip import MAX_FPS, MIN_FPS
 from ..errors import InputError
 from .bvh import BvhJoint, BvhMotion
-from .usd_clip import _frame_times, _skeleton_placement, open_stage
+from .usd_clip import _frame_times, _skeleton_placement, open_stage, stage_fps
 
 _ROT_CHANNELS = ["Xrotation", "Yrotation", "Zrotation"]
 _POS_CHANNELS = ["Xposition", "Yposition", "Zposition"]
@@ -96,9 +95,9 @@ def _decompose(path: Path, mats: np.ndarray, names: list[str], what: str):
     """Local translations [J,3], rotations [J,4] and scales [J,3] of row-vector (Gf) matrices [J,4,4]."""
     lin = np.swapaxes(mats[:, :3, :3], 1, 2)  # column-vector linear parts: L = R diag(s)
     scale = np.linalg.norm(lin, axis=1)
-    if not np.isfinite(mats).all() or (scale < 1e-12).any() or (np.linalg.det(lin) <= 0).any():
-        j = int(np.argmax(~np.isfinite(mats).all(axis=(1, 2)) | (scale < 1e-12).any(axis=1)
-                          | (np.linalg.det(lin) <= 0)))
+    bad = ~np.isfinite(mats).all(axis=(1, 2)) | (scale < 1e-12).any(axis=1) | (np.linalg.det(lin) <= 0)
+    if bad.any():
+        j = int(np.argmax(bad))
         raise InputError(path, f"{what} of joint {names[j]!r} is not finite, degenerate or mirrored")
     return mats[:, 3, :3].copy(), quat.from_matrix(lin / scale[:, None, :]), scale
 
@@ -164,9 +163,7 @@ def read_usd_skel(src: str | os.PathLike, skeleton: str | None = None) -> UsdSke
     parents = np.array(topology.GetParentIndices(), np.int64)
     names = _names(joints)
 
-    fps = float(stage.GetTimeCodesPerSecond())
-    if not np.isfinite(fps) or not (MIN_FPS < fps <= MAX_FPS):
-        raise InputError(path, f"fps {fps:g} (timeCodesPerSecond) is outside ({MIN_FPS:g}, {MAX_FPS:g}]")
+    fps = stage_fps(stage, path)
     where = f"animation {anim.GetPath()}"
     attrs = (anim.GetTranslationsAttr(), anim.GetRotationsAttr(), anim.GetScalesAttr())
     if not any(a and a.GetNumTimeSamples() for a in attrs):
