@@ -156,6 +156,28 @@ def test_csv_prop_resampled_and_held(tmp_path):
     assert prop.name == "Ball" and prop.radius == 0.11 and np.allclose(prop.rot_w, quat.identity())
 
 
+def test_y_up_usd_prop_is_turned_to_z_up(tmp_path):
+    """A ball from a Y-up stage (Maya's and Blender's default) in centimetres: height on Y comes back on Z, in m."""
+    stage = Usd.Stage.CreateNew(str(tmp_path / "ball_yup.usda"))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, 0.01)
+    stage.SetTimeCodesPerSecond(24.0)
+    ball = UsdGeom.Sphere.Define(stage, "/Ball")
+    ball.CreateRadiusAttr(11.0)
+    UsdPhysics.RigidBodyAPI.Apply(ball.GetPrim())
+    UsdPhysics.MassAPI.Apply(ball.GetPrim()).CreateMassAttr(0.43)
+    op = ball.AddTranslateOp()
+    yup = {0: (0.0, 11.0, 0.0), 24: (200.0, 61.0, -30.0)}  # x forward, y up, z towards the viewer
+    for t, v in yup.items():
+        op.Set(v, t)
+    stage.Save()
+    prop = load_prop(tmp_path / "ball_yup.usda", 24.0, 25)
+    # Y up -> Z up by +90 deg about X: (x, y, z) -> (x, -z, y)
+    for t, (x, y, z) in yup.items():
+        np.testing.assert_allclose(prop.pos_w[t], np.array([x, -z, y]) * 0.01, atol=1e-6)
+    assert prop.radius == pytest.approx(0.11)
+
+
 @pytest.fixture()
 def motion_bvh(tmp_path) -> Path:
     return export_bvh(make_demo_clip(), tmp_path / "demo.bvh")

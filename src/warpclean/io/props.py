@@ -22,7 +22,8 @@ import numpy as np
 from .. import quat
 from ..clip import Clip, Prop
 from ..errors import InputError
-from .usd_clip import USD_SUFFIXES, prop_prims, prop_sample_times, read_prop
+from .usd_clip import (USD_SUFFIXES, open_stage, prop_prims, prop_sample_times, read_prop, stage_fps,
+                       turn_prop_z_up, z_up_rotation)
 
 CSV_COLUMNS = ("time_s", "x", "y", "z")
 DEFAULT_NAME = "Ball"
@@ -59,14 +60,9 @@ def read_csv_trajectory(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 def read_usd_prop(path: Path, radius: float | None, mass: float | None, name: str | None) -> tuple[Prop, np.ndarray]:
     """The prop of a USD file at its own samples, and those samples' times [N] (s)."""
-    from pxr import Tf, Usd, UsdGeom, UsdPhysics
+    from pxr import UsdGeom, UsdPhysics
 
-    try:
-        stage = Usd.Stage.Open(str(path))
-    except Tf.ErrorException:
-        stage = None
-    if stage is None:
-        raise InputError(path, "not a readable USD layer")
+    stage = open_stage(path)
     prims = prop_prims(stage) or [p for p in stage.Traverse()
                                   if p.IsA(UsdGeom.Sphere) and p.HasAPI(UsdPhysics.RigidBodyAPI)]
     if not prims:
@@ -81,7 +77,10 @@ def read_usd_prop(path: Path, radius: float | None, mass: float | None, name: st
     if tc.size == 0:
         tc = np.array([0.0])
     prop = read_prop(path, prims[0], tc, float(UsdGeom.GetStageMetersPerUnit(stage)), radius, mass)
-    return prop, tc / float(stage.GetTimeCodesPerSecond())
+    up = z_up_rotation(stage)
+    if up is not None:  # a Y-up stage (Blender, Maya): its ball is turned to our Z up, as load_clip turns a clip
+        turn_prop_z_up(prop, up)
+    return prop, tc / stage_fps(stage, path)
 
 
 def resample_onto(times_s: np.ndarray, pos: np.ndarray, rot: np.ndarray, fps: float,

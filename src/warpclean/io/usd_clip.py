@@ -282,14 +282,12 @@ def load_clip(path: str | os.PathLike, character: Character = HUMANOID) -> Clip:
     if info.get("source") and "source" not in meta:
         meta["source"] = info["source"]
     props = [read_prop(path, prim, times, mpu) for prim in prop_prims(stage)]
-    if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.y:
-        # a Y-up stage (Blender's export with axis conversion puts rotateX -90 on its root prim and says upAxis Y):
-        # its world is turned back to our Z up by +90° about X (Y -> Z, Z -> -Y), root and props alike
-        up = quat.from_axis_angle([1.0, 0.0, 0.0], np.pi / 2)
+    up = z_up_rotation(stage)
+    if up is not None:
         for m in motions:
             m.root_pos_w, m.root_rot_w = quat.rotate(up, m.root_pos_w), quat.mul(up, m.root_rot_w)
         for p in props:
-            p.pos_w, p.rot_w = quat.rotate(up, p.pos_w), quat.mul(up, p.rot_w)
+            turn_prop_z_up(p, up)
     clip = Clip(fps, motions, name=str(info.get("name", path.stem)), source=str(path), props=props, meta=meta,
                 asset=_referenced_asset(path, [skel for _, skel, _ in bound]))
     clip.validate()
@@ -297,6 +295,20 @@ def load_clip(path: str | os.PathLike, character: Character = HUMANOID) -> Clip:
         m.root_rot_w[:] = quat.normalize(m.root_rot_w)
         m.joint_rot_b[:] = quat.normalize(m.joint_rot_b)
     return clip
+
+
+def z_up_rotation(stage: Usd.Stage) -> np.ndarray | None:
+    """The rotation that turns the stage's world to our Z up: None for a Z-up stage, +90° about X for a Y-up one.
+
+    (Blender's export with axis conversion puts rotateX -90 on its root prim and says upAxis Y; Y -> Z, Z -> -Y.)"""
+    if UsdGeom.GetStageUpAxis(stage) != UsdGeom.Tokens.y:
+        return None
+    return quat.from_axis_angle([1.0, 0.0, 0.0], np.pi / 2)
+
+
+def turn_prop_z_up(prop: Prop, up: np.ndarray) -> None:
+    """Rotate `prop`'s trajectory in place by `up` (from `z_up_rotation`)."""
+    prop.pos_w, prop.rot_w = quat.rotate(up, prop.pos_w), quat.mul(up, prop.rot_w)
 
 
 def prop_prims(stage: Usd.Stage) -> list[Usd.Prim]:
