@@ -91,6 +91,21 @@ def test_too_short_clip_is_refused(demo, tmp_path):
         clean(short, small_config(), tmp_path / "short", quiet=True)
 
 
+def test_cli_too_short_clip_is_one_line_exit_2(demo, tmp_path):
+    """The length check comes before the PREVIEW notice: bad input gets its one line and nothing else."""
+    short = demo.copy()
+    for c in short.characters:
+        c.root_pos_w, c.root_rot_w, c.joint_rot_b = c.root_pos_w[:20], c.root_rot_w[:20], c.joint_rot_b[:20]
+    clip = tmp_path / "short.usda"
+    save_clip(short, clip)
+    proc = subprocess.run([sys.executable, "scripts/train.py", "--usd", str(clip), "--device", "cpu",
+                           "--from-scratch", "--run-dir", str(tmp_path / "run")], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [f"warpclean train.py: {clip}: clip is 0.67 s long; at least 1 s is "
+                                                "needed to train on"]
+    assert not (tmp_path / "short_refined.usda").exists() and not (tmp_path / "run").exists()
+
+
 def test_toml_config_overrides_defaults(tmp_path):
     p = tmp_path / "cfg.toml"
     p.write_text("seed = 7\n[env.termination]\nkappa = 2.5\n[ppo]\nhidden_dims = [32, 32]\n")

@@ -89,7 +89,7 @@ def run(args) -> int:
     from ..errors import InputError
     from ..io.usd_clip import load_clip, save_clip
     from ..review.stage import write_review_stage
-    from ..train.clean import before_after_table, clean, props_table
+    from ..train.clean import before_after_table, check_trainable, clean, props_table
     from ..train.config import CleanConfig, load_config
     from ..train.runner import eprint
     from ..train.shipped import use_shipped_policy
@@ -101,6 +101,7 @@ def run(args) -> int:
     check_output_path(review, args.force)
     clip = load_clip(clip_path)
     check_characters(clip, args.max_characters, args.force)
+    check_trainable(clip)  # before anything is printed: bad input gets its one line only
 
     if args.resume:
         run_dir = Path(args.resume)
