@@ -167,6 +167,11 @@ class StartCfg:
     Frames where two characters overlap stay out (settling cannot part them); not used with the re-clean's
     key-weighted starts. False: session 15's RSI (benchmarks/configs/ppo_plain_rsi.toml), as every run before
     session 16 was measured."""
+    ground_rest_depth: float = 0.004
+    """Resets raise the root where the reference goes deeper than this into the ground, m (`reference.start_lift`):
+    a start inside the ground throws the character up. 4 mm is about where the ground's soft contact holds the
+    character at rest (the DeepMimic walk's first frame, 3.8 mm in, starts at 0.02 m/s); lifting to 0 would drop
+    every such start onto the contact instead."""
     adaptive: bool = False
     """Start more episodes shortly before the frames where episodes fail (BeyondMimic's adaptive sampling): with
     uniform RSI the hard seconds of a clip (a jump's landing, a turn) get no more samples than the easy ones, and a

@@ -27,6 +27,7 @@ class Reference:
     host: ReferenceArrays  # float64 NumPy, stacked [M*F, ...]
     rho_host: np.ndarray  # [M, F] penetration depth of each character's reference, m
     root_pos: wp.array
+    start_root_pos: wp.array  # [M*F] where resets put the root: root_pos raised out of the ground (`start_lift`)
     root_rot: wp.array
     root_lin_vel: wp.array
     root_ang_vel: wp.array
@@ -67,9 +68,11 @@ def character_penetration(clip: Clip, device: str | None = None) -> np.ndarray:
     return _penetration_and_floating(clip, device)[0]
 
 
-def _penetration_and_floating(clip: Clip, device: str | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """rho_t [M, T] (`character_penetration`), the inter-character part of it [T] (zeros for one character) and how
-    high each character floats where nothing holds it up [M, T] (the analysis' `unsupported_height_m`), m."""
+def _penetration_and_floating(clip: Clip, device: str | None
+                              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """rho_t [M, T] (`character_penetration`), the inter-character part of it [T] (zeros for one character), how
+    high each character floats where nothing holds it up [M, T] (the analysis' `unsupported_height_m`) and the
+    height of its lowest point [M, T] (negative: under the ground), m."""
     from ..analysis.artifacts import analyze
 
     report = analyze(clip, device=device)
@@ -78,7 +81,20 @@ def _penetration_and_floating(clip: Clip, device: str | None) -> tuple[np.ndarra
     if report.inter_penetration_m is not None:  # any contact across characters counts for each of them
         inter = np.asarray(report.inter_penetration_m, dtype=np.float64)
         rho = np.maximum(rho, inter[None])
-    return rho, inter, np.asarray(report.unsupported_height_m, dtype=np.float64).T.copy()
+    return (rho, inter, np.asarray(report.unsupported_height_m, dtype=np.float64).T.copy(),
+            np.asarray(report.lowest_point_m, dtype=np.float64).T.copy())
+
+
+def start_lift(lowest_m: np.ndarray, rest_depth_m: float) -> np.ndarray:
+    """How far resets raise each character's root at each frame [M, F], m: its reference's depth under the ground
+    beyond `rest_depth_m` (`StartCfg.ground_rest_depth`).
+
+    A captured clip whose feet go through the floor (a misestimated ground plane; the DeepMimic roll and crawl reach
+    9-11 cm under it) would start its episodes with the bodies inside the ground, and the contacts throw the
+    character up (8 cm under: 1.4 m/s up in the first control step, RESULTS session 19), as bodies started inside
+    each other do. Raised, the start pose rests on the ground instead; the reference the policy tracks stays as
+    captured."""
+    return np.maximum(-np.asarray(lowest_m, dtype=np.float64) - rest_depth_m, 0.0)
 
 
 def spread_penetration(rho: np.ndarray, drop_per_frame: float) -> np.ndarray:
@@ -115,7 +131,8 @@ def control_frame_weight(weight: np.ndarray, clip_fps: float, control_hz: float,
 def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: float = 0.02,
                     min_frames_left: int = 4, frame_weight: np.ndarray | None = None,
                     pose_weight: np.ndarray | None = None, start_weight: np.ndarray | None = None,
-                    slack_speed: float = 0.0, kappa: float = 3.0, float_slack: float = 0.0) -> Reference:
+                    slack_speed: float = 0.0, kappa: float = 3.0, float_slack: float = 0.0,
+                    ground_rest_depth: float = 0.004) -> Reference:
     """frame_weight: optional reward multiplier per character and clip frame [M, T] (keyed frames weigh more).
     pose_weight: optional weight of each body's pose error per character, clip frame and body [M, T, B] (the joints
     an animator keyed weigh more about their keys); None: 1 everywhere.
@@ -124,11 +141,12 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     slack_speed: m/s at which the termination's slack kappa*rho builds up before and fades after a penetration
     (`spread_penetration`); 0: rho_t as it is (the paper). RSI still skips the frames whose own rho is high.
     float_slack: times the reference's unsupported height (`analysis.support`) added to the slack kappa*rho; 0: the
-    paper (needs kappa > 0: the kernels relax by kappa times the slack array)."""
+    paper (needs kappa > 0: the kernels relax by kappa times the slack array).
+    ground_rest_depth: resets raise a root whose reference is deeper than this in the ground (`start_lift`), m."""
     if float_slack > 0 and kappa <= 0:
         raise ValueError("float_slack needs kappa > 0: the relaxed error subtracts kappa times the slack array")
     ctrl = resample(clip, control_hz) if abs(clip.fps - control_hz) > 1e-9 else clip
-    rho, inter, floating = _penetration_and_floating(ctrl, device=str(device))
+    rho, inter, floating, lowest = _penetration_and_floating(ctrl, device=str(device))
     layout = JointLayout.from_character(clip.characters[0].character)
     host = stack_references([reference_arrays(c, control_hz, layout) for c in ctrl.characters])
     f = ctrl.frames
@@ -160,6 +178,8 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     return Reference(
         frames=f, fps=control_hz, num_characters=len(ctrl.characters), host=host, rho_host=rho, asset=clip.asset,
         root_pos=arr(host.root_pos_w, wp.vec3), root_rot=arr(host.root_rot_w, wp.quat),
+        start_root_pos=arr(host.root_pos_w + start_lift(lowest, ground_rest_depth).reshape(-1, 1) * np.array([0.0, 0.0, 1.0]),
+                           wp.vec3),
         root_lin_vel=arr(host.root_lin_vel_w, wp.vec3), root_ang_vel=arr(host.root_ang_vel_w, wp.vec3),
         q=wp.array(host.q.astype(np.float32), dtype=float, device=dev),
         qd=wp.array(host.qd.astype(np.float32), dtype=float, device=dev),

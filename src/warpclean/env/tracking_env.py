@@ -273,11 +273,12 @@ class TrackingEnv(VecEnv):
         self._observe()
 
     def _reference_reset_coords(self) -> None:
-        """reset_q / reset_qd of the agents of the worlds flagged in reset_world: the reference at their frame."""
+        """reset_q / reset_qd of the agents of the worlds flagged in reset_world: the reference at their frame
+        (its root raised out of the ground, `reference.start_lift`)."""
         ref = self.reference
         wp.launch(tk.reset_coords, dim=self.num_agents,
-                  inputs=[self._agent_reset_mask(), self.ref_index_wp, self.frame_wp, ref.root_pos, ref.root_rot,
-                          ref.root_lin_vel, ref.root_ang_vel, self.start_q, ref.qd, ref.frames],
+                  inputs=[self._agent_reset_mask(), self.ref_index_wp, self.frame_wp, ref.start_root_pos,
+                          ref.root_rot, ref.root_lin_vel, ref.root_ang_vel, self.start_q, ref.qd, ref.frames],
                   outputs=[self.reset_q_wp, self.reset_qd_wp], device=self.wp_device)
 
     def _write_reset_states(self) -> None:

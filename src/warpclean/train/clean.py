@@ -102,7 +102,8 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     reference = build_reference(clip, cfg.env.sim.control_hz, wp_device, cfg.env.termination.rsi_max_penetration,
                                 frame_weight=frame_weight, pose_weight=pose_weight, start_weight=start_weight,
                                 slack_speed=cfg.env.termination.slack_speed, kappa=cfg.env.termination.kappa,
-                                float_slack=cfg.env.termination.float_slack)
+                                float_slack=cfg.env.termination.float_slack,
+                                ground_rest_depth=cfg.env.start.ground_rest_depth)
     if not quiet:
         eprint(f"reference: {reference.frames} control frames at {reference.fps:g} Hz, "
                f"{reference.start_frames.numel()} start frames for RSI, max rho {reference.rho_host.max():.3f} m")
