@@ -175,11 +175,12 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     slack_rho = spread_penetration(rho, slack_speed / (kappa * control_hz)) if kappa > 0 else rho
     if float_slack > 0:  # in rho's units: the kernels subtract kappa * slack_rho
         slack_rho = slack_rho + float_slack * floating / kappa
+    lift_z = np.zeros_like(host.root_pos_w)  # resets put the root here above the reference's (`start_lift`)
+    lift_z[:, 2] = start_lift(lowest, ground_rest_depth).reshape(-1)
     return Reference(
         frames=f, fps=control_hz, num_characters=len(ctrl.characters), host=host, rho_host=rho, asset=clip.asset,
         root_pos=arr(host.root_pos_w, wp.vec3), root_rot=arr(host.root_rot_w, wp.quat),
-        start_root_pos=arr(host.root_pos_w + start_lift(lowest, ground_rest_depth).reshape(-1, 1) * np.array([0.0, 0.0, 1.0]),
-                           wp.vec3),
+        start_root_pos=arr(host.root_pos_w + lift_z, wp.vec3),
         root_lin_vel=arr(host.root_lin_vel_w, wp.vec3), root_ang_vel=arr(host.root_ang_vel_w, wp.vec3),
         q=wp.array(host.q.astype(np.float32), dtype=float, device=dev),
         qd=wp.array(host.qd.astype(np.float32), dtype=float, device=dev),
