@@ -26,6 +26,7 @@ from ..kernels import penetration as pen_k
 from ..kernels import pose_layout as pose_k
 from ..kernels import shapes as shapes_k
 from ..kinematics import body_transforms_wp
+from .pops import pop_deviation, pop_half_window, pop_threshold
 from .report import ArtifactReport, ArtifactSummary
 
 
@@ -47,6 +48,14 @@ class AnalysisConfig:
     """Self-penetration depth above which a frame counts as penetrating, m."""
     rest_overlap_m: float = 0.0
     """A self pair whose rest-pose depth exceeds this is excluded, m."""
+    pop_threshold_m: float = 0.25
+    """A frame pops when some body is further than this from the median of its positions around it, m
+    (`analysis.pops`): beyond what a fast hand's turn at 60 fps reaches, well inside a lost track's jump."""
+    pop_accel_m_s2: float = 150.0
+    """...or than smooth motion at this acceleration strays from that median over the window, where that is more
+    (`pops.pop_threshold`: 33 cm at 30 fps). The shared clips' fastest limbs (the run, the backflip) come to 65%."""
+    pop_window_s: float = 0.05
+    """Half width of that median window, s (at least 2 frames): the longest glitch it sees through."""
     penetration_launch: str = "auto"
     """"fused" (frame x group, loop over pairs), "pairs" (frame x pair, then reduce), or "auto" (see _launch_mode)."""
 
@@ -329,7 +338,11 @@ def analyze(clip: Clip, device: str | None = None, config: AnalysisConfig = Anal
 
     root_height = np.stack([m.root_pos_w[:, 2] for m in clip.characters], axis=1).astype(np.float64)
     lowest_h = lowest.numpy().astype(np.float64)
-    unsupported = held_up_height(pos.numpy(), rot.numpy(), clip, lowest_h, config.ground_tolerance_m)
+    pos_host = pos.numpy()
+    unsupported = held_up_height(pos_host, rot.numpy(), clip, lowest_h, config.ground_tolerance_m)
+    half_window = pop_half_window(fps, config.pop_window_s)
+    pops = pop_deviations(pos_host, clip, half_window)
+    pop_thr = pop_threshold(fps, half_window, config.pop_threshold_m, config.pop_accel_m_s2)
     self_pen = max_depth[:, :n_chars]
     inter_pen = max_depth[:, n_chars] if n_chars > 1 else None
     inter_worst = worst[:, n_chars] if n_chars > 1 else None
@@ -339,7 +352,8 @@ def analyze(clip: Clip, device: str | None = None, config: AnalysisConfig = Anal
         inter_penetration_m=inter_pen, inter_worst_pair=inter_worst, lowest_point_m=lowest_h,
         unsupported_height_m=unsupported, root_height_m=root_height, foot_names=foot_names, foot_lowest_m=foot_low,
         foot_speed_m_s=foot_speed, foot_stance=stance, foot_skate_frames=skate_frames, jitter_m_s2=jitter,
-        summary=ArtifactSummary(), skate_speed_m_s=config.skate_speed_m_s)
+        summary=ArtifactSummary(), skate_speed_m_s=config.skate_speed_m_s, pop_deviation_m=pops,
+        pop_threshold_m=pop_thr)
     report.summary = summarize(report, config)
     if clip.props:
         from .props import analyze_props
@@ -363,6 +377,16 @@ def pose_self_penetration(character: Character, body_pos: np.ndarray, body_rot: 
     seg0, seg1 = shape_segments(dev, pos, rot, k, device)
     depth, _ = penetration_per_frame(seg0, seg1, dev.radius, pairs, k, _launch_mode(config, device), device)
     return depth[:, 0]
+
+
+def pop_deviations(pos: np.ndarray, clip: Clip, half_window: int) -> np.ndarray:
+    """[T, C] `pops.pop_deviation` of each character from the flattened poses (character by character, [T*B])."""
+    out, base = np.zeros((clip.frames, len(clip.characters))), 0
+    for c, m in enumerate(clip.characters):
+        n, b = m.frames * m.character.body_count, m.character.body_count
+        out[:, c] = pop_deviation(pos[base:base + n].reshape(m.frames, b, 3), half_window)
+        base += n
+    return out
 
 
 def held_up_height(pos: np.ndarray, rot: np.ndarray, clip: Clip, lowest: np.ndarray, tolerance_m: float) -> np.ndarray:
@@ -397,6 +421,7 @@ def summarize(report: ArtifactReport, config: AnalysisConfig = AnalysisConfig())
         foot_skate_m_s=float(speeds.mean()) if speeds.size else None,
         foot_skate_ratio=float((speeds > config.skate_speed_m_s).mean()) if speeds.size else None,
         jitter_m_s2=float(report.jitter_m_s2.mean()) if report.jitter_m_s2.size else None,
+        pop_frames=int(report.pop_flags().any(axis=1).sum()),
         root_height_min_m=float(report.root_height_m.min()),
         root_height_max_m=float(report.root_height_m.max()),
     )

@@ -5,11 +5,12 @@ JSON (`ArtifactReport.to_json`), the issue's layout; per-character entries are k
  "excluded_pairs": [{"pair": [char, body, char, body], "shapes": [shape, shape], "reason": "adjacent"|"rest_overlap"}],
  "summary": {"self_penetration_max_m", "self_penetration_mean_m", "self_penetration_frames", "inter_penetration_max_m",
              "ground_penetration_mm", "floating_mm", "floating_unsupported_mm", "foot_skate_m_s", "foot_skate_ratio",
-             "jitter_m_s2", "root_height_min_m", "root_height_max_m"},
+             "jitter_m_s2", "pop_frames", "root_height_min_m", "root_height_max_m"},
  "per_frame": {"self_penetration_m": {char: [T]}, "inter_penetration_m": [T] | null,
                "worst_pair": {"self": {char: [[char, body, char, body] | null] * T}, "inter": [...] * T | null},
                "lowest_point_m": {char: [T]}, "unsupported_height_m": {char: [T]}, "root_height_m": {char: [T]},
-               "foot_stance": {char: {foot body: [bool] * T}}, "foot_speed_m_s": {char: {foot body: [T]}}},
+               "foot_stance": {char: {foot body: [bool] * T}}, "foot_speed_m_s": {char: {foot body: [T]}},
+               "pop_deviation_m": {char: [T]}},
  "props": [one entry per prop, see `warpclean.analysis.props.analyze_props`; [] when the clip has none],
  "props_vs_reference": [with `analyze --against`: `warpclean.analysis.props.compare_props` rows]}
 Summary figures pool characters (and feet); null where a figure does not apply (inter penetration of a single
@@ -26,9 +27,9 @@ import numpy as np
 SUMMARY_KEYS = ("self_penetration_max_m", "self_penetration_mean_m", "self_penetration_frames",
                 "inter_penetration_max_m", "ground_penetration_mm", "floating_mm", "floating_unsupported_mm",
                 "foot_skate_m_s",
-                "foot_skate_ratio", "jitter_m_s2", "root_height_min_m", "root_height_max_m")
+                "foot_skate_ratio", "jitter_m_s2", "pop_frames", "root_height_min_m", "root_height_max_m")
 PER_FRAME_KEYS = ("self_penetration_m", "inter_penetration_m", "worst_pair", "lowest_point_m", "unsupported_height_m",
-                  "root_height_m", "foot_stance", "foot_speed_m_s")
+                  "root_height_m", "foot_stance", "foot_speed_m_s", "pop_deviation_m")
 
 
 @dataclass
@@ -45,6 +46,7 @@ class ArtifactSummary:
     foot_skate_m_s: float | None = None  # mean horizontal foot speed over the inner 60% of stances
     foot_skate_ratio: float | None = None  # fraction of those frames faster than 0.2 m/s
     jitter_m_s2: float | None = None
+    pop_frames: int = 0  # frames where some body jumps off its neighbours (`analysis.pops`): capture glitches
     root_height_min_m: float = 0.0
     root_height_max_m: float = 0.0
 
@@ -74,6 +76,8 @@ class ArtifactReport:
     jitter_m_s2: np.ndarray  # [T - 2, C]
     summary: ArtifactSummary
     skate_speed_m_s: float = 0.2  # threshold for "sliding" frames, for plots
+    pop_deviation_m: np.ndarray | None = None  # [T, C] furthest body from its windowed median (`analysis.pops`)
+    pop_threshold_m: float = 0.25  # a frame pops above this deviation
     props: list[dict] = field(default_factory=list)  # `analysis.props.analyze_props` entries
     props_vs_reference: list[dict] | None = None  # `analysis.props.compare_props` rows (analyze --against)
 
@@ -83,6 +87,12 @@ class ArtifactReport:
     def sliding(self) -> np.ndarray:
         """[T, F] bool: measured stance frames faster than the skate threshold."""
         return self.foot_skate_frames & (self.foot_speed_m_s > self.skate_speed_m_s)
+
+    def pop_flags(self) -> np.ndarray:
+        """[T, C] bool: the frames of each character that pop (capture glitches)."""
+        if self.pop_deviation_m is None:
+            return np.zeros((self.frames, len(self.characters)), bool)
+        return self.pop_deviation_m > self.pop_threshold_m
 
     def to_json(self) -> dict:
         r6 = lambda a: [round(float(x), 6) for x in a]  # noqa: E731
@@ -106,6 +116,8 @@ class ArtifactReport:
             "foot_stance": {c: {b: [bool(x) for x in self.foot_stance[:, f]] for b, f in feet[c].items()}
                             for c in names},
             "foot_speed_m_s": {c: {b: r6(self.foot_speed_m_s[:, f]) for b, f in feet[c].items()} for c in names},
+            "pop_deviation_m": {c: r6(np.zeros(self.frames) if self.pop_deviation_m is None
+                                      else self.pop_deviation_m[:, i]) for i, c in enumerate(names)},
         }
         return {"clip": self.clip, "fps": float(self.fps), "frames": int(self.frames), "characters": list(names),
                 "excluded_pairs": [dict(e) for e in self.excluded_pairs], "summary": summary,
@@ -140,6 +152,7 @@ class ArtifactReport:
              f"{s.foot_skate_m_s:.3f} m/s, {s.foot_skate_ratio * 100:.0f}% of stance frames > "
              f"{self.skate_speed_m_s:g} m/s"),
             ("jitter", f"{fmt(s.jitter_m_s2, '.2f')} m/s^2"),
+            ("pops (capture glitches)", self._pops_text()),
             ("root height", f"{s.root_height_min_m:.3f} .. {s.root_height_max_m:.3f} m"),
             ("excluded pairs", f"{reasons.count('adjacent')} adjacent, {reasons.count('rest_overlap')} overlapping "
                                f"at rest"),
@@ -155,6 +168,13 @@ class ArtifactReport:
             rows += [(f"prop {r['name']} vs reference", comparison_text(r)) for r in self.props_vs_reference]
         width = max(len(k) for k, _ in rows)
         return "\n".join([f"artifacts of {self.clip}"] + [f"  {k.ljust(width)}  {v}" for k, v in rows])
+
+    def _pops_text(self) -> str:
+        frames = np.flatnonzero(self.pop_flags().any(axis=1))
+        if not frames.size:
+            return f"none (no body > {self.pop_threshold_m * 100:.0f} cm off its neighbours)"
+        listed = ", ".join(str(f) for f in frames[:8]) + (", ..." if frames.size > 8 else "")
+        return f"{frames.size} frames ({listed}), up to {self.pop_deviation_m.max() * 100:.0f} cm off"
 
     def _worst_text(self, depth: np.ndarray, worst: np.ndarray) -> str:
         if depth.size == 0 or depth.max() <= 0.0:

@@ -37,6 +37,7 @@ METRIC_LABELS = {
     "foot_skate_m_s": ("foot skate (mean stance speed)", "m/s", 1.0, ".3f"),
     "foot_skate_ratio": ("stance frames sliding", "%", 100.0, ".1f"),
     "jitter_m_s2": ("jitter", "m/s²", 1.0, ".2f"),
+    "pop_frames": ("popping frames (capture glitches)", "frames", 1.0, ".0f"),
     "root_height_min_m": ("root height min", "m", 1.0, ".3f"),
     "root_height_max_m": ("root height max", "m", 1.0, ".3f"),
 }

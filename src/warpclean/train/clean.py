@@ -43,6 +43,22 @@ def check_trainable(clip: Clip) -> None:
                                       "to train on")
 
 
+def repaired_reference_clip(clip: Clip, report, quiet: bool) -> Clip:
+    """`clip` with its pops (`report.pop_flags()`) bridged (`analysis.pops.repair_pops`), saying which frames."""
+    flags = report.pop_flags()
+    if not flags.any():
+        return clip
+    from ..analysis.pops import repair_pops
+
+    if not quiet:
+        for c, name in enumerate(report.characters):
+            frames = np.flatnonzero(flags[:, c])
+            if frames.size:
+                eprint(f"reference: {name}'s {frames.size} popping frames ({', '.join(map(str, frames[:8]))}"
+                       f"{', ...' if frames.size > 8 else ''}) bridged from their neighbours (capture glitches)")
+    return repair_pops(clip, flags)
+
+
 def clip_signature(clip: Clip) -> dict:
     """What a run's policy and reference depend on: frames, fps, characters with their bodies, props. A resumed run
     must see the same (another clip gives networks of another size, or trains one policy on two clips)."""
@@ -99,7 +115,8 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     wp_device = "cuda:0" if cfg.device.startswith("cuda") else "cpu"
     t0 = time.monotonic()
     before = analyze(clip, device=wp_device)
-    reference = build_reference(clip, cfg.env.sim.control_hz, wp_device, cfg.env.termination.rsi_max_penetration,
+    target = repaired_reference_clip(clip, before, quiet) if cfg.repair_pops else clip
+    reference = build_reference(target, cfg.env.sim.control_hz, wp_device, cfg.env.termination.rsi_max_penetration,
                                 frame_weight=frame_weight, pose_weight=pose_weight, start_weight=start_weight,
                                 slack_speed=cfg.env.termination.slack_speed, kappa=cfg.env.termination.kappa,
                                 float_slack=cfg.env.termination.float_slack,
@@ -117,7 +134,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
         def score(roll):
             return playback_score(refined_clip_from_rollout(clip, roll, reference.fps))
     else:
-        score = tracking_and_prop_error(clip, reference.fps) if clip.props else None
+        score = tracking_and_prop_error(target, reference.fps) if clip.props else None
     runner, progress = train_policy(env, cfg, run_dir, resume=resume, quiet=quiet, playback_score=score,
                                     action_std_floor=action_std_floor)
     policy = runner.get_inference_policy(device=env.device)

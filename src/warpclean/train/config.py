@@ -70,6 +70,10 @@ class CleanConfig:
     eval_every_s: float | None = 30.0
     """Play the clip deterministically from frame 0 this often during training, to record when the policy first
     plays the whole clip without losing tracking (None: only at the end). Costs one clip length of env steps."""
+    repair_pops: bool = True
+    """Bridge the clip's pops (capture glitches, `analysis.pops`) in the reference before training: a frame a body
+    jumps 25+ cm off and back ends every episode that reaches it, and the cleanup never gets past it. The before
+    table still measures the input as it is."""
     shared_policy: bool = False
     """With several characters: one policy for all of them (PPO on the joint state and action, the paper's
     baseline) instead of MAPPO's policy per character and central critic."""
