@@ -5,9 +5,9 @@ a frame, so an episode that reaches it always ends there and the cleanup never g
 them and `repair_pops` bridges them before training.
 
 A frame pops when some body is further than a threshold (`pop_threshold`) from the per-coordinate median of its
-positions over a short window around it. The median ignores up to `half_window` outlying frames, and for smooth motion it stays
-within a few centimetres of the frame itself (on a monotonic coordinate it is the middle value exactly), where a
-second difference would also flag every sharp turn of a fast hand at 30 fps.
+positions over a short window around it. The median ignores up to `half_window` outlying frames, and for smooth
+motion it stays within a few centimetres of the frame itself (on a monotonic coordinate it is the middle value
+exactly), where a second difference would also flag every sharp turn of a fast hand at 30 fps.
 """
 
 from __future__ import annotations
