@@ -7,7 +7,8 @@ def register(sub) -> None:
     p = sub.add_parser("analyze", help="measure penetration, ground contact, foot sliding and jitter of a clip",
                        description="Analyze a USD clip on device: self- and inter-character penetration per frame "
                                    "(and the worst pair), lowest point (ground penetration and floating), foot "
-                                   "stances and skate, jitter. Prints a table; optionally writes JSON and PNGs.")
+                                   "stances and skate, jitter, pops (frames where capture glitched: a body 25+ cm off "
+                                   "its neighbours and back). Prints a table; optionally writes JSON and PNGs.")
     p.add_argument("clip", metavar="CLIP.usda", help="clip to analyze (warpclean's USD clip format)")
     p.add_argument("--json", metavar="REPORT.json", help="write the full report (summary and per-frame values)")
     p.add_argument("--plots", metavar="DIR", help="write penetration.png, root_height.png, feet.png into DIR")
