@@ -95,3 +95,4 @@ def test_cleanup_reference_is_the_repaired_clip(demo, capsys):
     assert "3 popping frames (20, 40, 41) bridged" in capsys.readouterr().err
     assert analyze(target, device="cpu").summary.pop_frames == 0
     assert repaired_reference_clip(demo, analyze(demo, device="cpu"), quiet=False) is demo
+

@@ -299,3 +299,10 @@ def test_benchmark_configs_load(path):
     from warpclean.train.config import config_to_dict
 
     assert config_to_dict(load_config(path)) != config_to_dict(CleanConfig())
+
+
+def test_before_after_change_reads_as_a_factor_past_10x():
+    from warpclean.train.clean import _change_text
+
+    assert _change_text(0.0073, 2.18) == "299x"
+    assert _change_text(10.0, 5.0) == "-50%" and _change_text(1.0, 9.0) == "+800%"

@@ -190,11 +190,18 @@ def before_after_table(before, after) -> str:
         vb, va = b[key], a[key]
         if vb is None or va is None:
             continue
-        change = "" if abs(vb) < 1e-12 else f"{100.0 * (va - vb) / abs(vb):+.0f}%"
+        change = "" if abs(vb) < 1e-12 else _change_text(vb, va)
         rows.append((key, f"{vb:.4g}", f"{va:.4g}", change))
     widths = [max(len(r[i]) for r in rows) for i in range(4)]
     return "\n".join("  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
                      for r in rows)
+
+
+def _change_text(before: float, after: float) -> str:
+    """The change in %, or as a factor past 10x (0.007 -> 2.2 mm reads "298x", not "+29768%")."""
+    if before > 0 and after > 10.0 * before:
+        return f"{after / before:.0f}x"
+    return f"{100.0 * (after - before) / abs(before):+.0f}%"
 
 
 def props_table(rows: list[dict]) -> str:
