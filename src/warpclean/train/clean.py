@@ -198,7 +198,7 @@ def before_after_table(before, after) -> str:
 
 
 def _change_text(before: float, after: float) -> str:
-    """The change in %, or as a factor past 10x (0.007 -> 2.2 mm reads "298x", not "+29768%")."""
+    """The change in %, or as a factor past 10x (0.0073 -> 2.18 mm reads "299x", not "+29763%")."""
     if before > 0 and after > 10.0 * before:
         return f"{after / before:.0f}x"
     return f"{100.0 * (after - before) / abs(before):+.0f}%"
