@@ -48,7 +48,7 @@ def check_artifact(clip, kind: str, value: float, device="cpu"):
     before, after = analyze(clip, device).summary, analyze(bad, device).summary
     rec = bad.meta["corruptions"]
     name = {"arm_penetration_m": "arm_penetration", "slide_m_s": "slide", "smooth_root_s": "smooth_root",
-            "float_m": "float", "jitter_rad": "jitter"}[kind]
+            "float_m": "float", "sink_m": "sink", "jitter_rad": "jitter", "pop_m": "pops"}[kind]
     assert rec["order"] == [name] and rec["seed"] == 0 and rec["config"][kind] == value
     per_char = rec["artifacts"][name]["Performer"]
     assert per_char["frames"], "no frame was affected"
@@ -181,6 +181,27 @@ def test_jitter_is_seeded_and_keeps_hinges(demo):
             np.testing.assert_array_equal(q1[:, b], q0[:, b])
 
 
+def test_sink_puts_the_feet_under_the_floor(demo):
+    bad, _, after, rec = check_artifact(demo, "sink_m", 0.08)
+    np.testing.assert_allclose(analyze(bad, "cpu").lowest_point_m, analyze(demo, "cpu").lowest_point_m - 0.08,
+                               atol=1e-6)
+    assert after.ground_penetration_mm == pytest.approx(75.0, abs=0.5)  # PhysDiff's: depth minus its 5 mm
+    assert rec["frames"] == [[0, demo.frames]] and rec["depth_m"] == 0.08
+
+
+def test_pops_are_found_where_they_were_put(demo):
+    bad, before, after, rec = check_artifact(demo, "pop_m", 0.6)
+    runs = rec["frames"]
+    assert len(runs) == 2 and all(1 <= e - s <= 2 for s, e in runs)  # a 4-s clip: one glitch per 2 s
+    put = sorted(f for s, e in runs for f in range(s, e))
+    assert before.pop_frames == 0 and after.pop_frames == len(put)
+    assert np.flatnonzero(analyze(bad, "cpu").pop_flags()[:, 0]).tolist() == put
+    moved = np.linalg.norm(bad.characters[0].root_pos_w - demo.characters[0].root_pos_w, axis=1)
+    np.testing.assert_allclose(moved[put], 0.6, atol=1e-9)
+    assert np.count_nonzero(moved) == len(put)
+    assert same(bad, corrupt_clip(demo, CorruptConfig(pop_m=0.6, device="cpu")))  # seeded
+
+
 def test_all_artifacts_together_on_walk(walk):
     cfg = CorruptConfig(arm_penetration_m=0.05, slide_m_s=0.3, smooth_root_s=0.5, float_m=0.05, jitter_rad=0.01,
                         seed=7, device="cpu")
@@ -196,7 +217,8 @@ def test_all_artifacts_together_on_walk(walk):
 
 
 def test_bad_values_are_refused(demo):
-    for kw in ({"float_m": -0.01}, {"slide_m_s": float("nan")}, {"jitter_rad": float("inf")}, {}):
+    for kw in ({"float_m": -0.01}, {"slide_m_s": float("nan")}, {"jitter_rad": float("inf")}, {"sink_m": -0.1},
+               {"pop_m": 0.5, "pop_every_s": 0.0}, {}):
         with pytest.raises(warpclean.InputError):
             corrupt_clip(demo, CorruptConfig(**kw))
 
@@ -213,6 +235,9 @@ def test_corrupt_command(tmp_path, capsys, monkeypatch, demo):
             "--device", "cpu"]
     assert cli.main(argv) == 0
     assert "float, jitter (seed 3)" in capsys.readouterr().out
+    both = tmp_path / "glitched.usda"
+    assert cli.main(["corrupt", str(src), "-o", str(both), "--sink", "0.03", "--pop", "0.5", "--device", "cpu"]) == 0
+    assert "sink, pops (seed 0)" in capsys.readouterr().out and load_clip(both).meta["corruptions"]["artifacts"]
     assert src.read_bytes() == src_bytes
     bad = load_clip(out)
     rec = bad.meta["corruptions"]

@@ -15,8 +15,11 @@
    over-smoothed root of video capture that loses the weight shifts. A Gaussian of FWHM W damps the frequency 1/W
    as much as a moving average of width W (to 3 %), without the moving average's ripple.
 4. float: a constant height offset of the root (the whole body floats).
-5. jitter: Gaussian noise (std in rad, per joint, per frame, seeded) on the actuated joints: a rotation vector with
+5. sink: the whole body lowered (the feet under the floor: a misestimated ground plane).
+6. jitter: Gaussian noise (std in rad, per joint, per frame, seeded) on the actuated joints: a rotation vector with
    that std per axis on spherical joints, an angle about the joint axis on revolute ones (they stay revolute).
+7. pops: capture glitches, a lost track: about every `pop_every_s` (seeded frames) the whole body jumps sideways by
+   the given distance for one or two frames and back.
 
 `clip.meta["corruptions"]` records the config, the seed, each artifact's parameters and affected frames (as
 [start, end) runs) and what the analysis measures before and after. Z up, metres, quaternions x y z w.
@@ -39,9 +42,9 @@ from .curves import smoothstep
 from .errors import InputError
 from .kinematics import body_transforms, body_transforms_wp
 
-ORDER = ("arm_penetration", "slide", "smooth_root", "float", "jitter")
+ORDER = ("arm_penetration", "slide", "smooth_root", "float", "sink", "jitter", "pops")
 FLAGS = {"arm_penetration_m": "--arm-penetration", "slide_m_s": "--slide", "smooth_root_s": "--smooth-root",
-         "float_m": "--float", "jitter_rad": "--jitter"}
+         "float_m": "--float", "sink_m": "--sink", "jitter_rad": "--jitter", "pop_m": "--pop"}
 
 
 @dataclass
@@ -56,10 +59,16 @@ class CorruptConfig:
     """Full width at half maximum of the Gaussian low-pass on the root height, s."""
     float_m: float | None = None
     """Height added to the root, m."""
+    sink_m: float | None = None
+    """Depth the whole body is lowered by, m."""
     jitter_rad: float | None = None
     """Std of the joint rotation noise, rad."""
+    pop_m: float | None = None
+    """How far the body jumps sideways in a capture glitch, m."""
+    pop_every_s: float = 2.0
+    """One glitch per this much of the clip (at least one), each 1 or 2 frames long at a seeded frame, s."""
     seed: int = 0
-    """Seed of the jitter noise (the only random part)."""
+    """Seed of the random parts: the jitter noise, the glitches' frames, lengths and directions."""
     arm_max_adduction_rad: float = 0.8
     """An arm counts as near the body on frames that reach the depth within this swing, rad (about 46 deg)."""
     arm_search_rad: float = 1.2
@@ -74,7 +83,8 @@ class CorruptConfig:
     """Warp device for forward kinematics and the analysis (None: Warp's default)."""
 
     def enabled(self) -> list[str]:
-        values = (self.arm_penetration_m, self.slide_m_s, self.smooth_root_s, self.float_m, self.jitter_rad)
+        values = (self.arm_penetration_m, self.slide_m_s, self.smooth_root_s, self.float_m, self.sink_m,
+                  self.jitter_rad, self.pop_m)
         return [name for name, v in zip(ORDER, values) if v is not None]
 
     def validate(self, source=None) -> "CorruptConfig":
@@ -88,6 +98,8 @@ class CorruptConfig:
             raise InputError(source, "arm search settings are inconsistent")
         if not (self.slide_span_m > 0 and self.arm_ramp_s >= 0):
             raise InputError(source, "slide_span_m must be > 0 and arm_ramp_s >= 0")
+        if not (math.isfinite(self.pop_every_s) and self.pop_every_s > 0):
+            raise InputError(source, f"pop_every_s must be > 0, got {self.pop_every_s}")
         return self
 
 
@@ -320,6 +332,26 @@ def _float(motion: CharacterMotion, height: float) -> dict:
     return {"height_m": height, "frames": [[0, motion.frames]]}
 
 
+def _sink(motion: CharacterMotion, depth: float) -> dict:
+    motion.root_pos_w[:, 2] -= depth
+    return {"depth_m": depth, "frames": [[0, motion.frames]]}
+
+
+def _pops(motion: CharacterMotion, fps: float, size: float, every_s: float, rng: np.random.Generator) -> dict:
+    """One glitch in the middle half of each `every_s` span: the root moved `size` sideways for 1-2 frames."""
+    t = motion.frames
+    count = max(1, int(t / fps // every_s))
+    span = t / count
+    runs = []
+    for k in range(count):
+        start = int(np.clip(round(span * (k + rng.uniform(0.25, 0.75))), 1, t - 3))
+        length = int(rng.integers(1, 3))
+        heading = rng.uniform(0.0, 2.0 * np.pi)
+        motion.root_pos_w[start:start + length, :2] += size * np.array([np.cos(heading), np.sin(heading)])
+        runs.append([start, start + length])
+    return {"size_m": size, "frames": runs}
+
+
 def _jitter(motion: CharacterMotion, std: float, rng: np.random.Generator) -> dict:
     ch = motion.character
     noise = rng.normal(0.0, 1.0, (motion.frames, ch.body_count, 3)) * std
@@ -345,7 +377,7 @@ def _measure(report, runs_by_char: list[list[list[int]]] | None = None) -> dict:
     pen = report.self_penetration_m.max(axis=1)
     out = {"self_penetration_max_m": s.self_penetration_max_m, "foot_skate_m_s": s.foot_skate_m_s,
            "floating_mm": s.floating_mm, "ground_penetration_mm": s.ground_penetration_mm,
-           "jitter_m_s2": s.jitter_m_s2, "root_height_std_m": float(report.root_height_m.std(axis=0).mean())}
+           "jitter_m_s2": s.jitter_m_s2, "pop_frames": s.pop_frames, "root_height_std_m": float(report.root_height_m.std(axis=0).mean())}
     if runs_by_char is not None:
         mask = np.zeros(report.frames, bool)
         for runs in runs_by_char:
@@ -385,8 +417,12 @@ def corrupt_clip(clip: Clip, cfg: CorruptConfig) -> Clip:
             records["smooth_root"].append(_smooth_root(motion, fps, cfg.smooth_root_s))
         if cfg.float_m is not None:
             records["float"].append(_float(motion, cfg.float_m))
+        if cfg.sink_m is not None:
+            records["sink"].append(_sink(motion, cfg.sink_m))
         if cfg.jitter_rad is not None:
             records["jitter"].append(_jitter(motion, cfg.jitter_rad, rng))
+        if cfg.pop_m is not None:
+            records["pops"].append(_pops(motion, fps, cfg.pop_m, cfg.pop_every_s, rng))
     out.validate()
     after = art.analyze(out, device, acfg)
     arm_runs = [r["frames"] for r in records.get("arm_penetration", [])]

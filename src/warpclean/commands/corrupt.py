@@ -5,7 +5,7 @@ from __future__ import annotations
 
 def register(sub) -> None:
     p = sub.add_parser("corrupt", help="inject known artifacts (arm penetration, foot slide, smoothed root, float, "
-                                       "jitter) into a clean clip",
+                                       "sink, jitter, pops) into a clean clip",
                        description="Write a copy of a clean USD clip with video-capture-like artifacts, each off "
                                    "unless its flag is given, and record what was done (parameters, frames, seed, "
                                    "before/after analysis) in the clip's metadata. The input is never modified.")
@@ -19,8 +19,13 @@ def register(sub) -> None:
     p.add_argument("--smooth-root", type=float, metavar="SECONDS",
                    help="low-pass the root height with a Gaussian of this full width at half maximum")
     p.add_argument("--float", dest="float_m", type=float, metavar="M", help="raise the whole body by M metres")
+    p.add_argument("--sink", dest="sink_m", type=float, metavar="M",
+                   help="lower the whole body by M metres (the feet under the floor)")
     p.add_argument("--jitter", type=float, metavar="RAD", help="Gaussian noise of this std on joint rotations")
-    p.add_argument("--seed", type=int, default=0, help="seed of the jitter noise (default 0)")
+    p.add_argument("--pop", dest="pop_m", type=float, metavar="M",
+                   help="capture glitches: about every 2 s the body jumps M metres sideways for 1-2 frames")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the random parts (jitter noise, the glitches' frames; default 0)")
     p.add_argument("--device", default=None, help="Warp device, e.g. cpu or cuda:0 (default: Warp's default)")
     p.add_argument("--force", action="store_true", help="overwrite an existing output")
     p.set_defaults(func=run)
@@ -30,7 +35,8 @@ def run(args) -> int:
     from ..corrupt import CorruptConfig, corrupt_file
 
     cfg = CorruptConfig(arm_penetration_m=args.arm_penetration, slide_m_s=args.slide, smooth_root_s=args.smooth_root,
-                        float_m=args.float_m, jitter_rad=args.jitter, seed=args.seed, device=args.device)
+                        float_m=args.float_m, sink_m=args.sink_m, jitter_rad=args.jitter, pop_m=args.pop_m,
+                        seed=args.seed, device=args.device)
     bad = corrupt_file(args.clip, args.output, cfg, force=args.force)
     rec = bad.meta["corruptions"]
     before, after = rec["measured"]["before"], rec["measured"]["after"]
