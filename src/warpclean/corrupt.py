@@ -377,7 +377,8 @@ def _measure(report, runs_by_char: list[list[list[int]]] | None = None) -> dict:
     pen = report.self_penetration_m.max(axis=1)
     out = {"self_penetration_max_m": s.self_penetration_max_m, "foot_skate_m_s": s.foot_skate_m_s,
            "floating_mm": s.floating_mm, "ground_penetration_mm": s.ground_penetration_mm,
-           "jitter_m_s2": s.jitter_m_s2, "pop_frames": s.pop_frames, "root_height_std_m": float(report.root_height_m.std(axis=0).mean())}
+           "jitter_m_s2": s.jitter_m_s2, "pop_frames": s.pop_frames,
+           "root_height_std_m": float(report.root_height_m.std(axis=0).mean())}
     if runs_by_char is not None:
         mask = np.zeros(report.frames, bool)
         for runs in runs_by_char:
