@@ -56,8 +56,11 @@ from warpclean.loop import loop_clip  # noqa: E402
 DEEPMIMIC = Path(os.environ.get("WARPCLEAN_DEEPMIMIC_DIR",
                                 ROOT.parent / "shared" / "data" / "motions" / "deepmimic"))
 ALL = dict(arm_penetration_m=0.05, slide_m_s=0.3, smooth_root_s=0.5, float_m=0.05)
+# capture faults beyond the issue's four, by name only (`--runs walk_sink,walk_pop`): the feet 8 cm under the floor
+# (the start lift, session 19) and a lost track's 0.5-m jumps (the pop repair)
+EXTRA = {"sink": dict(sink_m=0.08), "pop": dict(pop_m=0.5)}
 SUMMARY = ("self_penetration_max_m", "ground_penetration_mm", "floating_mm", "floating_unsupported_mm",
-           "foot_skate_m_s", "foot_skate_ratio", "jitter_m_s2")
+           "foot_skate_m_s", "foot_skate_ratio", "jitter_m_s2", "pop_frames")
 
 
 def plan(clips: list[str], only: str) -> list[tuple[str, str, dict]]:
@@ -76,8 +79,10 @@ def plan(clips: list[str], only: str) -> list[tuple[str, str, dict]]:
 
 
 def every_run(clips: list[str]) -> list[tuple[str, str, dict]]:
-    """Every run `--runs` may name for these clips: each with all artifacts, then each with one of them."""
-    return plan(clips, "all") + plan(clips, "single")
+    """Every run `--runs` may name for these clips: each with all artifacts, then each with one of them, then the
+    EXTRA faults."""
+    return plan(clips, "all") + plan(clips, "single") + [(f"{c}_{k}", c, dict(v)) for c in clips
+                                                         for k, v in EXTRA.items()]
 
 
 def load_clean_clip(name: str, loop_seconds: float) -> Clip:

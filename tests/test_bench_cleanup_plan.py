@@ -4,7 +4,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
-from bench_cleanup import ALL, plan  # noqa: E402
+from bench_cleanup import ALL, every_run, plan  # noqa: E402
 
 
 def test_default_plan_is_the_issues_eight_runs():
@@ -18,3 +18,9 @@ def test_single_artifacts_for_any_clip():
     assert [r[0] for r in runs] == ["jump_arm", "jump_slide", "jump_smooth_root", "jump_float"]
     assert [r[2] for r in runs] == [{k: v} for k, v in ALL.items()]
     assert plan(["jump"], "both") == [("jump_all", "jump", ALL)]
+
+
+def test_extra_faults_by_name_only():
+    names = [r[0] for r in every_run(["walk"])]
+    assert names[-2:] == ["walk_sink", "walk_pop"] and dict(every_run(["walk"])[-1][2]) == {"pop_m": 0.5}
+    assert "walk_pop" not in [r[0] for r in plan(["walk"], "both")]
