@@ -379,28 +379,32 @@ def pose_self_penetration(character: Character, body_pos: np.ndarray, body_rot: 
     return depth[:, 0]
 
 
-def pop_deviations(pos: np.ndarray, clip: Clip, half_window: int) -> np.ndarray:
-    """[T, C] `pops.pop_deviation` of each character from the flattened poses (character by character, [T*B])."""
-    out, base = np.zeros((clip.frames, len(clip.characters))), 0
+def per_character(flat: np.ndarray, clip: Clip):
+    """(index, motion, [T, B, ...] block) per character of an array flattened as `device_poses` lays poses out
+    (character by character, [T*B] each)."""
+    base = 0
     for c, m in enumerate(clip.characters):
         n, b = m.frames * m.character.body_count, m.character.body_count
-        out[:, c] = pop_deviation(pos[base:base + n].reshape(m.frames, b, 3), half_window)
+        yield c, m, flat[base:base + n].reshape(m.frames, b, *flat.shape[1:])
         base += n
+
+
+def pop_deviations(pos: np.ndarray, clip: Clip, half_window: int) -> np.ndarray:
+    """[T, C] `pops.pop_deviation` of each character from the flattened body positions."""
+    out = np.zeros((clip.frames, len(clip.characters)))
+    for c, _, p in per_character(pos, clip):
+        out[:, c] = pop_deviation(p, half_window)
     return out
 
 
 def held_up_height(pos: np.ndarray, rot: np.ndarray, clip: Clip, lowest: np.ndarray, tolerance_m: float) -> np.ndarray:
-    """[T, C] `support.unsupported_height` of each character from the flattened poses `device_poses` made
-    (character by character, [T*B] each) and the lowest points [T, C]."""
+    """[T, C] `support.unsupported_height` of each character from the flattened poses and the lowest points [T, C]."""
     from .support import centre_of_mass, unsupported_height
 
-    out, base = np.zeros_like(lowest), 0
-    for c, m in enumerate(clip.characters):
-        n, b = m.frames * m.character.body_count, m.character.body_count
-        com = centre_of_mass(pos[base:base + n].reshape(m.frames, b, 3), rot[base:base + n].reshape(m.frames, b, 4),
-                             m.character)
+    out = np.zeros_like(lowest)
+    for (c, m, p), (_, _, r) in zip(per_character(pos, clip), per_character(rot, clip)):
+        com = centre_of_mass(p, r, m.character)
         out[:, c] = unsupported_height(lowest[:, c], com[:, 2], float(clip.fps), tolerance_m)
-        base += n
     return out
 
 
