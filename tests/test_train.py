@@ -270,6 +270,14 @@ def test_shipped_policy_is_found_by_fingerprint_and_fine_tuned(first_run, demo, 
     assert "fine-tuning the shipped policy" in capsys.readouterr().err
     cfg = json.loads((tmp_path / "run" / "config.json").read_text())
     assert cfg["init_policy"] == info["path"] and cfg["ppo"]["hidden_dims"] == [64, 64]
+    # a policy given with --init-policy is not called shipped (its networks given by --config)
+    small = tmp_path / "small.toml"
+    small.write_text("[ppo]\nhidden_dims = [64, 64]\n")
+    assert main(["clean", "--usd", str(clip_path), "-o", str(tmp_path / "tuned2.usda"), "--device", "cpu",
+                 "--num-envs", "2", "--max-iterations", "1", "--run-dir", str(tmp_path / "run2"), "--quiet",
+                 "--init-policy", str(folder / "demo_test.pt"), "--config", str(small)]) == 0
+    err = capsys.readouterr().err
+    assert f"fine-tuning the policy {folder / 'demo_test.pt'}" in err and "the shipped policy" not in err
     assert load_clip(out).frames == demo.frames
     # a shipped file has no optimiser state: its schedule starts at the fine-tune rate, not at a fresh Adam's 1e-3
     assert main(["clean", "--usd", str(clip_path), "-o", str(tmp_path / "tuned0.usda"), "--device", "cpu",

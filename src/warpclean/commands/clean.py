@@ -137,7 +137,8 @@ def run(args) -> int:
         eprint("warpclean: no GPU and no trained policy for this clip: this CPU run is a PREVIEW (a short training "
                "from scratch may not learn the clip: check the tracking line and the table before using the result)")
     elif on_cpu:
-        eprint(f"warpclean: CPU run fine-tuning the shipped policy {cfg.init_policy}")
+        which = "the policy" if args.init_policy or args.resume else "the shipped policy"
+        eprint(f"warpclean: CPU run fine-tuning {which} {cfg.init_policy}")
 
     result = clean(clip, cfg, run_dir, resume=bool(args.resume), quiet=args.quiet, preview=preview,
                    profile=args.profile)
