@@ -5,7 +5,7 @@ import pytest
 
 from warpclean import quat
 from warpclean.analysis.artifacts import analyze
-from warpclean.analysis.pops import pop_deviation, pop_half_window, pop_runs, pop_threshold, repair_pops
+from warpclean.analysis.pops import pop_deviation, pop_half_window, pop_threshold, repair_pops, runs_of
 from warpclean.demo import DemoConfig, make_demo_clip
 from warpclean.train.clean import repaired_reference_clip
 
@@ -31,7 +31,7 @@ def test_window_and_threshold_by_hand():
     assert pop_half_window(30.0, 0.05) == 2 and pop_half_window(120.0, 0.05) == 6
     assert pop_threshold(60.0, 3, 0.25, 150.0) == 0.25
     assert pop_threshold(30.0, 2, 0.25, 150.0) == pytest.approx(0.5 * 150.0 * (2 / 30) ** 2)
-    assert pop_runs(np.array([0, 1, 1, 0, 1, 0, 0, 1], bool)) == [(1, 3), (4, 5), (7, 8)]
+    assert runs_of(np.array([0, 1, 1, 0, 1, 0, 0, 1], bool)) == [[1, 3], [4, 5], [7, 8]]
 
 
 @pytest.fixture(scope="module")

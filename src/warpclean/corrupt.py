@@ -36,6 +36,7 @@ import warp as wp
 
 from . import quat
 from .analysis import artifacts as art
+from .analysis.pops import runs_of
 from .character import REVOLUTE, SPHERICAL
 from .clip import CharacterMotion, Clip
 from .curves import smoothstep
@@ -101,12 +102,6 @@ class CorruptConfig:
         if not (math.isfinite(self.pop_every_s) and self.pop_every_s > 0):
             raise InputError(source, f"pop_every_s must be > 0, got {self.pop_every_s}")
         return self
-
-
-def runs_of(mask: np.ndarray) -> list[list[int]]:
-    """[start, end) runs of True in a boolean [T] mask."""
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
-    return [[int(s), int(e)] for s, e in zip(edges[::2], edges[1::2])]
 
 
 # ------------------------------------------------------------------------------------------------ arm penetration

@@ -44,10 +44,15 @@ def pop_deviation(body_pos: np.ndarray, half_window: int) -> np.ndarray:
     return np.linalg.norm(pos - median, axis=-1).max(axis=-1)
 
 
-def pop_runs(flags: np.ndarray) -> list[tuple[int, int]]:
-    """Runs [start, end) of True in a [T] bool array."""
-    edges = np.diff(np.concatenate([[0], np.asarray(flags, np.int8), [0]]))
-    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()))
+def runs_of(mask: np.ndarray) -> list[list[int]]:
+    """[start, end) runs of True in a boolean [T] mask (the glitches here, the corruptions' affected frames)."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], np.asarray(mask).astype(np.int8), [0]])))
+    return [[int(s), int(e)] for s, e in zip(edges[::2], edges[1::2])]
+
+
+def frames_text(frames: np.ndarray, limit: int = 8) -> str:
+    """"20, 40, 41" (the first `limit` frames, then "...") for the messages that name popping frames."""
+    return ", ".join(str(int(f)) for f in frames[:limit]) + (", ..." if len(frames) > limit else "")
 
 
 def repair_pops(clip: Clip, flags: np.ndarray) -> Clip:
@@ -59,7 +64,7 @@ def repair_pops(clip: Clip, flags: np.ndarray) -> Clip:
     for c, m in enumerate(out.characters):
         if flags[:, c].all():
             continue
-        for a, b in pop_runs(flags[:, c]):
+        for a, b in runs_of(flags[:, c]):
             lo, hi = (a - 1 if a > 0 else b), (b if b < m.frames else a - 1)
             w = (np.arange(a, b) - lo) / (hi - lo) if hi != lo else np.zeros(b - a)
             m.root_pos_w[a:b] = (1.0 - w)[:, None] * m.root_pos_w[lo] + w[:, None] * m.root_pos_w[hi]

@@ -24,6 +24,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from .pops import frames_text
+
 SUMMARY_KEYS = ("self_penetration_max_m", "self_penetration_mean_m", "self_penetration_frames",
                 "inter_penetration_max_m", "ground_penetration_mm", "floating_mm", "floating_unsupported_mm",
                 "foot_skate_m_s",
@@ -173,8 +175,7 @@ class ArtifactReport:
         frames = np.flatnonzero(self.pop_flags().any(axis=1))
         if not frames.size:
             return f"none (no body > {self.pop_threshold_m * 100:.0f} cm off its neighbours)"
-        listed = ", ".join(str(f) for f in frames[:8]) + (", ..." if frames.size > 8 else "")
-        return f"{frames.size} frames ({listed}), up to {self.pop_deviation_m.max() * 100:.0f} cm off"
+        return f"{frames.size} frames ({frames_text(frames)}), up to {self.pop_deviation_m.max() * 100:.0f} cm off"
 
     def _worst_text(self, depth: np.ndarray, worst: np.ndarray) -> str:
         if depth.size == 0 or depth.max() <= 0.0:

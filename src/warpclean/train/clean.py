@@ -48,14 +48,14 @@ def repaired_reference_clip(clip: Clip, report, quiet: bool) -> Clip:
     flags = report.pop_flags()
     if not flags.any():
         return clip
-    from ..analysis.pops import repair_pops
+    from ..analysis.pops import frames_text, repair_pops
 
     if not quiet:
         for c, name in enumerate(report.characters):
             frames = np.flatnonzero(flags[:, c])
             if frames.size:
-                eprint(f"reference: {name}'s {frames.size} popping frames ({', '.join(map(str, frames[:8]))}"
-                       f"{', ...' if frames.size > 8 else ''}) bridged from their neighbours (capture glitches)")
+                eprint(f"reference: {name}'s {frames.size} popping frames ({frames_text(frames)}) bridged from "
+                       "their neighbours (capture glitches)")
     return repair_pops(clip, flags)
 
 
