@@ -227,51 +227,6 @@ def test_warm_start_raises_the_keyed_joints_action_std_only(first_run, tmp_path)
         raise_action_std([a], [0.5, 0.5, 0.5])
 
 
-def test_keys_are_blended_into_the_previous_runs_reference(first_run, tmp_path, capsys):
-    """The run directory keeps the clip its policy tracks (`reference.usdc`); the re-clean keys that, not the
-    refined clip (the previous policy plays its own reference back, the refined clip it loses); a run without it
-    falls back to the refined clip and says so."""
-    import shutil
-
-    from warpclean.keys import inside_windows
-
-    clip, refined, run_dir = first_run
-    kept = load_clip(run_dir / "reference.usdc")
-    np.testing.assert_allclose(kept.characters[0].root_pos_w, clip.characters[0].root_pos_w, atol=1e-6)
-    layer = keys_from_values(refined, [(None, 20, "right_elbow", (60.0,))])
-    outside = ~inside_windows(layer, refined, 0.4)
-    cfg = warm_start_config(run_dir)
-    cfg.max_iterations = 0
-    r = reclean(refined, layer, run_dir, tmp_path / "kept", RecleanCfg(window_s=0.4), cfg, quiet=True)
-    got = r.blended.characters[0]
-    np.testing.assert_allclose(got.joint_rot_b[outside], clip.characters[0].joint_rot_b[outside], atol=1e-6)
-    assert np.abs(got.joint_rot_b[outside] - refined.characters[0].joint_rot_b[outside]).max() > 1e-3
-    # the previous policy on its own reference: up to the keyed window, the previous refinement
-    from warpclean.analysis.mpjpe import mpjpe
-    from warpclean.kinematics import body_transforms
-
-    lead = int(np.flatnonzero(~outside)[0])
-    assert lead > 5
-
-    def lead_in_mpjpe(result):
-        return mpjpe(body_transforms(result.refined.characters[0], "cpu")[0][:lead],
-                     body_transforms(refined.characters[0], "cpu")[0][:lead])
-
-    # (not to the float: the observation's future frames see the window's first keyed frames a little early)
-    assert lead_in_mpjpe(r) < 2e-3
-    old_run = tmp_path / "old_run"
-    shutil.copytree(run_dir, old_run)
-    (old_run / "reference.usdc").unlink()
-    capsys.readouterr()
-    cfg2 = warm_start_config(old_run)
-    cfg2.max_iterations = 0
-    r2 = reclean(refined, layer, old_run, tmp_path / "fallback", RecleanCfg(window_s=0.4), cfg2, quiet=False)
-    assert "no reference.usdc" in capsys.readouterr().err
-    assert lead_in_mpjpe(r2) > 5e-3  # the refined clip as the reference: another playback from the start
-    np.testing.assert_allclose(r2.blended.characters[0].joint_rot_b[outside],
-                               refined.characters[0].joint_rot_b[outside], atol=1e-6)
-
-
 def test_checks_on_hand_made_results(first_run):
     _, refined, _ = first_run
     layer = keys_from_values(refined, [(None, 20, "right_elbow", (60.0,))])

@@ -85,17 +85,6 @@ def check_resume_signature(clip: Clip, run_dir: Path, resume: bool) -> None:
     write_text_atomic(path, json.dumps(signature, indent=1))
 
 
-RUN_REFERENCE = "reference.usdc"  # in a run directory: the clip its policy learnt to track
-
-
-def save_run_reference(target: Clip, run_dir: Path) -> None:
-    """Keep the clip the policy tracks (the input, pops bridged) in the run directory: a warm re-clean blends its
-    keys into this, the reference the policy knows, not into the refined clip it made (`reclean`)."""
-    from ..io.usd_clip import save_clip
-
-    save_clip(target, run_dir / RUN_REFERENCE, force=True)
-
-
 def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "runs/clean", resume: bool = False,
           quiet: bool = False, preview: bool = False, profile: bool = False,
           frame_weight: np.ndarray | None = None, pose_weight: np.ndarray | None = None,
@@ -127,7 +116,6 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     t0 = time.monotonic()
     before = analyze(clip, device=wp_device)
     target = repaired_reference_clip(clip, before, quiet) if cfg.repair_pops else clip
-    save_run_reference(target, run_dir)
     reference = build_reference(target, cfg.env.sim.control_hz, wp_device, cfg.env.termination.rsi_max_penetration,
                                 frame_weight=frame_weight, pose_weight=pose_weight, start_weight=start_weight,
                                 slack_speed=cfg.env.termination.slack_speed, kappa=cfg.env.termination.kappa,

@@ -1,7 +1,6 @@
-"""Keyframe-guided re-cleanup: an animator's keys on a refined clip, blended in and cleaned again, warm-started.
+"""Keyframe-guided re-cleanup: blend an animator's keys into a refined clip and clean it again, warm-started.
 
-the previous run's reference (the clip its policy tracks, kept in its run directory) + key layer -> blended
-reference (`keys.blend_keys`), per-frame reward weights (keyed frames weigh
+refined clip + key layer -> blended reference (`keys.blend_keys`), per-frame reward weights (keyed frames weigh
 `key_weight`, falling to 1 over the blend window), per-joint pose-error weights (the keyed joints weigh
 `key_joint_weight` about their keys) and, optionally, RSI start weights (episodes start `key_start_weight` times
 more often in the lead-up to a key) -> `clean` with the previous run's config, starting from its latest checkpoint
@@ -9,7 +8,7 @@ more often in the lead-up to a key) -> `clean` with the previous run's config, s
 closest to passing the checks -> the re-refined clip, and the checks the issue measures (`reclean_checks`): keyed
 joints within 5 deg of their keys at the keyed frames, MPJPE to the previous refinement outside the blend windows
 <= 2 cm, artifact summary not worse than the previous refinement's (jitter, a measure of how much the motion
-moves, against the refined clip with the keys in where the keys raise it: `KEYED_MOTION_FIGURES`).
+moves, against the keyed reference's where the keys raise it: `KEYED_MOTION_FIGURES`).
 """
 
 from __future__ import annotations
@@ -145,8 +144,7 @@ def worse_artifacts(before: dict, after: dict, keyed: dict | None = None) -> dic
 def reclean_checks(refined: Clip, previous: Clip, layer: KeyLayer, cfg: RecleanCfg, before_summary: dict,
                    after_summary: dict, keyed_summary: dict | None = None) -> RecleanChecks:
     """The issue's measurements of a re-cleanup (`refined`) against the previous refinement and the keys;
-    `keyed_summary` (the artifact summary of the refined clip with the keys in) sets the bar of the motion figures
-    (`worse_artifacts`)."""
+    `keyed_summary` (the keyed reference's artifact summary) sets the bar of the motion figures (`worse_artifacts`)."""
     errs = key_errors_deg(refined, layer)
     outside = ~inside_windows(layer, previous, cfg.window_s)
     mp = outside_window_mpjpe(refined, previous, outside)
@@ -189,32 +187,6 @@ def keyed_action_std(layer: KeyLayer, clip: Clip, std: float) -> np.ndarray:
             start = m * per_agent + int(layout.coord_start[j])
             out[start: start + int(layout.coord_count[j])] = std
     return out
-
-
-def previous_reference(previous_run: Path, refined: Clip, quiet: bool = False) -> Clip:
-    """The clip the previous run's policy learnt to track (its `reference.usdc`), which the keys are blended into.
-
-    Not the refined clip: the previous policy plays its own reference back exactly (the previous refinement), but
-    given the refined clip as its reference it loses the whole clip (measured on the demo: 73 cm MPJPE), so a warm
-    start there relearns everything, not only the keyed windows. A run from before the reference was kept falls back
-    to `refined`, with a notice."""
-    from ..io.usd_clip import load_clip
-    from .clean import RUN_REFERENCE
-
-    path = previous_run / RUN_REFERENCE
-    if path.is_file():
-        reference = load_clip(path)
-        if (reference.frames, [c.name for c in reference.characters]) == (refined.frames,
-                                                                            [c.name for c in refined.characters]):
-            return reference
-        reason = f"{path.name} does not match the refined clip's frames and characters"
-    else:
-        reason = f"it has no {RUN_REFERENCE} (a run from before it was kept)"
-    if not quiet:
-        from .runner import eprint
-        eprint(f"warpclean reclean: {previous_run}: {reason}; blending the keys into the refined clip instead "
-               "(the warm start then relearns the whole clip)")
-    return refined
 
 
 def check_run_matches(previous_run: Path, clip: Clip) -> None:
@@ -262,8 +234,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     check_run_matches(previous_run, refined)
     clean_cfg = clean_cfg or warm_start_config(previous_run, cfg.warm_start)
     t0 = time.monotonic()
-    base = previous_reference(previous_run, refined, quiet)
-    blended = blend_keys(base, layer, cfg.window_s)
+    blended = blend_keys(refined, layer, cfg.window_s)
     weight = key_frame_weight(layer, refined, cfg.window_s, cfg.key_weight)
     pose_weight = key_pose_weight(layer, refined, cfg.window_s, cfg.key_joint_weight)
     start_weight = (None if cfg.key_start_weight == 1.0 else
@@ -279,9 +250,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     wp_device = "cuda:0" if clean_cfg.device.startswith("cuda") else "cpu"
     before = analyze(refined, device=wp_device)
     after = result.after
-    # the motion figures' bar: the refined clip with the keys in (what the keys add to it), not the keyed reference,
-    # whose capture artifacts (jitter) would raise it
-    keyed = analyze(blend_keys(refined, layer, cfg.window_s), device=wp_device).to_json()["summary"]
+    keyed = result.before.to_json()["summary"]  # clean's analysis of its input, the keyed reference
     checks = reclean_checks(out, refined, layer, cfg, before.to_json()["summary"], after.to_json()["summary"],
                             keyed)
     wall = time.monotonic() - t0

@@ -7,7 +7,6 @@ Run directory layout:
   logs/              TensorBoard events and rsl-rl's console log (train_log.txt)
   best_actor.pt      the actor(s) of the best deterministic evaluation so far (what the final playback uses)
   rollout.npz        the deterministic playback: body transforms per control step, relaxed errors
-  reference.usdc     the clip the policy tracks (`clean.save_run_reference`: what a warm re-clean keys)
 """
 
 from __future__ import annotations
