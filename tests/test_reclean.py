@@ -227,6 +227,53 @@ def test_warm_start_raises_the_keyed_joints_action_std_only(first_run, tmp_path)
         raise_action_std([a], [0.5, 0.5, 0.5])
 
 
+def test_the_policy_observes_the_previous_runs_reference_with_the_keys(first_run, tmp_path, capsys):
+    """The run directory keeps the clip its policy tracks (`reference.usdc`). The re-clean's PD base, reward and
+    termination follow the refined clip with the keys in; its observation shows the kept reference with the keys in,
+    which the previous policy knows: up to the first keyed window it then plays closer to the previous refinement
+    than when it observes the refined clip. A run without the file falls back to that, and says so."""
+    import shutil
+
+    from warpclean.analysis.mpjpe import mpjpe
+    from warpclean.keys import inside_windows
+    from warpclean.kinematics import body_transforms
+
+    clip, refined, run_dir = first_run
+    kept = load_clip(run_dir / "reference.usdc")
+    np.testing.assert_allclose(kept.characters[0].root_pos_w, clip.characters[0].root_pos_w, atol=1e-6)
+    layer = keys_from_values(refined, [(None, 20, "right_elbow", (60.0,))])
+    outside = ~inside_windows(layer, refined, 0.4)
+    lead = int(np.flatnonzero(~outside)[0])
+    assert lead > 5
+
+    def lead_in_mpjpe(result):
+        return mpjpe(body_transforms(result.refined.characters[0], "cpu")[0][:lead],
+                     body_transforms(refined.characters[0], "cpu")[0][:lead])
+
+    def played(name, observe, run=run_dir):
+        cfg = warm_start_config(run)
+        cfg.max_iterations = 0
+        r = reclean(refined, layer, run, tmp_path / name, RecleanCfg(window_s=0.4, observe_previous_reference=observe),
+                    cfg, quiet=False)
+        # the tracked reference is the refined clip with the keys in, whatever is observed
+        np.testing.assert_allclose(r.blended.characters[0].joint_rot_b[outside],
+                                   refined.characters[0].joint_rot_b[outside], atol=1e-6)
+        return r, json.loads((tmp_path / name / "reclean.json").read_text())["observed"]
+
+    split, seen = played("split", True)
+    assert seen == "previous reference with keys"
+    plain, seen = played("plain", False)
+    assert seen == "refined with keys"
+    # measured: 5.1 mm against 10.7 mm (the fixture's one-iteration policy)
+    assert lead_in_mpjpe(split) < 0.75 * lead_in_mpjpe(plain)
+    old_run = tmp_path / "old_run"
+    shutil.copytree(run_dir, old_run)
+    (old_run / "reference.usdc").unlink()
+    capsys.readouterr()
+    _, seen = played("fallback", True, old_run)
+    assert "no reference.usdc" in capsys.readouterr().err and seen == "refined with keys"
+
+
 def test_checks_on_hand_made_results(first_run):
     _, refined, _ = first_run
     layer = keys_from_values(refined, [(None, 20, "right_elbow", (60.0,))])

@@ -148,3 +148,34 @@ def test_scene_loads_the_asset_the_clip_references(tmp_path):
     env = TrackingEnv(build_reference(clip, cfg.sim.control_hz, "cpu"), cfg, device="cpu", seed=0)
     head = env.scene.indices[0].body[HUMANOID.body_index("head")]
     assert float(env.scene.model.body_mass.numpy()[head]) == pytest.approx(8.0, rel=1e-5)
+
+
+def test_observation_shows_the_observed_clip_while_resets_follow_the_reference():
+    """`build_reference(observed=...)`: the observation's future frames come from the observed clip (a re-clean
+    shows the previous policy its own reference), the reset pose from the tracked clip; a clip of another length
+    is refused."""
+    import copy
+
+    clip = make_demo_clip()
+    shown = copy.deepcopy(clip)
+    shown.characters[0].root_pos_w = shown.characters[0].root_pos_w + np.array([0.3, -0.1, 0.05])
+    cfg = TrackingEnvCfg(num_envs=1)
+    ref = build_reference(clip, cfg.sim.control_hz, "cpu", observed=shown)
+    other = build_reference(shown, cfg.sim.control_hz, "cpu")
+    np.testing.assert_allclose(ref.observed_body_pos.numpy(), other.body_pos.numpy(), atol=1e-6)
+    np.testing.assert_allclose(ref.observed_body_lin_vel.numpy(), other.body_lin_vel.numpy(), atol=1e-6)
+    np.testing.assert_allclose(ref.body_pos.numpy(), build_reference(clip, cfg.sim.control_hz, "cpu").body_pos.numpy())
+    env = TrackingEnv(ref, cfg, device="cpu", seed=0)
+    f = 30
+    env.reset(torch.ones(1, dtype=torch.bool), random_start=False, frame=f)
+    host, seen = ref.host, other.host
+    np.testing.assert_allclose(env.body_pos.numpy()[0], host.body_pos_w[f], atol=1e-4)
+    root_p, root_q = host.body_pos_w[f, 0], host.body_rot_w[f, 0]
+    expected = quat.rotate(quat.conj(root_q)[None], seen.body_pos_w[f + 1] - root_p).reshape(-1)
+    start = 1 + 6 + 6 + 6 * 14 + 28
+    np.testing.assert_allclose(env.obs.numpy()[0, start:start + 45], expected, atol=1e-4)
+    short = copy.deepcopy(clip)
+    c = short.characters[0]
+    c.root_pos_w, c.root_rot_w, c.joint_rot_b = c.root_pos_w[:-3], c.root_rot_w[:-3], c.joint_rot_b[:-3]
+    with pytest.raises(ValueError, match="does not match the reference"):
+        build_reference(clip, cfg.sim.control_hz, "cpu", observed=short)

@@ -32,6 +32,9 @@ def register(sub) -> None:
     p.add_argument("--key-action-std", type=float, default=0.0, metavar="S",
                    help="at the warm start, raise the keyed joints' action std to at least S (units of the "
                         "residual scale, a fresh policy's is 1; default 0: keep the previous policy's)")
+    p.add_argument("--observe-refined", action="store_true",
+                   help="show the policy the refined clip with the keys in, not the previous run's reference with "
+                        "the keys in (the previous policy knows that one; sessions 4-20's re-clean)")
     budget = p.add_mutually_exclusive_group()
     budget.add_argument("--max-minutes", type=float, help=f"training budget (default {DEFAULT_MAX_MINUTES:g})")
     budget.add_argument("--max-iterations", type=int, help="stop after K PPO iterations")
@@ -58,7 +61,7 @@ def run(args) -> int:
     previous = Path(args.previous_run)
     cfg = RecleanCfg(window_s=args.window, key_weight=args.key_weight, key_joint_weight=args.key_joint_weight,
                      key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,
-                     warm_start=not args.from_scratch)
+                     warm_start=not args.from_scratch, observe_previous_reference=not args.observe_refined)
     clean_cfg = warm_start_config(previous, cfg.warm_start)
     gpu = _cuda_available()
     if args.device:

@@ -37,6 +37,8 @@ class Reference:
     body_rot: wp.array
     body_lin_vel: wp.array
     body_ang_vel: wp.array
+    observed_body_pos: wp.array  # [M*F] what the observation's future frames show: body_pos, or another clip's
+    observed_body_lin_vel: wp.array
     rho: wp.array  # [M*F] what the relaxed error subtracts kappa times: rho_host, or it spread in time (slack_speed)
     pose_weight: wp.array  # [M*F, B] weight of each body's pose error in the reward (1; more on keyed joints)
     start_frames: torch.Tensor  # frames where reference state initialisation may start an episode
@@ -132,7 +134,7 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
                     min_frames_left: int = 4, frame_weight: np.ndarray | None = None,
                     pose_weight: np.ndarray | None = None, start_weight: np.ndarray | None = None,
                     slack_speed: float = 0.0, kappa: float = 3.0, float_slack: float = 0.0,
-                    ground_rest_depth: float = 0.004) -> Reference:
+                    ground_rest_depth: float = 0.004, observed: Clip | None = None) -> Reference:
     """frame_weight: optional reward multiplier per character and clip frame [M, T] (keyed frames weigh more).
     pose_weight: optional weight of each body's pose error per character, clip frame and body [M, T, B] (the joints
     an animator keyed weigh more about their keys); None: 1 everywhere.
@@ -142,7 +144,10 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     (`spread_penetration`); 0: rho_t as it is (the paper). RSI still skips the frames whose own rho is high.
     float_slack: times the reference's unsupported height (`analysis.support`) added to the slack kappa*rho; 0: the
     paper (needs kappa > 0: the kernels relax by kappa times the slack array).
-    ground_rest_depth: resets raise a root whose reference is deeper than this in the ground (`start_lift`), m."""
+    ground_rest_depth: resets raise a root whose reference is deeper than this in the ground (`start_lift`), m.
+    observed: optional clip (same frames, fps and characters as `clip`) whose body positions and velocities the
+    observation's future frames show, while the PD base, reward, termination and resets follow `clip`: a warm
+    re-clean shows the previous policy the reference it learnt on, with the keys in (`reclean`); None: `clip`."""
     if float_slack > 0 and kappa <= 0:
         raise ValueError("float_slack needs kappa > 0: the relaxed error subtracts kappa times the slack array")
     ctrl = resample(clip, control_hz) if abs(clip.fps - control_hz) > 1e-9 else clip
@@ -150,6 +155,7 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     layout = JointLayout.from_character(clip.characters[0].character)
     host = stack_references([reference_arrays(c, control_hz, layout) for c in ctrl.characters])
     f = ctrl.frames
+    shown = host if observed is None else _observed_arrays(observed, clip, control_hz, layout)
     playable = np.ones(f, bool)
     playable[max(f - min_frames_left, 1):] = False  # an episode needs a few frames to play
     ok = (rho.max(axis=0) <= rsi_max_penetration) & playable
@@ -186,6 +192,7 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
         qd=wp.array(host.qd.astype(np.float32), dtype=float, device=dev),
         body_pos=arr(host.body_pos_w, wp.vec3), body_rot=arr(host.body_rot_w, wp.quat),
         body_lin_vel=arr(host.body_lin_vel_w, wp.vec3), body_ang_vel=arr(host.body_ang_vel_w, wp.vec3),
+        observed_body_pos=arr(shown.body_pos_w, wp.vec3), observed_body_lin_vel=arr(shown.body_lin_vel_w, wp.vec3),
         rho=wp.array(slack_rho.reshape(-1).astype(np.float32), dtype=float, device=dev),
         pose_weight=wp.array(np.ones(host.body_pos_w.shape[:2], np.float32) if pose_weight is None
                              else control_frame_weight(pose_weight, clip.fps, control_hz, f).reshape(
@@ -200,6 +207,17 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
         prop_pos=None if pos is None else arr(pos, wp.vec3), prop_rot=None if rot is None else arr(rot, wp.quat),
         prop_vel=None if vel is None else arr(vel, wp.vec3), prop_ang_vel=None if ang is None else arr(ang, wp.vec3),
     )
+
+
+def _observed_arrays(observed: Clip, clip: Clip, control_hz: float, layout: JointLayout) -> ReferenceArrays:
+    """The reference arrays of `observed`, which must match `clip` frame for frame (`build_reference`)."""
+    names = [c.name for c in clip.characters]
+    if (observed.frames, observed.fps, [c.name for c in observed.characters]) != (clip.frames, clip.fps, names):
+        raise ValueError(f"the observed clip ({observed.frames} frames at {observed.fps:g} fps, characters "
+                         f"{[c.name for c in observed.characters]}) does not match the reference ({clip.frames} "
+                         f"frames at {clip.fps:g} fps, characters {names})")
+    ctrl = resample(observed, control_hz) if abs(observed.fps - control_hz) > 1e-9 else observed
+    return stack_references([reference_arrays(c, control_hz, layout) for c in ctrl.characters])
 
 
 def _start_prob(start_weight: np.ndarray, ok: np.ndarray, clip_fps: float, control_hz: float,

@@ -362,8 +362,8 @@ class TrackingEnv(VecEnv):
         ref = self.reference
         wp.launch(tk.observations, dim=self.num_agents,
                   inputs=[self.parents, self.body_pos, self.body_rot, self.body_lin_vel, self.body_ang_vel, self.qd,
-                          ref.body_pos, ref.body_lin_vel, self.ref_index_wp, self.frame_wp, self.future_offsets,
-                          ref.frames],
+                          ref.observed_body_pos, ref.observed_body_lin_vel, self.ref_index_wp, self.frame_wp,
+                          self.future_offsets, ref.frames],
                   outputs=[self.obs_wp], device=self.wp_device)
         if self.num_characters > 1:
             wp.launch(agent_kernels.other_characters_obs, dim=self.num_agents,

@@ -85,11 +85,22 @@ def check_resume_signature(clip: Clip, run_dir: Path, resume: bool) -> None:
     write_text_atomic(path, json.dumps(signature, indent=1))
 
 
+RUN_REFERENCE = "reference.usdc"  # in a run directory: the clip its policy learnt to track
+
+
+def save_run_reference(target: Clip, run_dir: Path) -> None:
+    """Keep the clip the policy tracks (the input, pops bridged) in the run directory: a warm re-clean shows the
+    previous policy this, with the keys in, as its observed reference (`reclean`)."""
+    from ..io.usd_clip import save_clip
+
+    save_clip(target, run_dir / RUN_REFERENCE, force=True)
+
+
 def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "runs/clean", resume: bool = False,
           quiet: bool = False, preview: bool = False, profile: bool = False,
           frame_weight: np.ndarray | None = None, pose_weight: np.ndarray | None = None,
           start_weight: np.ndarray | None = None, playback_score=None,
-          action_std_floor: np.ndarray | None = None) -> CleanResult:
+          action_std_floor: np.ndarray | None = None, observed_clip: Clip | None = None) -> CleanResult:
     """Clean `clip` under physics; returns the refined clip (input fps and frame count) and both analyses.
 
     frame_weight: optional reward multiplier per character and frame [M, T] (keyed frames, `warpclean reclean`).
@@ -99,6 +110,9 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     evaluated policy to play back (`train_policy`); default: the mean relaxed joint error.
     action_std_floor: optional lowest action std per action dimension [M * (Q + 1)] (0: leave) for a policy that
     starts from `config.init_policy` (the keyed joints of a warm re-clean); not applied when resuming a run.
+    observed_clip: optional clip (same frames and characters) the observation's future reference frames show
+    instead of `clip`, which the PD base, reward and termination still follow (`reclean`: the previous run's
+    reference with the keys in).
     """
     import warp as wp
 
@@ -116,11 +130,12 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     t0 = time.monotonic()
     before = analyze(clip, device=wp_device)
     target = repaired_reference_clip(clip, before, quiet) if cfg.repair_pops else clip
+    save_run_reference(target, run_dir)
     reference = build_reference(target, cfg.env.sim.control_hz, wp_device, cfg.env.termination.rsi_max_penetration,
                                 frame_weight=frame_weight, pose_weight=pose_weight, start_weight=start_weight,
                                 slack_speed=cfg.env.termination.slack_speed, kappa=cfg.env.termination.kappa,
                                 float_slack=cfg.env.termination.float_slack,
-                                ground_rest_depth=cfg.env.start.ground_rest_depth)
+                                ground_rest_depth=cfg.env.start.ground_rest_depth, observed=observed_clip)
     if not quiet:
         eprint(f"reference: {reference.frames} control frames at {reference.fps:g} Hz, "
                f"{reference.start_frames.numel()} start frames for RSI, max rho {reference.rho_host.max():.3f} m")

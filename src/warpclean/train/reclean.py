@@ -1,6 +1,8 @@
 """Keyframe-guided re-cleanup: blend an animator's keys into a refined clip and clean it again, warm-started.
 
-refined clip + key layer -> blended reference (`keys.blend_keys`), per-frame reward weights (keyed frames weigh
+refined clip + key layer -> blended reference (`keys.blend_keys`; the PD base, reward and termination follow it,
+while the observation shows the previous run's reference with the same keys in, the clip the previous policy
+knows: `RecleanCfg.observe_previous_reference`), per-frame reward weights (keyed frames weigh
 `key_weight`, falling to 1 over the blend window), per-joint pose-error weights (the keyed joints weigh
 `key_joint_weight` about their keys) and, optionally, RSI start weights (episodes start `key_start_weight` times
 more often in the lead-up to a key) -> `clean` with the previous run's config, starting from its latest checkpoint
@@ -50,6 +52,13 @@ class RecleanCfg:
     narrowed its std to 0.19-0.37 (the shipped demo policy, mean 0.29, against 1.0 fresh): it explores the keyed
     joints, the ones the keys move, at a third of a fresh policy's noise. Measured on the CPU (benchmarks/RESULTS.md,
     session 11): no clear gain (0.6 passed at 594 and 714 s in two runs, 0 at 714 s, 1.0 at 832 s), so 0 (off)."""
+    observe_previous_reference: bool = True
+    """Show the policy, as the observation's future reference frames, the previous run's reference (the clip it
+    learnt to track, its `reference.usdc`) with the keys blended in, while the PD base, reward and termination
+    follow the refined clip with the keys in. The previous policy plays its own reference back exactly but, shown
+    the refined clip, loses the whole demo (73 cm MPJPE at iteration 0, RESULTS session 20): the warm start then
+    relearns everything, not only the keyed windows. False, or a run without its reference: observe the refined
+    clip with the keys in (sessions 4-20)."""
     warm_start: bool = True
     """Start from the previous run's latest checkpoint (False: from scratch, the benchmark's baseline)."""
     max_key_error_deg: float = 5.0
@@ -189,6 +198,22 @@ def keyed_action_std(layer: KeyLayer, clip: Clip, std: float) -> np.ndarray:
     return out
 
 
+def previous_reference(previous_run: Path, refined: Clip) -> tuple[Clip | None, str]:
+    """The clip the previous run's policy learnt to track (`clean.RUN_REFERENCE` in its run directory), or None
+    with the reason when it has none or it does not match `refined` frame for frame."""
+    from ..io.usd_clip import load_clip
+    from .clean import RUN_REFERENCE
+
+    path = previous_run / RUN_REFERENCE
+    if not path.is_file():
+        return None, f"it has no {RUN_REFERENCE} (a run from before it was kept)"
+    reference = load_clip(path)
+    if (reference.frames, reference.fps, [c.name for c in reference.characters]) != (
+            refined.frames, refined.fps, [c.name for c in refined.characters]):
+        return None, f"its {RUN_REFERENCE} does not match the refined clip's frames, fps and characters"
+    return reference, ""
+
+
 def check_run_matches(previous_run: Path, clip: Clip) -> None:
     """Refuse a run whose policy was trained for another number of characters (its networks would not fit)."""
     roll = previous_run / "rollout.npz"
@@ -240,9 +265,19 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     start_weight = (None if cfg.key_start_weight == 1.0 else
                     key_start_weight(layer, refined, cfg.window_s, cfg.key_start_weight))
     outside = ~inside_windows(layer, refined, cfg.window_s)
+    observed = None
+    if cfg.observe_previous_reference:
+        base, reason = previous_reference(previous_run, refined)
+        if base is not None:
+            observed = blend_keys(base, layer, cfg.window_s)
+        elif not quiet:
+            from .runner import eprint
+            eprint(f"warpclean reclean: {previous_run}: {reason}; the policy observes the refined clip with the keys "
+                   "in (a warm start then relearns the whole clip)")
     std_floor = keyed_action_std(layer, refined, cfg.key_action_std) if clean_cfg.init_policy else None
     result = clean(blended, clean_cfg, run_dir, resume=resume, quiet=quiet, frame_weight=weight,
                    pose_weight=pose_weight, start_weight=start_weight, action_std_floor=std_floor,
+                   observed_clip=observed,
                    playback_score=lambda clip: distance_to_checks(clip, refined, layer, outside, cfg))
     out = result.refined
     out.name = refined.name
@@ -255,6 +290,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
                             keyed)
     wall = time.monotonic() - t0
     summary = {"previous_run": str(previous_run), "keys": layer.source, "key_count": layer.key_count(),
+               "observed": "previous reference with keys" if observed is not None else "refined with keys",
                "settings": asdict(cfg), "warm_start_from": clean_cfg.init_policy, "iterations": result.iterations,
                "train_seconds": result.train_seconds, "wall_seconds": wall, "checks": checks.to_json()}
     write_text_atomic(run_dir / "reclean.json", json.dumps(summary, indent=1))
