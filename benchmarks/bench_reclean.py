@@ -76,6 +76,8 @@ def until_pass(refined, layer, first_run: Path, run_dir: Path, warm: bool, args,
         cfg = warm_start_config(first_run, warm)
         cfg.max_minutes, cfg.max_iterations, cfg.device = minutes, None, args.device
         cfg.ppo.critic_warmup_iterations = args.critic_warmup
+        if args.seed is not None:
+            cfg.seed = args.seed
         res = reclean(refined, layer, first_run, run_dir, rcfg, cfg, quiet=True, resume=bool(chunks))
         c = res.checks
         chunks.append({"train_s": round(res.train_seconds, 2), "wall_s": round(wall0 + time.monotonic() - t0, 2),
@@ -110,6 +112,7 @@ def main() -> int:
     p.add_argument("--observe", choices=("previous", "refined"), default="previous", help="what the observation's "
                    "reference shows: the previous run's reference with the keys in (RecleanCfg.observe_previous_"
                    "reference, the default) or the refined clip with the keys in (sessions 4-20)")
+    p.add_argument("--seed", type=int, help="training seed of the re-cleans (default: the previous run's)")
     p.add_argument("--critic-warmup", type=int, default=0, help="iterations that train the critic alone at the "
                    "start of the warm start (PPOCfg.critic_warmup_iterations)")
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
@@ -149,9 +152,10 @@ def main() -> int:
     path = out / (f"reclean_{tag}.json" if modes == ["warm", "scratch"] else f"reclean_{tag}_{'_'.join(modes)}.json")
     # what a --continue must share with the call it extends (missing in older JSON: the defaults of then)
     settings = {"chunk_minutes": args.chunk_minutes, "key_start_weight": args.key_start_weight,
-                "critic_warmup": args.critic_warmup, "key_action_std": args.key_action_std, "observe": args.observe}
+                "critic_warmup": args.critic_warmup, "key_action_std": args.key_action_std, "observe": args.observe,
+                "seed": args.seed}
     settings_then = {"chunk_minutes": None, "key_start_weight": 1.0, "critic_warmup": 0, "key_action_std": 0.0,
-                     "observe": "refined"}
+                     "observe": "refined", "seed": None}
     result = {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "host": platform.node(),
               "device": getattr(device, "name", str(device)), "clip": args.clip, "num_envs": args.num_envs,
               "first_clean": first_info, "keys": layer.key_count(), "max_minutes": args.max_minutes, **settings,
