@@ -66,7 +66,8 @@ def until_pass(refined, layer, first_run: Path, run_dir: Path, warm: bool, args,
     `earlier`: this mode's record from a previous call (`--continue`): its chunks are kept and training resumes
     from the run directory's checkpoint at the budget they reached."""
     rcfg = RecleanCfg(warm_start=warm, key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,
-                      observe_previous_reference=args.observe == "previous")
+                      observe_previous_reference=args.observe == "previous",
+                      key_velocity_feedforward=args.key_feedforward)
     chunks, t0 = list((earlier or {}).get("chunks", [])), time.monotonic()
     passed_at = next((c for c in chunks if c["passed"]), None)
     wall0 = chunks[-1]["wall_s"] if chunks else 0.0  # wall seconds keep adding up across calls
@@ -112,6 +113,8 @@ def main() -> int:
     p.add_argument("--observe", choices=("previous", "refined"), default="previous", help="what the observation's "
                    "reference shows: the previous run's reference with the keys in (RecleanCfg.observe_previous_"
                    "reference, the default) or the refined clip with the keys in (sessions 4-20)")
+    p.add_argument("--key-feedforward", action="store_true", help="feed the keys' velocity forward into the PD "
+                   "targets (RecleanCfg.key_velocity_feedforward)")
     p.add_argument("--seed", type=int, help="training seed of the re-cleans (default: the previous run's)")
     p.add_argument("--critic-warmup", type=int, default=0, help="iterations that train the critic alone at the "
                    "start of the warm start (PPOCfg.critic_warmup_iterations)")
@@ -153,9 +156,9 @@ def main() -> int:
     # what a --continue must share with the call it extends (missing in older JSON: the defaults of then)
     settings = {"chunk_minutes": args.chunk_minutes, "key_start_weight": args.key_start_weight,
                 "critic_warmup": args.critic_warmup, "key_action_std": args.key_action_std, "observe": args.observe,
-                "seed": args.seed}
+                "seed": args.seed, "key_feedforward": args.key_feedforward}
     settings_then = {"chunk_minutes": None, "key_start_weight": 1.0, "critic_warmup": 0, "key_action_std": 0.0,
-                     "observe": "refined", "seed": None}
+                     "observe": "refined", "seed": None, "key_feedforward": False}
     result = {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "host": platform.node(),
               "device": getattr(device, "name", str(device)), "clip": args.clip, "num_envs": args.num_envs,
               "first_clean": first_info, "keys": layer.key_count(), "max_minutes": args.max_minutes, **settings,

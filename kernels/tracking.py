@@ -85,6 +85,25 @@ def pd_targets(
 
 
 @wp.kernel(enable_backward=False)
+def add_target_offset(
+    offset: wp.array2d[float],
+    ref_index: wp.array[wp.int32],
+    frame: wp.array[wp.int32],
+    num_frames: int,
+    lower: wp.array[float],
+    upper: wp.array[float],
+    # in and out
+    target_q: wp.array2d[float],
+):
+    """target_q[a, k] += offset[row, k] at each agent's reference row (its frame, clamped to the clip), then clamped
+    to the coordinate's limits: a velocity feed-forward qd* written as the position offset (kd / kp) * qd* that gives
+    the same drive force, kp (q* - q) + kd (qd* - qd), under the solver's position drive (`Reference.target_offset`)."""
+    a, k = wp.tid()
+    row = ref_row(ref_index[a], frame[a], num_frames)
+    target_q[a, k] = wp.clamp(target_q[a, k] + offset[row, k], lower[k], upper[k])
+
+
+@wp.kernel(enable_backward=False)
 def observations(
     parents: wp.array[wp.int32],
     body_pos_w: wp.array2d[wp.vec3],

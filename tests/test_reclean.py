@@ -274,6 +274,25 @@ def test_the_policy_observes_the_previous_runs_reference_with_the_keys(first_run
     assert "no reference.usdc" in capsys.readouterr().err and seen == "refined with keys"
 
 
+def test_key_velocity_feedforward_brings_the_keyed_joint_closer(first_run, tmp_path):
+    """`key_velocity_feedforward`: the previous policy, played back untrained, reaches a fast key closer with the
+    keys' velocity fed into its PD targets (a position servo lags a moving target by kd / kp times its speed); the
+    reference it tracks and the frames before the window are unchanged."""
+    from warpclean.keys import key_errors_deg
+
+    _, refined, run_dir = first_run
+    layer = keys_from_values(refined, [(None, 20, "right_elbow", (80.0,))])
+    errors = {}
+    for ff in (False, True):
+        cfg = warm_start_config(run_dir)
+        cfg.max_iterations = 0
+        r = reclean(refined, layer, run_dir, tmp_path / f"ff{ff}", RecleanCfg(window_s=0.4,
+                    key_velocity_feedforward=ff), cfg, quiet=True)
+        errors[ff] = max(key_errors_deg(r.refined, layer).values())
+    # measured: 55 deg without, 5 deg with (the fixture's one-iteration policy)
+    assert errors[True] < 0.5 * errors[False]
+
+
 def test_checks_on_hand_made_results(first_run):
     _, refined, _ = first_run
     layer = keys_from_values(refined, [(None, 20, "right_elbow", (60.0,))])

@@ -137,3 +137,21 @@ def test_reference_arrays_shapes_and_stacking():
     both = stack_references([ref, ref])
     assert both.frames == 2 * f
     np.testing.assert_array_equal(both.q[f:], ref.q)
+
+
+def test_edit_feedforward_is_the_edits_rate_times_the_drives_lag():
+    """`edit_feedforward`: (kd / kp) times the rate of (q - base) over each control step, per character, 0 at the
+    last frame, the difference taken across the +-pi seam; no edit, no offset."""
+    from warpclean.env.reference import edit_feedforward
+
+    rng = np.random.default_rng(3)
+    m, f, q, hz = 2, 7, 5, 30.0
+    base = rng.uniform(-3.0, 3.0, size=(m * f, q))
+    edit = np.cumsum(rng.normal(scale=0.05, size=(m, f, q)), axis=1).reshape(m * f, q)
+    edited = np.mod(base + edit + np.pi, 2 * np.pi) - np.pi  # wrapped where base + edit crosses the seam
+    lag = rng.uniform(0.05, 0.2, size=q)
+    got = edit_feedforward(edited, base, lag, hz, f).reshape(m, f, q)
+    e = edit.reshape(m, f, q)
+    np.testing.assert_allclose(got[:, :-1], (e[:, 1:] - e[:, :-1]) * hz * lag, atol=1e-9)
+    np.testing.assert_array_equal(got[:, -1], 0.0)
+    np.testing.assert_array_equal(edit_feedforward(base, base, lag, hz, f), 0.0)

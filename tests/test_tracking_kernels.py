@@ -214,6 +214,26 @@ def run_observations(pos, rot, lin, ang, qd, ref_pos, ref_lin, ref_index, frame,
     return obs.numpy().astype(np.float64)
 
 
+def test_target_offset_matches_numpy(device):
+    """`add_target_offset`: each agent's row (its reference and frame, the frame clamped to the clip) of the offset
+    added to its PD targets, then clamped to the limits."""
+    rng = np.random.default_rng(7)
+    n, frames, refs = 16, 9, 2
+    target = random_coords(rng, n)
+    offset = rng.normal(scale=0.5, size=(refs * frames, Q))
+    ref_index = rng.integers(0, refs, n)
+    frame = rng.integers(-2, frames + 3, n)
+    out = f32(target, device=device)
+    wp.launch(tracking.add_target_offset, dim=(n, Q),
+              inputs=[f32(offset, device=device), i32(ref_index, device), i32(frame, device), frames,
+                      f32(LAYOUT.lower, device=device), f32(LAYOUT.upper, device=device)],
+              outputs=[out], device=device)
+    rows = ref_index * frames + np.clip(frame, 0, frames - 1)
+    expected = np.clip(target.astype(np.float64) + offset[rows], LAYOUT.lower, LAYOUT.upper)
+    np.testing.assert_allclose(out.numpy(), expected, atol=1e-5)
+    assert (np.abs(expected - target) > 1e-3).mean() > 0.5  # the offsets moved most targets
+
+
 def test_observation_dim():
     assert tracking.observation_dim(15, 28, 3) == 395
 

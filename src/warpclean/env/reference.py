@@ -45,6 +45,7 @@ class Reference:
     resolvable_frames: torch.Tensor  # frames self-penetration alone keeps from RSI (settled first, they may start)
     start_prob: torch.Tensor | None = None  # [len(start_frames)] RSI probability of each, None: uniform
     frame_weight: torch.Tensor | None = None  # [M*F] reward multiplier per reference frame (keyed frames), None: 1
+    target_offset: wp.array = None  # [M*F, Q] added to the PD targets at each frame (`edit_feedforward`), or None
     props: list = None  # the control-rate clip's props (radius, mass, material), for the scene
     asset: str | None = None  # the character asset the clip references (None: warpclean's humanoid)
     num_props: int = 0
@@ -134,7 +135,8 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
                     min_frames_left: int = 4, frame_weight: np.ndarray | None = None,
                     pose_weight: np.ndarray | None = None, start_weight: np.ndarray | None = None,
                     slack_speed: float = 0.0, kappa: float = 3.0, float_slack: float = 0.0,
-                    ground_rest_depth: float = 0.004, observed: Clip | None = None) -> Reference:
+                    ground_rest_depth: float = 0.004, observed: Clip | None = None,
+                    feedforward_base: Clip | None = None) -> Reference:
     """frame_weight: optional reward multiplier per character and clip frame [M, T] (keyed frames weigh more).
     pose_weight: optional weight of each body's pose error per character, clip frame and body [M, T, B] (the joints
     an animator keyed weigh more about their keys); None: 1 everywhere.
@@ -147,7 +149,9 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     ground_rest_depth: resets raise a root whose reference is deeper than this in the ground (`start_lift`), m.
     observed: optional clip (same frames, fps and characters as `clip`) whose body positions and velocities the
     observation's future frames show, while the PD base, reward, termination and resets follow `clip`: a warm
-    re-clean shows the previous policy the reference it learnt on, with the keys in (`reclean`); None: `clip`."""
+    re-clean shows the previous policy the reference it learnt on, with the keys in (`reclean`); None: `clip`.
+    feedforward_base: optional clip (matching `clip` as `observed` does): the PD targets get the velocity of `clip`'s
+    edit of it fed forward (`edit_feedforward`: a re-clean's keys, `clip` the refined clip with them, this without)."""
     if float_slack > 0 and kappa <= 0:
         raise ValueError("float_slack needs kappa > 0: the relaxed error subtracts kappa times the slack array")
     ctrl = resample(clip, control_hz) if abs(clip.fps - control_hz) > 1e-9 else clip
@@ -155,7 +159,12 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     layout = JointLayout.from_character(clip.characters[0].character)
     host = stack_references([reference_arrays(c, control_hz, layout) for c in ctrl.characters])
     f = ctrl.frames
-    shown = host if observed is None else _observed_arrays(observed, clip, control_hz, layout)
+    shown = host if observed is None else _matching_arrays(observed, clip, control_hz, layout)
+    offset = None
+    if feedforward_base is not None:
+        base = _matching_arrays(feedforward_base, clip, control_hz, layout)
+        lag = np.divide(layout.damping, layout.stiffness, out=np.zeros(len(layout.damping)), where=layout.stiffness > 0)
+        offset = edit_feedforward(host.q, base.q, lag, control_hz, f)
     playable = np.ones(f, bool)
     playable[max(f - min_frames_left, 1):] = False  # an episode needs a few frames to play
     ok = (rho.max(axis=0) <= rsi_max_penetration) & playable
@@ -203,13 +212,32 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
         frame_weight=None if frame_weight is None else torch.as_tensor(
             control_frame_weight(frame_weight, clip.fps, control_hz, f).reshape(-1), dtype=torch.float32,
             device=wp.device_to_torch(wp.get_device(str(dev)))),
+        target_offset=None if offset is None else wp.array(offset.astype(np.float32), dtype=float, device=dev),
         props=props, num_props=len(props),
         prop_pos=None if pos is None else arr(pos, wp.vec3), prop_rot=None if rot is None else arr(rot, wp.quat),
         prop_vel=None if vel is None else arr(vel, wp.vec3), prop_ang_vel=None if ang is None else arr(ang, wp.vec3),
     )
 
 
-def _observed_arrays(observed: Clip, clip: Clip, control_hz: float, layout: JointLayout) -> ReferenceArrays:
+def edit_feedforward(q: np.ndarray, base_q: np.ndarray, kd_over_kp: np.ndarray, control_hz: float,
+                     frames: int) -> np.ndarray:
+    """PD target offsets [M*F, Q] that feed the velocity of an edit forward: (kd / kp) * d/dt (q - base_q), the rate
+    over each control step (frame f to f + 1; 0 at the last frame), per coordinate, the difference wrapped to
+    (-pi, pi].
+
+    The drive is a position servo, kp (q* - q) - kd qd: a target that moves at w lags kd / kp * w behind (0.1 s
+    here), and at the effort limit the joint cannot move faster than effort / kd (2.5 rad/s at the shoulder). A key
+    that turns a joint 89 deg within a quarter second needs far more; offset by kd / kp * qd* the same drive gives
+    kp (q* - q) + kd (qd* - qd), a servo that tracks the edit's velocity. Only the edit is fed forward: where the
+    keys change nothing the offset is 0 and the previous policy's dynamics stay as they were."""
+    edit = np.mod(np.asarray(q, np.float64) - base_q + np.pi, 2.0 * np.pi) - np.pi
+    edit = edit.reshape(-1, frames, edit.shape[-1])
+    rate = np.zeros_like(edit)
+    rate[:, :-1] = (edit[:, 1:] - edit[:, :-1]) * control_hz
+    return (rate * np.asarray(kd_over_kp, np.float64)).reshape(-1, edit.shape[-1])
+
+
+def _matching_arrays(observed: Clip, clip: Clip, control_hz: float, layout: JointLayout) -> ReferenceArrays:
     """The reference arrays of `observed`, which must match `clip` frame for frame (`build_reference`)."""
     names = [c.name for c in clip.characters]
     if (observed.frames, observed.fps, [c.name for c in observed.characters]) != (clip.frames, clip.fps, names):

@@ -318,6 +318,10 @@ class TrackingEnv(VecEnv):
                   inputs=[actions_wp, self.q, self.ref_q_next, lay.joint_kind, lay.coord_start, lay.lower, lay.upper,
                           float(self.cfg.action.residual_scale), int(base_mode)],
                   outputs=[self.target_q, self.alpha], device=self.wp_device)
+        if ref.target_offset is not None:  # a re-clean's keys, their velocity fed forward
+            wp.launch(tk.add_target_offset, dim=(self.num_agents, self.q_dim),
+                      inputs=[ref.target_offset, self.ref_index_wp, self.frame_wp, ref.frames, lay.lower, lay.upper],
+                      outputs=[self.target_q], device=self.wp_device)
         s = self.scene
         wp.launch(agent_kernels.scatter_joint_targets, dim=self.num_agents,
                   inputs=[self.target_q, s.coord_map, s.coords_per_world], outputs=[s.control.joint_target_q],

@@ -100,7 +100,8 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
           quiet: bool = False, preview: bool = False, profile: bool = False,
           frame_weight: np.ndarray | None = None, pose_weight: np.ndarray | None = None,
           start_weight: np.ndarray | None = None, playback_score=None,
-          action_std_floor: np.ndarray | None = None, observed_clip: Clip | None = None) -> CleanResult:
+          action_std_floor: np.ndarray | None = None, observed_clip: Clip | None = None,
+          feedforward_base: Clip | None = None) -> CleanResult:
     """Clean `clip` under physics; returns the refined clip (input fps and frame count) and both analyses.
 
     frame_weight: optional reward multiplier per character and frame [M, T] (keyed frames, `warpclean reclean`).
@@ -113,6 +114,8 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     observed_clip: optional clip (same frames and characters) the observation's future reference frames show
     instead of `clip`, which the PD base, reward and termination still follow (`reclean`: the previous run's
     reference with the keys in).
+    feedforward_base: optional clip (same frames and characters) whose difference to `clip` has its velocity fed
+    forward into the PD targets (`reference.edit_feedforward`; `reclean`: the refined clip without the keys).
     """
     import warp as wp
 
@@ -135,7 +138,8 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
                                 frame_weight=frame_weight, pose_weight=pose_weight, start_weight=start_weight,
                                 slack_speed=cfg.env.termination.slack_speed, kappa=cfg.env.termination.kappa,
                                 float_slack=cfg.env.termination.float_slack,
-                                ground_rest_depth=cfg.env.start.ground_rest_depth, observed=observed_clip)
+                                ground_rest_depth=cfg.env.start.ground_rest_depth, observed=observed_clip,
+                                feedforward_base=feedforward_base)
     if not quiet:
         eprint(f"reference: {reference.frames} control frames at {reference.fps:g} Hz, "
                f"{reference.start_frames.numel()} start frames for RSI, max rho {reference.rho_host.max():.3f} m")

@@ -59,6 +59,9 @@ class RecleanCfg:
     the refined clip, loses the whole demo (73 cm MPJPE at iteration 0, RESULTS session 20): the warm start then
     relearns everything, not only the keyed windows. False, or a run without its reference: observe the refined
     clip with the keys in (sessions 4-20)."""
+    key_velocity_feedforward: bool = False
+    """Feed the keys' velocity forward into the PD targets (`reference.edit_feedforward`): the drive servos the
+    edit's velocity instead of damping it, so the keyed joints can turn as fast as the keys ask."""
     warm_start: bool = True
     """Start from the previous run's latest checkpoint (False: from scratch, the benchmark's baseline)."""
     max_key_error_deg: float = 5.0
@@ -277,7 +280,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     std_floor = keyed_action_std(layer, refined, cfg.key_action_std) if clean_cfg.init_policy else None
     result = clean(blended, clean_cfg, run_dir, resume=resume, quiet=quiet, frame_weight=weight,
                    pose_weight=pose_weight, start_weight=start_weight, action_std_floor=std_floor,
-                   observed_clip=observed,
+                   observed_clip=observed, feedforward_base=refined if cfg.key_velocity_feedforward else None,
                    playback_score=lambda clip: distance_to_checks(clip, refined, layer, outside, cfg))
     out = result.refined
     out.name = refined.name
