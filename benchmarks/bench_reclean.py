@@ -113,8 +113,9 @@ def main() -> int:
     p.add_argument("--observe", choices=("previous", "refined"), default="previous", help="what the observation's "
                    "reference shows: the previous run's reference with the keys in (RecleanCfg.observe_previous_"
                    "reference, the default) or the refined clip with the keys in (sessions 4-20)")
-    p.add_argument("--key-feedforward", action="store_true", help="feed the keys' velocity forward into the PD "
-                   "targets (RecleanCfg.key_velocity_feedforward)")
+    p.add_argument("--key-feedforward", action=argparse.BooleanOptionalAction,
+                   default=RecleanCfg.key_velocity_feedforward, help="feed the keys' velocity forward into the PD "
+                   "targets (RecleanCfg.key_velocity_feedforward, on by default)")
     p.add_argument("--seed", type=int, help="training seed of the re-cleans (default: the previous run's)")
     p.add_argument("--critic-warmup", type=int, default=0, help="iterations that train the critic alone at the "
                    "start of the warm start (PPOCfg.critic_warmup_iterations)")

@@ -35,6 +35,8 @@ def register(sub) -> None:
     p.add_argument("--observe-refined", action="store_true",
                    help="show the policy the refined clip with the keys in, not the previous run's reference with "
                         "the keys in (the previous policy knows that one; sessions 4-20's re-clean)")
+    p.add_argument("--no-key-feedforward", action="store_true",
+                   help="do not feed the keys' velocity forward into the PD targets (the drive as it was trained)")
     budget = p.add_mutually_exclusive_group()
     budget.add_argument("--max-minutes", type=float, help=f"training budget (default {DEFAULT_MAX_MINUTES:g})")
     budget.add_argument("--max-iterations", type=int, help="stop after K PPO iterations")
@@ -61,7 +63,8 @@ def run(args) -> int:
     previous = Path(args.previous_run)
     cfg = RecleanCfg(window_s=args.window, key_weight=args.key_weight, key_joint_weight=args.key_joint_weight,
                      key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,
-                     warm_start=not args.from_scratch, observe_previous_reference=not args.observe_refined)
+                     warm_start=not args.from_scratch, observe_previous_reference=not args.observe_refined,
+                     key_velocity_feedforward=not args.no_key_feedforward)
     clean_cfg = warm_start_config(previous, cfg.warm_start)
     gpu = _cuda_available()
     if args.device:

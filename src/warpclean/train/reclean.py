@@ -59,9 +59,13 @@ class RecleanCfg:
     the refined clip, loses the whole demo (73 cm MPJPE at iteration 0, RESULTS session 20): the warm start then
     relearns everything, not only the keyed windows. False, or a run without its reference: observe the refined
     clip with the keys in (sessions 4-20)."""
-    key_velocity_feedforward: bool = False
+    key_velocity_feedforward: bool = True
     """Feed the keys' velocity forward into the PD targets (`reference.edit_feedforward`): the drive servos the
-    edit's velocity instead of damping it, so the keyed joints can turn as fast as the keys ask."""
+    edit's velocity instead of damping it, so the keyed joints can turn as fast as the keys ask. The bench's keys
+    turn the shoulder 89 deg within a quarter second; the damped drive moves it at most effort / kd = 2.5 rad/s.
+    Measured on the CPU demo (RESULTS session 21): the previous policy untrained reaches the keys within 8.8 / 6.7 /
+    4.5 deg instead of 11.7 / 29.5 / 16.0, and the warm re-clean passed at 234 iterations against 726 without it
+    (both observing the previous reference) and 992 for sessions 4-20's re-clean. False: the drive as trained."""
     warm_start: bool = True
     """Start from the previous run's latest checkpoint (False: from scratch, the benchmark's baseline)."""
     max_key_error_deg: float = 5.0
