@@ -262,6 +262,10 @@ def test_the_policy_observes_the_previous_runs_reference_with_the_keys(first_run
 
     split, seen = played("split", True)
     assert seen == "previous reference with keys"
+    # the re-clean keeps what its policy observed, for the next re-clean: the previous reference with the keys in
+    again = load_clip(tmp_path / "split" / "reference.usdc").characters[0]
+    np.testing.assert_allclose(again.joint_rot_b[outside], clip.characters[0].joint_rot_b[outside], atol=1e-6)
+    assert np.abs(again.joint_rot_b[~outside] - clip.characters[0].joint_rot_b[~outside]).max() > 0.05
     plain, seen = played("plain", False)
     assert seen == "refined with keys"
     # measured: 5.1 mm against 10.7 mm (the fixture's one-iteration policy)

@@ -223,7 +223,7 @@ def edit_feedforward(q: np.ndarray, base_q: np.ndarray, kd_over_kp: np.ndarray, 
                      frames: int) -> np.ndarray:
     """PD target offsets [M*F, Q] that feed the velocity of an edit forward: (kd / kp) * d/dt (q - base_q), the rate
     over each control step (frame f to f + 1; 0 at the last frame), per coordinate, the difference wrapped to
-    (-pi, pi].
+    [-pi, pi).
 
     The drive is a position servo, kp (q* - q) - kd qd: a target that moves at w lags kd / kp * w behind (0.1 s
     here), and at the effort limit the joint cannot move faster than effort / kd (2.5 rad/s at the shoulder). A key

@@ -85,15 +85,15 @@ def check_resume_signature(clip: Clip, run_dir: Path, resume: bool) -> None:
     write_text_atomic(path, json.dumps(signature, indent=1))
 
 
-RUN_REFERENCE = "reference.usdc"  # in a run directory: the clip its policy learnt to track
+RUN_REFERENCE = "reference.usdc"  # in a run directory: the reference its policy learnt to observe
 
 
-def save_run_reference(target: Clip, run_dir: Path) -> None:
-    """Keep the clip the policy tracks (the input, pops bridged) in the run directory: a warm re-clean shows the
-    previous policy this, with the keys in, as its observed reference (`reclean`)."""
+def save_run_reference(observed: Clip, run_dir: Path) -> None:
+    """Keep the reference the policy observes (the input, pops bridged, or a re-clean's `observed_clip`) in the run
+    directory: a later warm re-clean shows the policy this, with its keys in (`reclean`), re-clean after re-clean."""
     from ..io.usd_clip import save_clip
 
-    save_clip(target, run_dir / RUN_REFERENCE, force=True)
+    save_clip(observed, run_dir / RUN_REFERENCE, force=True)
 
 
 def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "runs/clean", resume: bool = False,
@@ -133,7 +133,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     t0 = time.monotonic()
     before = analyze(clip, device=wp_device)
     target = repaired_reference_clip(clip, before, quiet) if cfg.repair_pops else clip
-    save_run_reference(target, run_dir)
+    save_run_reference(target if observed_clip is None else observed_clip, run_dir)
     reference = build_reference(target, cfg.env.sim.control_hz, wp_device, cfg.env.termination.rsi_max_penetration,
                                 frame_weight=frame_weight, pose_weight=pose_weight, start_weight=start_weight,
                                 slack_speed=cfg.env.termination.slack_speed, kappa=cfg.env.termination.kappa,
