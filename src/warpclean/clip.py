@@ -86,6 +86,11 @@ class Clip:
     def duration(self) -> float:
         return self.frames / self.fps
 
+    @property
+    def frame_layout(self) -> tuple[int, float, list[str]]:
+        """Frames, fps and character names: what must agree for two clips to line up frame for frame."""
+        return self.frames, self.fps, [c.name for c in self.characters]
+
     def copy(self) -> "Clip":
         return Clip(self.fps, [c.copy() for c in self.characters], self.name, self.source,
                     [p.copy() for p in self.props], dict(self.meta), self.asset)

@@ -154,10 +154,9 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     edit of it fed forward (`edit_feedforward`: a re-clean's keys, `clip` the refined clip with them, this without)."""
     if float_slack > 0 and kappa <= 0:
         raise ValueError("float_slack needs kappa > 0: the relaxed error subtracts kappa times the slack array")
-    ctrl = resample(clip, control_hz) if abs(clip.fps - control_hz) > 1e-9 else clip
-    rho, inter, floating, lowest = _penetration_and_floating(ctrl, device=str(device))
     layout = JointLayout.from_character(clip.characters[0].character)
-    host = stack_references([reference_arrays(c, control_hz, layout) for c in ctrl.characters])
+    ctrl, host = _control_rate_arrays(clip, control_hz, layout)
+    rho, inter, floating, lowest = _penetration_and_floating(ctrl, device=str(device))
     f = ctrl.frames
     shown = host if observed is None else _matching_arrays(observed, clip, control_hz, layout)
     offset = None
@@ -192,6 +191,7 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
         slack_rho = slack_rho + float_slack * floating / kappa
     lift_z = np.zeros_like(host.root_pos_w)  # resets put the root here above the reference's (`start_lift`)
     lift_z[:, 2] = start_lift(lowest, ground_rest_depth).reshape(-1)
+    body_pos, body_lin_vel = arr(host.body_pos_w, wp.vec3), arr(host.body_lin_vel_w, wp.vec3)
     return Reference(
         frames=f, fps=control_hz, num_characters=len(ctrl.characters), host=host, rho_host=rho, asset=clip.asset,
         root_pos=arr(host.root_pos_w, wp.vec3), root_rot=arr(host.root_rot_w, wp.quat),
@@ -199,9 +199,11 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
         root_lin_vel=arr(host.root_lin_vel_w, wp.vec3), root_ang_vel=arr(host.root_ang_vel_w, wp.vec3),
         q=wp.array(host.q.astype(np.float32), dtype=float, device=dev),
         qd=wp.array(host.qd.astype(np.float32), dtype=float, device=dev),
-        body_pos=arr(host.body_pos_w, wp.vec3), body_rot=arr(host.body_rot_w, wp.quat),
-        body_lin_vel=arr(host.body_lin_vel_w, wp.vec3), body_ang_vel=arr(host.body_ang_vel_w, wp.vec3),
-        observed_body_pos=arr(shown.body_pos_w, wp.vec3), observed_body_lin_vel=arr(shown.body_lin_vel_w, wp.vec3),
+        body_pos=body_pos, body_rot=arr(host.body_rot_w, wp.quat),
+        body_lin_vel=body_lin_vel, body_ang_vel=arr(host.body_ang_vel_w, wp.vec3),
+        # without an observed clip the observation reads the same device arrays, not a copy of them
+        observed_body_pos=body_pos if shown is host else arr(shown.body_pos_w, wp.vec3),
+        observed_body_lin_vel=body_lin_vel if shown is host else arr(shown.body_lin_vel_w, wp.vec3),
         rho=wp.array(slack_rho.reshape(-1).astype(np.float32), dtype=float, device=dev),
         pose_weight=wp.array(np.ones(host.body_pos_w.shape[:2], np.float32) if pose_weight is None
                              else control_frame_weight(pose_weight, clip.fps, control_hz, f).reshape(
@@ -239,13 +241,17 @@ def edit_feedforward(q: np.ndarray, base_q: np.ndarray, kd_over_kp: np.ndarray, 
 
 def _matching_arrays(observed: Clip, clip: Clip, control_hz: float, layout: JointLayout) -> ReferenceArrays:
     """The reference arrays of `observed`, which must match `clip` frame for frame (`build_reference`)."""
-    names = [c.name for c in clip.characters]
-    if (observed.frames, observed.fps, [c.name for c in observed.characters]) != (clip.frames, clip.fps, names):
-        raise ValueError(f"the observed clip ({observed.frames} frames at {observed.fps:g} fps, characters "
-                         f"{[c.name for c in observed.characters]}) does not match the reference ({clip.frames} "
-                         f"frames at {clip.fps:g} fps, characters {names})")
-    ctrl = resample(observed, control_hz) if abs(observed.fps - control_hz) > 1e-9 else observed
-    return stack_references([reference_arrays(c, control_hz, layout) for c in ctrl.characters])
+    if observed.frame_layout != clip.frame_layout:
+        def says(c):
+            return f"{c.frames} frames at {c.fps:g} fps, characters {c.frame_layout[2]}"
+        raise ValueError(f"the observed clip ({says(observed)}) does not match the reference ({says(clip)})")
+    return _control_rate_arrays(observed, control_hz, layout)[1]
+
+
+def _control_rate_arrays(clip: Clip, control_hz: float, layout: JointLayout) -> tuple[Clip, ReferenceArrays]:
+    """`clip` resampled to the control rate (as it is when already there) and its stacked reference arrays."""
+    ctrl = resample(clip, control_hz) if abs(clip.fps - control_hz) > 1e-9 else clip
+    return ctrl, stack_references([reference_arrays(c, control_hz, layout) for c in ctrl.characters])
 
 
 def _start_prob(start_weight: np.ndarray, ok: np.ndarray, clip_fps: float, control_hz: float,

@@ -215,8 +215,7 @@ def previous_reference(previous_run: Path, refined: Clip) -> tuple[Clip | None, 
     if not path.is_file():
         return None, f"it has no {RUN_REFERENCE} (a run from before it was kept)"
     reference = load_clip(path)
-    if (reference.frames, reference.fps, [c.name for c in reference.characters]) != (
-            refined.frames, refined.fps, [c.name for c in refined.characters]):
+    if reference.frame_layout != refined.frame_layout:
         return None, f"its {RUN_REFERENCE} does not match the refined clip's frames, fps and characters"
     return reference, ""
 
