@@ -214,7 +214,10 @@ def previous_reference(previous_run: Path, refined: Clip) -> tuple[Clip | None, 
     path = previous_run / RUN_REFERENCE
     if not path.is_file():
         return None, f"it has no {RUN_REFERENCE} (a run from before it was kept)"
-    reference = load_clip(path)
+    try:
+        reference = load_clip(path)
+    except InputError as err:  # e.g. a run directory moved away from the character asset it points to
+        return None, f"its {RUN_REFERENCE} cannot be read ({err})"
     if reference.frame_layout != refined.frame_layout:
         return None, f"its {RUN_REFERENCE} does not match the refined clip's frames, fps and characters"
     return reference, ""
