@@ -1,6 +1,8 @@
 """Re-cleanup with keys (CPU plumbing): the keyed-frame reward weight, warm start from a previous run, the CLI."""
 
+import dataclasses
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -276,6 +278,33 @@ def test_the_policy_observes_the_previous_runs_reference_with_the_keys(first_run
     capsys.readouterr()
     _, seen = played("fallback", True, old_run)
     assert "no reference.usdc" in capsys.readouterr().err and seen == "refined with keys"
+
+
+def test_a_copied_run_directory_keeps_its_reference(first_run, tmp_path):
+    """A run directory copied elsewhere (another depth, away from the character asset) still gives the re-clean its
+    reference: `reference.usdc` names the asset by an absolute path, unlike clips, which keep theirs relative (here
+    the asset and the run share a folder, where a relative path would break once the run moves)."""
+    import shutil
+
+    from warpclean.paths import humanoid_asset
+    from warpclean.train.clean import RUN_REFERENCE, save_run_reference
+    from warpclean.train.reclean import previous_reference
+
+    clip, refined, _ = first_run
+    asset = tmp_path / "assets" / "humanoid.usda"
+    asset.parent.mkdir()
+    shutil.copy(humanoid_asset(), asset)
+    clip = dataclasses.replace(clip, asset=str(asset))
+    run = tmp_path / "run"
+    run.mkdir()
+    save_run_reference(clip, run)
+    moved = tmp_path / "a" / "b" / "c" / "run"
+    shutil.copytree(run, moved)
+    reference, why = previous_reference(moved, refined)
+    assert why == "" and reference is not None, why
+    assert reference.asset is not None and Path(reference.asset).resolve() == asset.resolve()
+    np.testing.assert_allclose(reference.characters[0].joint_rot_b, clip.characters[0].joint_rot_b, atol=1e-6)
+    assert (moved / RUN_REFERENCE).is_file()
 
 
 def test_key_velocity_feedforward_brings_the_keyed_joint_closer(first_run, tmp_path):

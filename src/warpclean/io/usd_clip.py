@@ -76,11 +76,13 @@ OFFSET_TOLERANCE_M = 1e-4  # non-root joint translations must equal our body off
 
 
 def save_clip(clip: Clip, path: str | os.PathLike, force: bool = False,
-              asset: str | os.PathLike | None = None) -> Path:
+              asset: str | os.PathLike | None = None, relative_asset: bool = True) -> Path:
     """Write `clip` as a USD clip stage at `path` (.usda text, .usdc/.usd binary), atomically.
 
     asset: the character asset each character references (default: the one the clip was read with, `clip.asset`,
     else warpclean's `assets/usd/humanoid.usda`).
+    relative_asset: author the asset path relative to the stage where both share a folder (a clip and its asset
+    moved together still open); False writes it absolute, for files that move without the asset (a run directory).
     Refuses an existing `path` unless `force`. Returns the path written.
     """
     path = check_output_path(path, force)
@@ -102,7 +104,7 @@ def save_clip(clip: Clip, path: str | os.PathLike, force: bool = False,
     asset = Path(asset)
     if not asset.is_file():
         raise InputError(asset, "character asset not found")
-    ref = asset_reference(asset, path.parent)
+    ref = asset_reference(asset, path.parent) if relative_asset else Path(os.path.abspath(asset)).as_posix()
 
     layer = _author_layer(clip, ref)
     with atomic_path(path) as tmp:

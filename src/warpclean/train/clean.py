@@ -93,7 +93,8 @@ def save_run_reference(observed: Clip, run_dir: Path) -> None:
     directory: a later warm re-clean shows the policy this, with its keys in (`reclean`), re-clean after re-clean."""
     from ..io.usd_clip import save_clip
 
-    save_clip(observed, run_dir / RUN_REFERENCE, force=True)
+    # absolute asset path: a run directory is copied or moved on its own, away from the character asset
+    save_clip(observed, run_dir / RUN_REFERENCE, force=True, relative_asset=False)
 
 
 def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "runs/clean", resume: bool = False,
