@@ -155,3 +155,40 @@ def test_edit_feedforward_is_the_edits_rate_times_the_drives_lag():
     np.testing.assert_allclose(got[:, :-1], (e[:, 1:] - e[:, :-1]) * hz * lag, atol=1e-9)
     np.testing.assert_array_equal(got[:, -1], 0.0)
     np.testing.assert_array_equal(edit_feedforward(base, base, lag, hz, f), 0.0)
+
+
+def test_velocity_feedforward_is_the_rate_times_the_drives_lag():
+    """`velocity_feedforward`: (kd / kp) times the forward rate of q over each control step, per character (no rate
+    across the seam between characters), 0 at each character's last frame, each step taken across the +-pi seam."""
+    from warpclean.env.reference import velocity_feedforward
+
+    rng = np.random.default_rng(5)
+    m, f, q, hz = 3, 9, 4, 30.0
+    unwrapped = rng.uniform(-3.0, 3.0, size=(m, 1, q)) + np.cumsum(rng.normal(scale=0.3, size=(m, f, q)), axis=1)
+    wrapped = (np.mod(unwrapped + np.pi, 2 * np.pi) - np.pi).reshape(m * f, q)
+    lag = rng.uniform(0.05, 0.2, size=q)
+    got = velocity_feedforward(wrapped, lag, hz, f).reshape(m, f, q)
+    expect = np.zeros((m, f, q))
+    for c in range(m):
+        for k in range(f - 1):
+            expect[c, k] = (unwrapped[c, k + 1] - unwrapped[c, k]) * hz * lag
+    np.testing.assert_allclose(got, expect, atol=1e-9)
+
+
+def test_target_offsets_mix_the_references_velocity_and_an_edits():
+    """`target_offsets`: gain g of the reference's own velocity plus (1 - g) of an edit's: g = 0 is the edit alone
+    (or nothing without one), g = 1 the reference's whole velocity, edit or not."""
+    from warpclean.env.reference import edit_feedforward, target_offsets, velocity_feedforward
+
+    rng = np.random.default_rng(6)
+    f, q, hz = 8, 3, 30.0
+    base = rng.uniform(-1.0, 1.0, size=(f, q))
+    keyed = base + np.cumsum(rng.normal(scale=0.1, size=(f, q)), axis=0)
+    lag = np.full(q, 0.1)
+    assert target_offsets(keyed, None, lag, hz, f, 0.0) is None
+    np.testing.assert_allclose(target_offsets(keyed, base, lag, hz, f, 0.0), edit_feedforward(keyed, base, lag, hz, f))
+    whole = velocity_feedforward(keyed, lag, hz, f)
+    np.testing.assert_allclose(target_offsets(keyed, None, lag, hz, f, 1.0), whole)
+    np.testing.assert_allclose(target_offsets(keyed, base, lag, hz, f, 1.0), whole)
+    half = target_offsets(keyed, base, lag, hz, f, 0.5)
+    np.testing.assert_allclose(half, 0.5 * whole + 0.5 * edit_feedforward(keyed, base, lag, hz, f), atol=1e-12)

@@ -179,3 +179,26 @@ def test_observation_shows_the_observed_clip_while_resets_follow_the_reference()
     c.root_pos_w, c.root_rot_w, c.joint_rot_b = c.root_pos_w[:-3], c.root_rot_w[:-3], c.joint_rot_b[:-3]
     with pytest.raises(ValueError, match="does not match the reference"):
         build_reference(clip, cfg.sim.control_hz, "cpu", observed=short)
+
+
+def test_velocity_feedforward_tracks_the_reference_joints_closer():
+    """`ActionCfg.velocity_feedforward`: with the reference's joint velocity fed into the PD targets, the joints
+    under a zero residual follow the moving reference closer over the first control steps (the servo alone lags
+    kd / kp = 0.1 s behind); before gravity and balance take over, which no policy corrects here."""
+    clip = make_demo_clip()
+    errors = {}
+    for gain in (0.0, 1.0):
+        cfg = TrackingEnvCfg(num_envs=1)
+        ref = build_reference(clip, cfg.sim.control_hz, "cpu", velocity_feedforward_gain=gain)
+        env = TrackingEnv(ref, cfg, device="cpu", seed=0)
+        err = []
+        for start in (20, 40):
+            env.reset(torch.ones(1, dtype=torch.bool), random_start=False, frame=start)
+            action = torch.zeros(1, env.num_actions)
+            for _ in range(3):
+                env.step(action)
+                d = env.q.numpy()[0] - ref.host.q[int(env.frame_wp.numpy()[0])]
+                err.append(np.abs(np.mod(d + np.pi, 2 * np.pi) - np.pi).mean())
+        errors[gain] = float(np.mean(err))
+    # measured: 0.34 deg without, 0.02 deg with (mean over the coordinates and steps)
+    assert errors[1.0] < 0.5 * errors[0.0], errors

@@ -75,6 +75,12 @@ class ActionCfg:
     (benchmarks/RESULTS.md, session 3)."""
     pd_base: str = "hybrid"
     """"hybrid": SLERP(q_t, q_ref_{t+1}, alpha) (+) residual, the paper's base; "next": q_ref_{t+1} (+) residual."""
+    velocity_feedforward: float = 0.0
+    """Times the reference's joint velocity fed into the PD targets, as the offset (kd / kp) * qd_ref that turns the
+    position servo into kp (q* - q) + kd (qd* - qd) (`reference.target_offsets`). The servo alone lags a moving
+    target by kd / kp = 0.1 s, which fast motion (a jump's landing, a kick) has to learn to lead with residuals.
+    0 (the paper, and what the shipped policies were trained with): none; 1: the whole velocity. A policy plays
+    back only under the gain it was trained with."""
 
 
 @dataclass

@@ -136,7 +136,7 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
                     pose_weight: np.ndarray | None = None, start_weight: np.ndarray | None = None,
                     slack_speed: float = 0.0, kappa: float = 3.0, float_slack: float = 0.0,
                     ground_rest_depth: float = 0.004, observed: Clip | None = None,
-                    feedforward_base: Clip | None = None) -> Reference:
+                    feedforward_base: Clip | None = None, velocity_feedforward_gain: float = 0.0) -> Reference:
     """frame_weight: optional reward multiplier per character and clip frame [M, T] (keyed frames weigh more).
     pose_weight: optional weight of each body's pose error per character, clip frame and body [M, T, B] (the joints
     an animator keyed weigh more about their keys); None: 1 everywhere.
@@ -151,7 +151,9 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     observation's future frames show, while the PD base, reward, termination and resets follow `clip`: a warm
     re-clean shows the previous policy the reference it learnt on, with the keys in (`reclean`); None: `clip`.
     feedforward_base: optional clip (matching `clip` as `observed` does): the PD targets get the velocity of `clip`'s
-    edit of it fed forward (`edit_feedforward`: a re-clean's keys, `clip` the refined clip with them, this without)."""
+    edit of it fed forward (`edit_feedforward`: a re-clean's keys, `clip` the refined clip with them, this without).
+    velocity_feedforward_gain: times `clip`'s own joint velocity fed into the PD targets (`target_offsets`,
+    `ActionCfg.velocity_feedforward`); 0: none (the paper)."""
     if float_slack > 0 and kappa <= 0:
         raise ValueError("float_slack needs kappa > 0: the relaxed error subtracts kappa times the slack array")
     layout = JointLayout.from_character(clip.characters[0].character)
@@ -159,11 +161,9 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     rho, inter, floating, lowest = _penetration_and_floating(ctrl, device=str(device))
     f = ctrl.frames
     shown = host if observed is None else _matching_arrays(observed, clip, control_hz, layout)
-    offset = None
-    if feedforward_base is not None:
-        base = _matching_arrays(feedforward_base, clip, control_hz, layout)
-        lag = np.divide(layout.damping, layout.stiffness, out=np.zeros(len(layout.damping)), where=layout.stiffness > 0)
-        offset = edit_feedforward(host.q, base.q, lag, control_hz, f)
+    base_q = None if feedforward_base is None else _matching_arrays(feedforward_base, clip, control_hz, layout).q
+    lag = np.divide(layout.damping, layout.stiffness, out=np.zeros(len(layout.damping)), where=layout.stiffness > 0)
+    offset = target_offsets(host.q, base_q, lag, control_hz, f, velocity_feedforward_gain)
     playable = np.ones(f, bool)
     playable[max(f - min_frames_left, 1):] = False  # an episode needs a few frames to play
     ok = (rho.max(axis=0) <= rsi_max_penetration) & playable
@@ -221,22 +221,41 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     )
 
 
-def edit_feedforward(q: np.ndarray, base_q: np.ndarray, kd_over_kp: np.ndarray, control_hz: float,
-                     frames: int) -> np.ndarray:
-    """PD target offsets [M*F, Q] that feed the velocity of an edit forward: (kd / kp) * d/dt (q - base_q), the rate
-    over each control step (frame f to f + 1; 0 at the last frame), per coordinate, the difference wrapped to
-    [-pi, pi).
+def velocity_feedforward(q: np.ndarray, kd_over_kp: np.ndarray, control_hz: float, frames: int) -> np.ndarray:
+    """PD target offsets [M*F, Q] that feed the velocity of joint coordinates q [M*F, Q] forward: (kd / kp) times
+    their rate over each control step (frame f to f + 1; 0 at the last frame), per coordinate and character, each
+    step's difference taken across the +-pi seam.
 
     The drive is a position servo, kp (q* - q) - kd qd: a target that moves at w lags kd / kp * w behind (0.1 s
     here), and at the effort limit the joint cannot move faster than effort / kd (2.5 rad/s at the shoulder). A key
-    that turns a joint 89 deg within a quarter second needs far more; offset by kd / kp * qd* the same drive gives
-    kp (q* - q) + kd (qd* - qd), a servo that tracks the edit's velocity. Only the edit is fed forward: where the
+    that turns a joint 89 deg within a quarter second, or a landing's knee, needs far more; offset by kd / kp * qd*
+    the same drive gives kp (q* - q) + kd (qd* - qd), a servo that tracks the target's velocity."""
+    q = np.asarray(q, np.float64).reshape(-1, frames, np.shape(q)[-1])
+    rate = np.zeros_like(q)
+    rate[:, :-1] = (np.mod(q[:, 1:] - q[:, :-1] + np.pi, 2.0 * np.pi) - np.pi) * control_hz
+    return (rate * np.asarray(kd_over_kp, np.float64)).reshape(-1, q.shape[-1])
+
+
+def edit_feedforward(q: np.ndarray, base_q: np.ndarray, kd_over_kp: np.ndarray, control_hz: float,
+                     frames: int) -> np.ndarray:
+    """`velocity_feedforward` of an edit, q - base_q (a re-clean's keys): only the edit is fed forward, so where the
     keys change nothing the offset is 0 and the previous policy's dynamics stay as they were."""
-    edit = np.mod(np.asarray(q, np.float64) - base_q + np.pi, 2.0 * np.pi) - np.pi
-    edit = edit.reshape(-1, frames, edit.shape[-1])
-    rate = np.zeros_like(edit)
-    rate[:, :-1] = (edit[:, 1:] - edit[:, :-1]) * control_hz
-    return (rate * np.asarray(kd_over_kp, np.float64)).reshape(-1, edit.shape[-1])
+    return velocity_feedforward(np.asarray(q, np.float64) - base_q, kd_over_kp, control_hz, frames)
+
+
+def target_offsets(q: np.ndarray, base_q: np.ndarray | None, kd_over_kp: np.ndarray, control_hz: float,
+                   frames: int, reference_gain: float) -> np.ndarray | None:
+    """What `Reference.target_offset` holds: `reference_gain` times the reference's own velocity fed forward
+    (`ActionCfg.velocity_feedforward`), plus the rest of an edit's (`edit_feedforward`, when `base_q` is given) in
+    full: gain g gives g * ff(q) + (1 - g) * ff(q - base_q). None when nothing is fed forward."""
+    if base_q is None and reference_gain == 0.0:
+        return None
+    out = 0.0
+    if reference_gain != 0.0:
+        out = reference_gain * velocity_feedforward(q, kd_over_kp, control_hz, frames)
+    if base_q is not None and reference_gain != 1.0:
+        out = out + (1.0 - reference_gain) * edit_feedforward(q, base_q, kd_over_kp, control_hz, frames)
+    return out
 
 
 def _matching_arrays(observed: Clip, clip: Clip, control_hz: float, layout: JointLayout) -> ReferenceArrays:
