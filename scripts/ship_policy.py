@@ -64,7 +64,7 @@ def main(argv=None) -> int:
         info["ppo"] = {k: ppo[k] for k in ("hidden_dims", "activation") if k in ppo}
         # and what its outputs mean: the same numbers under another residual scale would be another motion
         action = res.get("config", {}).get("env", {}).get("action", {})
-        info["action"] = {k: action[k] for k in ("residual_scale", "pd_base") if k in action}
+        info["action"] = {k: action[k] for k in ("residual_scale", "pd_base", "velocity_feedforward") if k in action}
     (folder / f"{args.name}.json").write_text(json.dumps(info, indent=1) + "\n")
     print(f"shipped {folder / (args.name + '.pt')} for clip {clip.name} ({info['clip_fingerprint']})")
     return 0

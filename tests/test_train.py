@@ -252,7 +252,8 @@ def test_shipped_policy_is_found_by_fingerprint_and_fine_tuned(first_run, demo, 
     assert record["ppo"] == {"hidden_dims": [64, 64], "activation": "elu"}
     from warpclean.env.config import ActionCfg
 
-    assert record["action"] == {"residual_scale": ActionCfg().residual_scale, "pd_base": "hybrid"}
+    assert record["action"] == {"residual_scale": ActionCfg().residual_scale, "pd_base": "hybrid",
+                                "velocity_feedforward": 0.0}
     # from a run directory: its best evaluated actor (or last) with its critic, and its result's figures
     other = tmp_path / "other_policies"
     assert ship.main(["--run", str(first_dir), "--clip", str(clip_path), "--name", "demo_run", "--command", "pytest",
@@ -292,12 +293,17 @@ def test_each_shipped_policy_is_found_for_the_demo_it_was_trained_on():
     """The policies under assets/policies/ are found for the clips `warpclean demo` and `demo --kick` write today
     (a change to a demo's motion would silently un-ship its policy) and carry the networks to build."""
     from warpclean.demo_kick import make_kick_clip
-    from warpclean.train.shipped import shipped_policy_info
+    from warpclean.train.config import CleanConfig
+    from warpclean.train.shipped import shipped_policy_info, use_shipped_policy
 
     for name, clip in (("demo_step_reach", make_demo_clip()), ("demo_kick", make_kick_clip())):
         info = shipped_policy_info(clip)
         assert info is not None and info["policy"] == f"{name}.pt", name
         assert info["ppo"]["hidden_dims"] and info["action"]["pd_base"] == "hybrid"
+        # trained under the paper's servo: a config asking for the velocity feed-forward does not play it under it
+        cfg = CleanConfig()
+        cfg.env.action.velocity_feedforward = 1.0
+        assert use_shipped_policy(cfg, clip) and cfg.env.action.velocity_feedforward == 0.0, name
 
 
 @pytest.mark.parametrize("path", sorted((Path(__file__).parents[1] / "benchmarks" / "configs").glob("*.toml")),

@@ -42,12 +42,14 @@ def shipped_policy_info(clip: Clip) -> dict | None:
 
 def use_shipped_policy(cfg, clip: Clip) -> bool:
     """Start a CleanConfig from the policy shipped for this very clip, with the networks it was trained with
-    (hidden_dims, activation) and the action it was trained to output (residual scale, PD base), whatever the
-    defaults are now. False when none is shipped for it."""
+    (hidden_dims, activation) and the action it was trained to output (residual scale, PD base, velocity
+    feed-forward), whatever the defaults and the config are now. False when none is shipped for it."""
     info = shipped_policy_info(clip)
     if info is None:
         return False
     cfg.init_policy = info["path"]
+    # a record without it is of a policy trained before the switch existed: under the paper's servo
+    cfg.env.action.velocity_feedforward = 0.0
     for key, value in info.get("ppo", {}).items():
         setattr(cfg.ppo, key, tuple(value) if key == "hidden_dims" else value)
     for key, value in info.get("action", {}).items():
