@@ -248,14 +248,12 @@ def target_offsets(q: np.ndarray, base_q: np.ndarray | None, kd_over_kp: np.ndar
     """What `Reference.target_offset` holds: `reference_gain` times the reference's own velocity fed forward
     (`ActionCfg.velocity_feedforward`), plus the rest of an edit's (`edit_feedforward`, when `base_q` is given) in
     full: gain g gives g * ff(q) + (1 - g) * ff(q - base_q). None when nothing is fed forward."""
-    if base_q is None and reference_gain == 0.0:
-        return None
-    out = 0.0
+    parts = []
     if reference_gain != 0.0:
-        out = reference_gain * velocity_feedforward(q, kd_over_kp, control_hz, frames)
+        parts.append(reference_gain * velocity_feedforward(q, kd_over_kp, control_hz, frames))
     if base_q is not None and reference_gain != 1.0:
-        out = out + (1.0 - reference_gain) * edit_feedforward(q, base_q, kd_over_kp, control_hz, frames)
-    return out
+        parts.append((1.0 - reference_gain) * edit_feedforward(q, base_q, kd_over_kp, control_hz, frames))
+    return sum(parts) if parts else None
 
 
 def _matching_arrays(observed: Clip, clip: Clip, control_hz: float, layout: JointLayout) -> ReferenceArrays:
