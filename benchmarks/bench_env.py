@@ -1,7 +1,7 @@
 """Env throughput: the full tracking env step (our kernels + physics + resets) beside raw Newton stepping.
 
-    python benchmarks/bench_env.py [--num-envs 4096] [--steps 200] [--device cuda:0] [--physics auto|mujoco-warp|mujoco-c]
-        [--out FILE.json]
+    python benchmarks/bench_env.py [--num-envs 4096] [--steps 200] [--device cuda:0]
+        [--physics auto|mujoco-warp|mujoco-c] [--contact-gap M|newton] [--out FILE.json]
 
 Raw stepping = the same scene's captured substep loop alone (scene.simulate()), the same substeps per control step.
 With policy inference included (--policy), an MLP of the training size acts on the observations too.
@@ -42,6 +42,8 @@ def main(argv=None) -> int:
                                                                "0.6 m apart, close enough to touch)")
     ap.add_argument("--physics", choices=["auto", "mujoco-warp", "mujoco-c"], default="auto",
                     help="auto: MuJoCo C on the CPU device, mujoco-warp on CUDA")
+    ap.add_argument("--contact-gap", default=None,
+                    help="SimCfg.contact_gap in m, or 'newton' for Newton's own (default: the config's)")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
 
@@ -63,6 +65,8 @@ def main(argv=None) -> int:
             clip.characters.append(c)
     cfg = TrackingEnvCfg(num_envs=args.num_envs)
     cfg.sim.use_mujoco_cpu = {"auto": None, "mujoco-warp": False, "mujoco-c": True}[args.physics]
+    if args.contact_gap is not None:
+        cfg.sim.contact_gap = None if args.contact_gap == "newton" else float(args.contact_gap)
     ref = build_reference(clip, cfg.sim.control_hz, args.device)
     env = TrackingEnv(ref, cfg, device=args.device, seed=0)
     build_s = time.perf_counter() - t0
@@ -107,7 +111,8 @@ def main(argv=None) -> int:
         "gpu": torch.cuda.get_device_name(0) if str(args.device).startswith("cuda") else platform.processor(),
         "date": time.strftime("%Y-%m-%d"),
         "num_envs": n, "characters_per_world": args.characters, "steps": args.steps, "substeps": cfg.sim.substeps, "physics_hz": 1.0 / cfg.sim.physics_dt,
-        "policy_in_loop": bool(args.policy), "mujoco_c": cfg.sim.mujoco_cpu_on(args.device), "cuda_graph": scene.graph is not None,
+        "policy_in_loop": bool(args.policy), "mujoco_c": cfg.sim.mujoco_cpu_on(args.device),
+        "contact_gap_m": cfg.sim.contact_gap, "cuda_graph": scene.graph is not None,
         "build_s": round(build_s, 2),
         "env_steps_per_s": round(n * args.steps / env_s),
         "agent_steps_per_s": round(n * args.characters * args.steps / env_s),

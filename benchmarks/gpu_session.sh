@@ -95,6 +95,8 @@ for i, paths in enumerate(c for c in chunks if c):
     ;;
   bench)
     python benchmarks/bench_env.py --num-envs 4096 --steps 100 --out "$OUT/bench_env_4096.json"
+    # the contact gap's GPU figure: Newton's 0.1 m gap (inactive contacts recorded) beside our 0 (session 23)
+    python benchmarks/bench_env.py --num-envs 4096 --steps 100 --contact-gap newton --out "$OUT/bench_env_4096_newton_gap.json"
     python benchmarks/bench_env.py --num-envs 4096 --steps 100 --policy --out "$OUT/bench_env_4096_policy.json"
     python benchmarks/bench_env.py --num-envs 2048 --characters 2 --steps 100 --out "$OUT/bench_env_2048x2.json"
     python benchmarks/bench_analysis.py --device cuda:0 --out "$OUT/analysis_cuda.json" || true

@@ -14,7 +14,9 @@ DEFAULT_SOLREF = (0.02, 1.0)  # Newton's shape material ke 2500, kd 100
 def body_and_ground_contacts(mujoco_c=True, **sim):
     """(body-body, ground) contacts as (solref [n, 2], sliding friction [n]) after a few physics steps of two
     characters whose rest poses overlap (0.3 m apart), from MuJoCo C's or mujoco-warp's contact list."""
-    scene = build_scene(1, 2, SimCfg(use_mujoco_cpu=mujoco_c, **sim), device="cpu", spacing=0.3)
+    # a 0.1 m contact gap records the feet's pairs with the ground before they touch (two control steps in),
+    # and a recorded contact carries its solref and friction whether or not it is active
+    scene = build_scene(1, 2, SimCfg(use_mujoco_cpu=mujoco_c, contact_gap=0.1, **sim), device="cpu", spacing=0.3)
     for _ in range(2):
         scene.simulate()
     if mujoco_c:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from .clean import CPU_NUM_ENVS
+
 
 def register(sub) -> None:
     p = sub.add_parser("batch", help="clean a folder (or list) of clips on Ray: one task per clip, retried, resumable",
@@ -21,7 +23,8 @@ def register(sub) -> None:
     budget = p.add_mutually_exclusive_group()
     budget.add_argument("--max-minutes", type=float, help="training minutes per clip (default 10)")
     budget.add_argument("--max-iterations", type=int, help="PPO iterations per clip")
-    p.add_argument("--num-envs", type=int, help="parallel worlds per clip (default 4096 on GPU, 8 on CPU)")
+    p.add_argument("--num-envs", type=int,
+                   help=f"parallel worlds per clip (default 4096 on GPU, {CPU_NUM_ENVS} on CPU)")
     p.add_argument("--retries", type=int, default=2, help="retries of a clip whose worker died or whose training "
                                                           "failed, each from its last checkpoint (default 2)")
     p.add_argument("--device", help="cuda:0 or cpu for each clip (default: cuda:0 when clips get a GPU)")

@@ -44,7 +44,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", help="refined clip to write (default: <clip>_refined.usda beside the input)")
     p.add_argument("--run-dir", help="run directory (config, checkpoints, TensorBoard logs, rollout; default "
                                      "runs/<clip name>)")
-    p.add_argument("--num-envs", type=int, help="parallel worlds (default 4096 on GPU, 8 on CPU)")
+    p.add_argument("--num-envs", type=int, help=f"parallel worlds (default 4096 on GPU, {CPU_NUM_ENVS} on CPU)")
     budget = p.add_mutually_exclusive_group()
     budget.add_argument("--max-iterations", type=int, help="stop after K PPO iterations (with --resume: the new total)")
     budget.add_argument("--max-minutes", type=float, help="stop after M minutes of training (default 10; with --resume: the new total)")

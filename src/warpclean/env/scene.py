@@ -112,6 +112,15 @@ def set_body_contact_timeconst(builder: newton.ModelBuilder, indices: CharacterI
             solmix[s] = BODY_SOLMIX
 
 
+def set_contact_gap(builder: newton.ModelBuilder, gap: float | None) -> None:
+    """The contact gap (`SimCfg.contact_gap`) of the shapes added to `builder` from now on; None keeps Newton's."""
+    if gap is None:
+        return
+    if not gap >= 0.0:
+        raise ValueError(f"contact_gap must be >= 0 m, got {gap}")
+    builder.rigid_gap = gap
+
+
 def set_body_friction(builder: newton.ModelBuilder, indices: CharacterIndices, mu: float) -> None:
     """One added character's shapes get friction coefficient mu (MuJoCo's geom friction, sliding)."""
     if not mu >= 0.0:
@@ -163,6 +172,7 @@ def build_scene(num_worlds: int, num_characters: int = 1, cfg: SimCfg | None = N
     template = newton.ModelBuilder()
     newton.solvers.SolverMuJoCo.register_custom_attributes(template)
     template.default_shape_cfg.mu = cfg.friction
+    set_contact_gap(template, cfg.contact_gap)
     indices = []
     height = standing_root_height(character)
     for m in range(num_characters):
@@ -196,6 +206,7 @@ def build_scene(num_worlds: int, num_characters: int = 1, cfg: SimCfg | None = N
     else:
         builder.replicate(template, num_worlds)
     builder.default_shape_cfg.mu = cfg.friction
+    set_contact_gap(builder, cfg.contact_gap)
     builder.add_ground_plane()
     model = builder.finalize(device=device)
 
