@@ -12,8 +12,9 @@ from warpclean.clip import CharacterMotion, Clip
 from warpclean.demo import make_demo_clip
 from warpclean.errors import InputError
 from warpclean.io.usd_clip import save_clip
-from warpclean.keys import (JointKeys, KeyLayer, blend_keys, check_keys, inside_windows, key_frame_weight,
-                            key_pose_weight, key_start_weight, keyable_joints, load_keys, save_keys)
+from warpclean.keys import (JointKeys, KeyLayer, blend_keys, check_keys, displaced_stance_feet, inside_windows,
+                            key_frame_weight, key_pose_weight, key_rotation, key_start_weight, keyable_joints,
+                            load_keys, save_keys)
 
 BODY = keyable_joints()
 TOL = 1e-9  # float64 blend vs the reference: rotation angle, rad
@@ -266,3 +267,39 @@ def test_other_skeleton_and_out_of_range_keys_are_refused(tmp_path, capsys):
     save_keys(root_key, tmp_path / "root.usda")
     with pytest.raises(InputError, match="unknown or unkeyable joint 'root'"):
         load_keys(tmp_path / "root.usda")
+
+
+# ---- keys that move every planted foot
+
+
+def one_key(clip: Clip, joint: str, degrees, frame: int) -> KeyLayer:
+    rot = key_rotation(HUMANOID, joint, degrees)
+    return KeyLayer(clip.fps, clip.frames, {clip.characters[0].name: {joint: JointKeys(np.array([frame]), rot[None])}},
+                    clip.name)
+
+
+def planted(clip: Clip, right: bool, left: bool) -> dict:
+    name = clip.characters[0].name
+    return {(name, "right_foot"): np.full(clip.frames, right), (name, "left_foot"): np.full(clip.frames, left)}
+
+
+@pytest.mark.parametrize("right, left, flagged", [(True, False, True), (True, True, False), (False, True, False),
+                                                  (False, False, False)],
+                         ids=["only-the-keyed-leg-planted", "both-planted", "the-other-leg-planted", "in-flight"])
+def test_a_knee_bent_on_the_only_stance_leg_is_flagged(right, left, flagged):
+    clip = make_demo_clip()
+    layer = one_key(clip, "right_knee", [50.0], 60)
+    found = displaced_stance_feet(blend_keys(clip, layer, 0.5), clip, layer, planted(clip, right, left))
+    if not flagged:
+        assert found == []
+        return
+    (d,) = found
+    assert (d["character"], d["frame"], d["foot"]) == (clip.characters[0].name, 60, "right_foot")
+    assert d["lift_m"] > 0.0  # bending the knee with the hip held raises the foot
+    assert np.hypot(d["lift_m"], d["slide_m"]) > 0.03
+
+
+def test_an_arm_key_moves_no_foot():
+    clip = make_demo_clip()
+    layer = one_key(clip, "left_elbow", [-80.0], 60)
+    assert displaced_stance_feet(blend_keys(clip, layer, 0.5), clip, layer, planted(clip, True, False)) == []

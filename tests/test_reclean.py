@@ -142,6 +142,7 @@ def test_warm_start_loads_the_previous_policy_and_continues(first_run, tmp_path)
                                                                 ["lost_at_step"])
     assert summary["warm_start_from"] == str(run_dir / "checkpoints" / "latest.pt")
     assert set(summary["checks"]["key_error_deg"]) == {"Performer/right_elbow", "Performer/left_knee"}
+    assert all(d["frame"] in (20, 25) for d in summary["keys_moving_the_stance"])  # only keyed frames are flagged
     # the blended reference holds the keys at the keyed frames
     from warpclean.keys import key_errors_deg
 

@@ -359,6 +359,45 @@ def blend_keys(clip: Clip, layer: KeyLayer, window_s: float = 0.5) -> Clip:
     return out.validate()
 
 
+def keyed_frames(layer: KeyLayer, character: str) -> np.ndarray:
+    """Sorted frames at which any joint of `character` is keyed."""
+    joints = layer.keys.get(character, {})
+    if not joints:
+        return np.zeros(0, np.int64)
+    return np.unique(np.concatenate([k.frames for k in joints.values()]))
+
+
+def displaced_stance_feet(blended: Clip, base: Clip, layer: KeyLayer, stance: dict[tuple[str, str], np.ndarray],
+                          tolerance_m: float = 0.03) -> list[dict]:
+    """Keys that move every planted foot: at each keyed frame where `base` has stance feet (`stance[(character,
+    foot body)]` [T] bool), the stance foot the blend moved least, when it moved more than `tolerance_m`. The root is
+    not keyed, so such a key (a knee bent or a hip turned on the only stance leg) asks for a pose the physics can
+    reach only by moving the whole body, and the re-clean will leave the key or the rest of the clip there. One dict
+    per such key: character, frame, foot, lift_m (up +), slide_m (horizontal)."""
+    from .kinematics import body_transforms
+
+    found = []
+    for m, motion in enumerate(blended.characters):
+        frames = keyed_frames(layer, motion.name)
+        if frames.size == 0:
+            continue
+        ch = motion.character
+        feet = [ch.body_index(f) for f in ch.foot_bodies]
+        planted = np.stack([stance[(motion.name, f)] for f in ch.foot_bodies], axis=1)  # [T, feet]
+        moved = body_transforms(motion)[0][:, feet] - body_transforms(base.characters[m])[0][:, feet]  # [T, feet, 3]
+        for f in frames:
+            on = np.flatnonzero(planted[f])
+            if on.size == 0:
+                continue  # in flight: nothing planted to keep
+            dist = np.linalg.norm(moved[f, on], axis=1)
+            least = int(np.argmin(dist))
+            if dist[least] > tolerance_m:
+                d = moved[f, on[least]]
+                found.append({"character": motion.name, "frame": int(f), "foot": ch.foot_bodies[on[least]],
+                              "lift_m": round(float(d[2]), 4), "slide_m": round(float(np.hypot(d[0], d[1])), 4)})
+    return found
+
+
 def inside_windows(layer: KeyLayer, clip: Clip, window_s: float) -> np.ndarray:
     """[T] bool: frames some keyed joint of some character blends (weight > 0)."""
     mask = np.zeros(clip.frames, bool)

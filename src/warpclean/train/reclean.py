@@ -24,8 +24,8 @@ import numpy as np
 from ..atomic import write_text_atomic
 from ..clip import Clip
 from ..errors import InputError
-from ..keys import (KeyLayer, blend_keys, check_keys, inside_windows, key_errors_deg, key_frame_weight,
-                    key_pose_weight, key_start_weight)
+from ..keys import (KeyLayer, blend_keys, check_keys, displaced_stance_feet, inside_windows, key_errors_deg,
+                    key_frame_weight, key_pose_weight, key_start_weight)
 from .config import CleanConfig, config_from_json
 
 
@@ -268,7 +268,18 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     check_run_matches(previous_run, refined)
     clean_cfg = clean_cfg or warm_start_config(previous_run, cfg.warm_start)
     t0 = time.monotonic()
+    wp_device = "cuda:0" if clean_cfg.device.startswith("cuda") else "cpu"
+    before = analyze(refined, device=wp_device)
     blended = blend_keys(refined, layer, cfg.window_s)
+    displaced = displaced_stance_feet(blended, refined, layer,
+                                      {name: before.foot_stance[:, f] for f, name in enumerate(before.foot_names)})
+    if not quiet:
+        from .runner import eprint
+        for d in displaced:
+            eprint(f"warpclean reclean: the keys at frame {d['frame']} move {d['character']}'s {d['foot']}, its "
+                   f"stance foot there, {d['lift_m'] * 100:+.1f} cm up and {d['slide_m'] * 100:.1f} cm along the "
+                   "ground with the root held: the physics can reach that pose only by moving the whole body, so "
+                   "expect the key or the clip around it to give way (key the other leg or the stance to match)")
     weight = key_frame_weight(layer, refined, cfg.window_s, cfg.key_weight)
     pose_weight = key_pose_weight(layer, refined, cfg.window_s, cfg.key_joint_weight)
     start_weight = (None if cfg.key_start_weight == 1.0 else
@@ -291,8 +302,6 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     out = result.refined
     out.name = refined.name
     out.meta = dict(out.meta, refined_by="warpclean reclean", keys=blended.meta.get("keys"))
-    wp_device = "cuda:0" if clean_cfg.device.startswith("cuda") else "cpu"
-    before = analyze(refined, device=wp_device)
     after = result.after
     keyed = result.before.to_json()["summary"]  # clean's analysis of its input, the keyed reference
     checks = reclean_checks(out, refined, layer, cfg, before.to_json()["summary"], after.to_json()["summary"],
@@ -301,6 +310,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     summary = {"previous_run": str(previous_run), "keys": layer.source, "key_count": layer.key_count(),
                "observed": "previous reference with keys" if observed is not None else "refined with keys",
                "settings": asdict(cfg), "warm_start_from": clean_cfg.init_policy, "iterations": result.iterations,
-               "train_seconds": result.train_seconds, "wall_seconds": wall, "checks": checks.to_json()}
+               "train_seconds": result.train_seconds, "wall_seconds": wall, "checks": checks.to_json(),
+               "keys_moving_the_stance": displaced}
     write_text_atomic(run_dir / "reclean.json", json.dumps(summary, indent=1))
     return RecleanResult(out, blended, run_dir, checks, before, after, result.iterations, result.train_seconds, wall)
