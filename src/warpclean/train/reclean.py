@@ -273,7 +273,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     blended = blend_keys(refined, layer, cfg.window_s)
     displaced = displaced_stance_feet(blended, refined, layer,
                                       {name: before.foot_stance[:, f] for f, name in enumerate(before.foot_names)})
-    if not quiet:
+    if displaced:  # said even when quiet (that only drops the progress bar): the animator should know
         from .runner import eprint
         for d in displaced:
             eprint(f"warpclean reclean: the keys at frame {d['frame']} move {d['character']}'s {d['foot']}, its "
