@@ -42,7 +42,7 @@ class SimCfg:
     """Distance (m) beyond contact at which MuJoCo still records a pair as an inactive contact, one the constraint
     solver ignores (Newton's `rigid_gap`; None keeps Newton's 0.1 m). We read no contacts, so such records are
     pure cost: at 0.1 m the demo's 32 MuJoCo C worlds held about 1000 contacts of which 120 were touching, and
-    stepped 13% slower than at 0, with the same motion to the bit on MuJoCo C and mujoco-warp (RESULTS, session
+    stepped 12-20% slower than at 0, with the same motion to the bit on MuJoCo C and mujoco-warp (RESULTS, session
     23); on mujoco-warp they also fill `nconmax_per_world`."""
     body_contact_timeconst: float | None = 0.01
     """MuJoCo contact time constant (s, damping ratio 1) between the characters' own bodies: self-contacts and
