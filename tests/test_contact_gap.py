@@ -24,7 +24,7 @@ def run(gap, mujoco_c, control_steps=6):
     else:
         d = scene.solver.mjw_data
         dist = d.contact.dist.numpy()[: int(d.nacon.numpy()[0])]
-    return scene, scene.state_0.body_q.numpy(), dist
+    return scene.state_0.body_q.numpy(), dist
 
 
 def test_the_default_gap_reaches_every_shape():
@@ -39,8 +39,8 @@ def test_the_default_gap_reaches_every_shape():
 
 @BACKENDS
 def test_no_gap_records_only_touching_pairs_and_moves_the_same(mujoco_c):
-    _, q_newton, dist_newton = run(None, mujoco_c)
-    _, q_zero, dist_zero = run(0.0, mujoco_c)
+    q_newton, dist_newton = run(None, mujoco_c)
+    q_zero, dist_zero = run(0.0, mujoco_c)
     # Newton's gap records pairs up to 0.1 m apart; without it only pairs in contact are recorded
     assert (dist_newton > 0.01).sum() > 0
     assert len(dist_zero) > 0 and (dist_zero <= 1e-6).all()
@@ -52,4 +52,3 @@ def test_no_gap_records_only_touching_pairs_and_moves_the_same(mujoco_c):
 def test_a_negative_gap_is_refused():
     with pytest.raises(ValueError, match="contact_gap"):
         build_scene(1, 1, SimCfg(contact_gap=-0.01), device="cpu")
-

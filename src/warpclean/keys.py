@@ -62,9 +62,10 @@ class KeyLayer:
     def key_count(self) -> int:
         return sum(len(k.frames) for joints in self.keys.values() for k in joints.values())
 
-    def keyed_frames(self) -> np.ndarray:
-        """Every frame that holds a key of some joint of some character, sorted."""
-        all_frames = [k.frames for joints in self.keys.values() for k in joints.values()]
+    def keyed_frames(self, character: str | None = None) -> np.ndarray:
+        """Every frame that holds a key of some joint of `character` (None: of any character), sorted."""
+        all_frames = [k.frames for name, joints in self.keys.items() if character in (None, name)
+                      for k in joints.values()]
         return np.unique(np.concatenate(all_frames)) if all_frames else np.zeros(0, int)
 
 
@@ -359,14 +360,6 @@ def blend_keys(clip: Clip, layer: KeyLayer, window_s: float = 0.5) -> Clip:
     return out.validate()
 
 
-def keyed_frames(layer: KeyLayer, character: str) -> np.ndarray:
-    """Sorted frames at which any joint of `character` is keyed."""
-    joints = layer.keys.get(character, {})
-    if not joints:
-        return np.zeros(0, np.int64)
-    return np.unique(np.concatenate([k.frames for k in joints.values()]))
-
-
 def displaced_stance_feet(blended: Clip, base: Clip, layer: KeyLayer, stance: dict[tuple[str, str], np.ndarray],
                           tolerance_m: float = 0.03) -> list[dict]:
     """Keys that move every planted foot: at each keyed frame where `base` has stance feet (`stance[(character,
@@ -378,22 +371,22 @@ def displaced_stance_feet(blended: Clip, base: Clip, layer: KeyLayer, stance: di
 
     found = []
     for m, motion in enumerate(blended.characters):
-        frames = keyed_frames(layer, motion.name)
+        frames = layer.keyed_frames(motion.name)
         if frames.size == 0:
             continue
         ch = motion.character
-        feet = [ch.body_index(f) for f in ch.foot_bodies]
-        planted = np.stack([stance[(motion.name, f)] for f in ch.foot_bodies], axis=1)  # [T, feet]
+        feet = [ch.body_index(foot) for foot in ch.foot_bodies]
+        planted = np.stack([stance[(motion.name, foot)] for foot in ch.foot_bodies], axis=1)  # [T, feet]
         moved = body_transforms(motion)[0][:, feet] - body_transforms(base.characters[m])[0][:, feet]  # [T, feet, 3]
-        for f in frames:
-            on = np.flatnonzero(planted[f])
+        for t in frames:
+            on = np.flatnonzero(planted[t])
             if on.size == 0:
                 continue  # in flight: nothing planted to keep
-            dist = np.linalg.norm(moved[f, on], axis=1)
+            dist = np.linalg.norm(moved[t, on], axis=1)
             least = int(np.argmin(dist))
             if dist[least] > tolerance_m:
-                d = moved[f, on[least]]
-                found.append({"character": motion.name, "frame": int(f), "foot": ch.foot_bodies[on[least]],
+                d = moved[t, on[least]]
+                found.append({"character": motion.name, "frame": int(t), "foot": ch.foot_bodies[on[least]],
                               "lift_m": round(float(d[2]), 4), "slide_m": round(float(np.hypot(d[0], d[1])), 4)})
     return found
 
