@@ -13,6 +13,7 @@ and reset kernels remove and add that offset, and nothing else sees it.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import newton
@@ -53,17 +54,23 @@ class Scene:
     world_offset: wp.array = None  # [N] vec3, where world w's origin sits in the simulation (zero for mujoco-warp)
     graph: object = None
 
-    def simulate(self) -> None:
-        """Advance one control step (cfg.substeps physics steps), replaying a captured CUDA graph when there is one."""
-        if self.graph is not None:
+    def simulate(self, after_substep: Callable[[], None] | None = None) -> None:
+        """Advance one control step (cfg.substeps physics steps), replaying a captured CUDA graph when there is one.
+
+        `after_substep`, when given, is called after every physics step with `state_0` holding its result (the
+        playback samples the simulation between control steps that way); the graph is not used then.
+        """
+        if self.graph is not None and after_substep is None:
             wp.capture_launch(self.graph)
         else:
-            self._substeps()
+            self._substeps(after_substep)
 
-    def _substeps(self) -> None:
+    def _substeps(self, after_substep: Callable[[], None] | None = None) -> None:
         for _ in range(self.cfg.substeps):
             self.solver.step(self.state_0, self.state_1, self.control, None, self.cfg.physics_dt)
             self.state_0, self.state_1 = self.state_1, self.state_0
+            if after_substep is not None:
+                after_substep()
 
     def capture(self) -> None:
         """Capture the substep loop in a CUDA graph (an even substep count leaves state_0 where it started)."""

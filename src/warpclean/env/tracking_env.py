@@ -9,6 +9,7 @@ cfg.sim.substeps physics steps -> reward and adaptive termination -> reset of fi
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import newton
 import numpy as np
@@ -132,11 +133,20 @@ class TrackingEnv(VecEnv):
         obs = self.obs.clone()
         return TensorDict({"policy": obs, "critic": obs}, batch_size=[self.num_worlds])
 
-    def step(self, actions: torch.Tensor):
+    def step(self, actions: torch.Tensor, after_substep: Callable[[], None] | None = None):
+        """rsl-rl's VecEnv step. `after_substep`, when given, is called after every physics step with the body
+        buffers (`body_pos`, `body_rot`, `prop_pos`, ...) gathered from that step's state."""
         actions_wp = wp.from_torch(actions.detach().reshape(self.num_agents, self.num_actions_per_agent).contiguous()
                                    .to(torch.float32))
         self._apply_actions(actions_wp)
-        self.scene.simulate()
+        if after_substep is None:
+            self.scene.simulate()
+        else:
+            def gathered():
+                self._gather()
+                after_substep()
+
+            self.scene.simulate(gathered)
         self.frame += 1
         self.episode_length_buf += 1
         self._gather()

@@ -163,7 +163,8 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
         from .profile import profile_env_step, profile_table
 
         eprint(profile_table(profile_env_step(env, policy, run_dir)))
-    roll = rollout(env, policy, run_dir)
+    # a clip at another rate than the control's is sampled from the physics steps: every frame a simulated state
+    roll = rollout(env, policy, run_dir, physics_rate=abs(clip.fps - reference.fps) > 1e-9)
     refined = refined_clip_from_rollout(clip, roll, reference.fps)
     refined.name = f"{clip.name}_refined"
     refined.meta = dict(refined.meta, preview=preview, iterations=progress["iterations"],

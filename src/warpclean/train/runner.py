@@ -6,7 +6,8 @@ Run directory layout:
   checkpoints/       model_<it>.pt and latest.pt (rsl-rl's save format), written atomically
   logs/              TensorBoard events and rsl-rl's console log (train_log.txt)
   best_actor.pt      the actor(s) of the best deterministic evaluation so far (what the final playback uses)
-  rollout.npz        the deterministic playback: body transforms per control step, relaxed errors
+  rollout.npz        the deterministic playback: body transforms per control step (and per physics step when the
+                     clip's fps is not the control rate), relaxed errors
 """
 
 from __future__ import annotations
@@ -333,7 +334,8 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
     finally:
         log_file.flush()
     bar.close()
-    if cfg.eval_every_s is not None and progress.get("evaluations", [{}])[-1].get("iteration") != progress["iterations"]:
+    last_evaluated = progress.get("evaluations", [{}])[-1].get("iteration")
+    if cfg.eval_every_s is not None and last_evaluated != progress["iterations"]:
         evaluate()  # the final policy competes with the evaluated ones
     _save_checkpoint(runner, run_dir, progress)  # the policy as trained: what a resumed run continues from
     if cfg.eval_every_s is not None:
@@ -343,10 +345,13 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
     return runner, progress
 
 
-def rollout(env, policy, run_dir: Path | None = None) -> dict:
+def rollout(env, policy, run_dir: Path | None = None, physics_rate: bool = False) -> dict:
     """Play the policy deterministically from frame 0 over the whole clip, never resetting; world 0 is recorded.
 
-    Returns body positions/rotations per control step [K, M, B, ...] and the max relaxed error per step.
+    Returns body positions/rotations per control step [K, M, B, ...] and the max relaxed error per step. With
+    `physics_rate`, also the bodies (and props) after every physics step, `physics_*` [(K - 1) * S + 1, ...] at
+    `physics_hz`: what a clip at another rate than the control's is sampled from, so that each of its frames is a
+    simulated state rather than an interpolation between control steps.
     """
     n = env.num_worlds
     env.rollout_mode = True
@@ -356,30 +361,43 @@ def rollout(env, policy, run_dir: Path | None = None) -> dict:
         env.settle_start(term.settle_control_steps)  # frame 0 interpenetrates: do not record that as the result
     steps = env.reference.frames
     m = env.num_characters
-    pos = np.zeros((steps, m, env.scene.character.body_count, 3))
-    rot = np.zeros((steps, m, env.scene.character.body_count, 4))
-    err = np.zeros((steps, m))
+    nb = env.scene.character.body_count
     nprop = getattr(env, "num_props", 0)
-    prop_pos, prop_rot = np.zeros((steps, nprop, 3)), np.zeros((steps, nprop, 4))
+    substeps = env.scene.cfg.substeps if physics_rate else 1
+    samples = (steps - 1) * substeps + 1
+    pos, rot = np.zeros((samples, m, nb, 3)), np.zeros((samples, m, nb, 4))
+    prop_pos, prop_rot = np.zeros((samples, nprop, 3)), np.zeros((samples, nprop, 4))
+    err = np.zeros((steps, m))
+    sample = 0
 
-    def record(k):
-        pos[k] = env.body_pos.numpy()[:m]
-        rot[k] = env.body_rot.numpy()[:m]
-        err[k] = env.max_relaxed_d.cpu().numpy()[0]
+    def record_bodies():
+        nonlocal sample
+        pos[sample] = env.body_pos.numpy()[:m]
+        rot[sample] = env.body_rot.numpy()[:m]
         if nprop:
-            prop_pos[k] = env.prop_pos.numpy()[0]
-            prop_rot[k] = env.prop_rot.numpy()[0]
+            prop_pos[sample] = env.prop_pos.numpy()[0]
+            prop_rot[sample] = env.prop_rot.numpy()[0]
+        sample += 1
 
-    record(0)
+    record_bodies()
+    err[0] = env.max_relaxed_d.cpu().numpy()[0]
     obs = env.get_observations()
     with torch.inference_mode():
         for k in range(1, steps):
             actions = policy(obs.to(env.device))
-            obs, _, _, _ = env.step(actions)
-            record(k)
+            if physics_rate:
+                obs, _, _, _ = env.step(actions, after_substep=record_bodies)
+            else:
+                obs, _, _, _ = env.step(actions)
+                record_bodies()
+            err[k] = env.max_relaxed_d.cpu().numpy()[0]
     env.rollout_mode = False
-    out = {"body_pos_w": pos, "body_rot_w": rot, "max_relaxed_d": err, "prop_pos_w": prop_pos,
-           "prop_rot_w": prop_rot}
+    every = slice(None, None, substeps)  # the control steps' samples
+    out = {"body_pos_w": pos[every], "body_rot_w": rot[every], "max_relaxed_d": err, "prop_pos_w": prop_pos[every],
+           "prop_rot_w": prop_rot[every]}
+    if physics_rate:
+        out.update(physics_body_pos_w=pos, physics_body_rot_w=rot, physics_prop_pos_w=prop_pos,
+                   physics_prop_rot_w=prop_rot, physics_hz=np.float64(env.reference.fps * substeps))
     if run_dir is not None:
         with atomic_path(run_dir / "rollout.npz") as tmp:
             with open(tmp, "wb") as f:
@@ -391,25 +409,32 @@ def refined_clip_from_rollout(clip: Clip, roll: dict, control_hz: float) -> Clip
     """The simulated bodies as a clip at the input's fps and frame count (frames line up with the input).
 
     Local joint rotations come from the simulated body rotations (q_parent^-1 q_body), so the refined clip is what
-    the simulator did, not the reference. The control-rate playback is resampled to the input's fps; the last
-    simulated pose is held for input frames past the last control step.
+    the simulator did, not the reference. The playback is resampled to the input's fps from the physics steps when
+    the rollout recorded them (`rollout(physics_rate=True)`: a 60 or 120 fps clip gets a simulated state at every
+    frame), else from the control steps; the last simulated pose is held for input frames past the last control
+    step.
     """
     from ..env.reference_math import resample
     from ..quat import conj, continuous, mul
 
+    if "physics_body_pos_w" in roll:
+        rate, key = float(roll["physics_hz"]), "physics_"
+    else:
+        rate, key = control_hz, ""
     sim = clip.copy()
-    sim.fps = control_hz
+    sim.fps = rate
     for m, motion in enumerate(sim.characters):
         ch = motion.character
-        pos, rot = roll["body_pos_w"][:, m], roll["body_rot_w"][:, m]
+        pos, rot = roll[key + "body_pos_w"][:, m], roll[key + "body_rot_w"][:, m]
         local = np.empty_like(rot)
         local[:, 0] = (0.0, 0.0, 0.0, 1.0)
         for b in range(1, ch.body_count):
             local[:, b] = mul(conj(rot[:, ch.parents[b]]), rot[:, b])
         motion.root_pos_w, motion.root_rot_w, motion.joint_rot_b = pos[:, 0].copy(), rot[:, 0].copy(), continuous(local)
     for p, prop in enumerate(sim.props):  # what the simulated ball did
-        prop.pos_w, prop.rot_w = roll["prop_pos_w"][:, p].copy(), continuous(roll["prop_rot_w"][:, p])
-    out = resample(sim, clip.fps) if abs(control_hz - clip.fps) > 1e-9 else sim
+        prop.pos_w = roll[key + "prop_pos_w"][:, p].copy()
+        prop.rot_w = continuous(roll[key + "prop_rot_w"][:, p])
+    out = resample(sim, clip.fps) if abs(rate - clip.fps) > 1e-9 else sim
     for prop in out.props:
         pad = clip.frames - prop.frames
         if pad > 0:
