@@ -365,8 +365,9 @@ def rollout(env, policy, run_dir: Path | None = None, physics_rate: bool = False
     nprop = getattr(env, "num_props", 0)
     substeps = env.scene.cfg.substeps if physics_rate else 1
     samples = (steps - 1) * substeps + 1
-    pos, rot = np.zeros((samples, m, nb, 3)), np.zeros((samples, m, nb, 4))
-    prop_pos, prop_rot = np.zeros((samples, nprop, 3)), np.zeros((samples, nprop, 4))
+    # float32, as the simulation's buffers are: a 10-minute 60-fps capture's physics samples take 60 MB
+    pos, rot = np.zeros((samples, m, nb, 3), np.float32), np.zeros((samples, m, nb, 4), np.float32)
+    prop_pos, prop_rot = np.zeros((samples, nprop, 3), np.float32), np.zeros((samples, nprop, 4), np.float32)
     err = np.zeros((steps, m))
     sample = 0
 
@@ -393,8 +394,9 @@ def rollout(env, policy, run_dir: Path | None = None, physics_rate: bool = False
             err[k] = env.max_relaxed_d.cpu().numpy()[0]
     env.rollout_mode = False
     every = slice(None, None, substeps)  # the control steps' samples
-    out = {"body_pos_w": pos[every], "body_rot_w": rot[every], "max_relaxed_d": err, "prop_pos_w": prop_pos[every],
-           "prop_rot_w": prop_rot[every]}
+    out = {"body_pos_w": pos[every].astype(np.float64), "body_rot_w": rot[every].astype(np.float64),
+           "max_relaxed_d": err, "prop_pos_w": prop_pos[every].astype(np.float64),
+           "prop_rot_w": prop_rot[every].astype(np.float64)}
     if physics_rate:
         out.update(physics_body_pos_w=pos, physics_body_rot_w=rot, physics_prop_pos_w=prop_pos,
                    physics_prop_rot_w=prop_rot, physics_hz=np.float64(env.reference.fps * substeps))
@@ -425,15 +427,16 @@ def refined_clip_from_rollout(clip: Clip, roll: dict, control_hz: float) -> Clip
     sim.fps = rate
     for m, motion in enumerate(sim.characters):
         ch = motion.character
-        pos, rot = roll[key + "body_pos_w"][:, m], roll[key + "body_rot_w"][:, m]
+        pos = np.asarray(roll[key + "body_pos_w"][:, m], np.float64)
+        rot = np.asarray(roll[key + "body_rot_w"][:, m], np.float64)
         local = np.empty_like(rot)
         local[:, 0] = (0.0, 0.0, 0.0, 1.0)
         for b in range(1, ch.body_count):
             local[:, b] = mul(conj(rot[:, ch.parents[b]]), rot[:, b])
         motion.root_pos_w, motion.root_rot_w, motion.joint_rot_b = pos[:, 0].copy(), rot[:, 0].copy(), continuous(local)
     for p, prop in enumerate(sim.props):  # what the simulated ball did
-        prop.pos_w = roll[key + "prop_pos_w"][:, p].copy()
-        prop.rot_w = continuous(roll[key + "prop_rot_w"][:, p])
+        prop.pos_w = np.array(roll[key + "prop_pos_w"][:, p], np.float64)
+        prop.rot_w = continuous(np.asarray(roll[key + "prop_rot_w"][:, p], np.float64))
     out = resample(sim, clip.fps) if abs(rate - clip.fps) > 1e-9 else sim
     for prop in out.props:
         pad = clip.frames - prop.frames
