@@ -111,3 +111,18 @@ def test_a_25_fps_clip_interpolates_between_the_two_nearest_physics_steps(played
     w = (u[ok] - i0)[:, None]
     expected = (1 - w) * simulated[i0] + w * simulated[i1]
     np.testing.assert_allclose(out.characters[0].root_pos_w[ok], expected, atol=1e-9)
+
+
+def test_clean_plays_a_60_fps_clip_back_from_the_physics_steps(clip60, tmp_path):
+    from warpclean.train.clean import clean
+    from warpclean.train.config import CleanConfig
+
+    cfg = CleanConfig(device="cpu", max_iterations=1, max_minutes=None, seed=0)
+    cfg.env.num_envs, cfg.ppo.num_steps_per_env, cfg.ppo.hidden_dims = 2, 4, (64, 64)
+    result = clean(clip60, cfg, tmp_path / "run", quiet=True)
+    assert result.refined.fps == 60.0 and result.refined.frames == clip60.frames
+    with np.load(tmp_path / "run" / "rollout.npz") as roll:
+        assert float(roll["physics_hz"]) == 240.0
+        simulated = roll["physics_body_pos_w"][:, 0, 0]
+    frames = min(clip60.frames, (simulated.shape[0] - 1) // 4 + 1)
+    np.testing.assert_allclose(result.refined.characters[0].root_pos_w[:frames], simulated[: frames * 4: 4], atol=1e-9)
