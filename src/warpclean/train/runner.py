@@ -363,8 +363,8 @@ def rollout(env, policy, run_dir: Path | None = None, physics_rate: bool = False
     m = env.num_characters
     nb = env.scene.character.body_count
     nprop = getattr(env, "num_props", 0)
-    substeps = env.scene.cfg.substeps if physics_rate else 1
-    samples = (steps - 1) * substeps + 1
+    per_step = env.scene.cfg.substeps if physics_rate else 1  # body samples per control step
+    samples = (steps - 1) * per_step + 1
     # float32, as the simulation's buffers are: a 10-minute 60-fps capture's physics samples take 60 MB
     pos, rot = np.zeros((samples, m, nb, 3), np.float32), np.zeros((samples, m, nb, 4), np.float32)
     prop_pos, prop_rot = np.zeros((samples, nprop, 3), np.float32), np.zeros((samples, nprop, 4), np.float32)
@@ -393,13 +393,13 @@ def rollout(env, policy, run_dir: Path | None = None, physics_rate: bool = False
                 record_bodies()
             err[k] = env.max_relaxed_d.cpu().numpy()[0]
     env.rollout_mode = False
-    every = slice(None, None, substeps)  # the control steps' samples
+    every = slice(None, None, per_step)  # the control steps' samples
     out = {"body_pos_w": pos[every].astype(np.float64), "body_rot_w": rot[every].astype(np.float64),
            "max_relaxed_d": err, "prop_pos_w": prop_pos[every].astype(np.float64),
            "prop_rot_w": prop_rot[every].astype(np.float64)}
     if physics_rate:
         out.update(physics_body_pos_w=pos, physics_body_rot_w=rot, physics_prop_pos_w=prop_pos,
-                   physics_prop_rot_w=prop_rot, physics_hz=np.float64(env.reference.fps * substeps))
+                   physics_prop_rot_w=prop_rot, physics_hz=np.float64(env.reference.fps * per_step))
     if run_dir is not None:
         with atomic_path(run_dir / "rollout.npz") as tmp:
             with open(tmp, "wb") as f:
