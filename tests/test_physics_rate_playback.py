@@ -34,8 +34,10 @@ def clip60():
     return resample(make_demo_clip(DemoConfig(seconds=1.2)), 60.0)
 
 
-def _env(clip):
-    return TrackingEnv(build_reference(clip, 30.0, "cpu"), TrackingEnvCfg(num_envs=2), device="cpu", seed=0)
+def _env(clip, mujoco_c: bool | None = None):
+    cfg = TrackingEnvCfg(num_envs=2)
+    cfg.sim.use_mujoco_cpu = mujoco_c  # None: MuJoCo C on the CPU; False: mujoco-warp, the GPU's backend
+    return TrackingEnv(build_reference(clip, 30.0, "cpu"), cfg, device="cpu", seed=0)
 
 
 @pytest.fixture(scope="module")
@@ -57,21 +59,26 @@ def test_control_steps_are_what_a_control_rate_playback_records(clip60, played):
     np.testing.assert_array_equal(roll["physics_body_pos_w"][::s], plain["body_pos_w"])
 
 
-def test_a_physics_sample_is_the_state_after_that_many_physics_steps(clip60, played):
-    """Rebuild the first control step by hand: the first action, half the substeps, the bodies read back."""
-    env, roll = played
-    s = env.scene.cfg.substeps
-    fresh = _env(clip60)
+def _first_step_by_hand(clip, mujoco_c, substeps):
+    """The first control step rebuilt by hand: the first action, `substeps` physics steps, the bodies read back."""
+    fresh = _env(clip, mujoco_c)
     fresh.rollout_mode = True
     fresh.reset(torch.ones(fresh.num_worlds, dtype=torch.bool), random_start=False, frame=0)
     action = _policy(fresh)(fresh.get_observations())
     fresh._apply_actions(wp.from_torch(action.reshape(fresh.num_agents, -1).contiguous()))
     scene = fresh.scene
-    for _ in range(s // 2):
+    for _ in range(substeps):
         scene.solver.step(scene.state_0, scene.state_1, scene.control, None, scene.cfg.physics_dt)
         scene.state_0, scene.state_1 = scene.state_1, scene.state_0
     fresh._gather()
-    np.testing.assert_allclose(roll["physics_body_pos_w"][s // 2], fresh.body_pos.numpy()[:1], atol=1e-6)
+    return fresh.body_pos.numpy()[:1]
+
+
+def test_a_physics_sample_is_the_state_after_that_many_physics_steps(clip60, played):
+    env, roll = played
+    s = env.scene.cfg.substeps
+    np.testing.assert_allclose(roll["physics_body_pos_w"][s // 2], _first_step_by_hand(clip60, None, s // 2),
+                               atol=1e-6)
     # and it is not where a straight line between the two control steps would put it
     mid = 0.5 * (roll["body_pos_w"][0] + roll["body_pos_w"][1])
     assert np.abs(roll["physics_body_pos_w"][s // 2] - mid).max() > 1e-4
@@ -126,3 +133,15 @@ def test_clean_plays_a_60_fps_clip_back_from_the_physics_steps(clip60, tmp_path)
         simulated = roll["physics_body_pos_w"][:, 0, 0]
     frames = min(clip60.frames, (simulated.shape[0] - 1) // 4 + 1)
     np.testing.assert_allclose(result.refined.characters[0].root_pos_w[:frames], simulated[: frames * 4: 4], atol=1e-9)
+
+
+def test_mujoco_warp_samples_the_physics_steps_too():
+    """The GPU's backend (mujoco-warp, here on Warp's CPU device): the same sampling, two control steps."""
+    clip = resample(make_demo_clip(DemoConfig(seconds=0.3)), 60.0)
+    env = _env(clip, mujoco_c=False)
+    assert not env.scene.solver.use_mujoco_cpu
+    s = env.scene.cfg.substeps
+    roll = rollout(env, _policy(env), physics_rate=True)
+    np.testing.assert_array_equal(roll["physics_body_pos_w"][::s], roll["body_pos_w"])
+    np.testing.assert_allclose(roll["physics_body_pos_w"][s // 2], _first_step_by_hand(clip, False, s // 2),
+                               atol=1e-5)
