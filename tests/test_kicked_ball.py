@@ -58,7 +58,7 @@ def test_kick_demo_ball_is_within_reach_of_its_foot(kick):
     (entry,) = analyze(kick, "cpu").props
     assert entry["launch_frame"] == k["launch_frame"] and entry["landing_frame"] == k["landing_frame"]
     assert entry["foot_distance_at_launch_m"] == pytest.approx(k["foot_gap_m"], abs=1e-3)
-    np.testing.assert_allclose(entry["landing_point_m"][:2], k["landing_point_m"][:2], atol=0.12)  # one frame of flight
+    np.testing.assert_allclose(entry["landing_point_m"], k["landing_point_m"], atol=1e-5)  # the touchdown itself
 
 
 def test_recorded_flight_is_what_the_simulator_does(kick):

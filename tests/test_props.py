@@ -12,8 +12,8 @@ from pxr import Sdf, Usd, UsdGeom, UsdPhysics, UsdShade
 
 from warpclean import HUMANOID, InputError, quat
 from warpclean.analysis.artifacts import analyze
-from warpclean.analysis.props import (compare_props, landing_frame, prop_trajectory_error,
-                                      sphere_shape_distance_np)
+from warpclean.analysis.props import (compare_props, landing_error, landing_frame, launch_frame,
+                                      prop_trajectory_error, sphere_shape_distance_np, touchdown_point)
 from warpclean.cli import main
 from warpclean.clip import CharacterMotion, Clip, Prop
 from warpclean.demo import make_demo_clip
@@ -331,11 +331,71 @@ def test_landing_frame_by_hand():
     assert landing_frame(rolling, 3) == 9
 
 
+def _sampled_flight(rest, launch, v0, frames, fps, g=9.81, roll=5 / 7):
+    """float64 reference: at rest until `launch`, then ballistic from `rest` with v0 until the lowest point reaches
+    z = 0, then rolling at `roll` x the horizontal speed; sampled at fps. Returns positions and the touchdown."""
+    r = rest[2]
+    t_land = 2.0 * v0[2] / g
+    touchdown = rest + v0 * t_land * [1.0, 1.0, 0.0]
+    t = (np.arange(frames) - launch) / fps
+    flight = rest + v0 * t[:, None] - np.outer(0.5 * g * t * t, [0.0, 0.0, 1.0])
+    rolled = touchdown + np.outer(t - t_land, roll * v0 * [1.0, 1.0, 0.0])
+    pos = np.where((t <= 0)[:, None], rest, np.where((t < t_land)[:, None], flight, rolled))
+    pos[:, 2] = np.maximum(pos[:, 2], r)
+    return pos, touchdown
+
+
+def test_touchdown_point_against_float64_flights():
+    """Random lofted balls at 24-120 fps: the landing point is the touchdown of the sampled flight to float
+    precision, where the landing frame's own sample is up to a frame of rolling past it."""
+    rng = np.random.default_rng(7)
+    worst_sampled = 0.0
+    for _ in range(50):
+        fps = float(rng.choice([24.0, 30.0, 60.0, 120.0]))
+        r = rng.uniform(0.05, 0.2)
+        rest = np.array([*rng.uniform(-3, 3, 2), r])
+        v0 = np.array([*rng.uniform(-6, 6, 2), rng.uniform(1.0, 5.0)])
+        pos, touchdown = _sampled_flight(rest, 5, v0, 5 + int(2.5 * v0[2] / 9.81 * fps) + 10, fps)
+        prop = Prop("Ball", r, 0.4, pos, quat.identity((pos.shape[0],)))
+        land = landing_frame(prop, launch_frame(prop, fps))
+        got = touchdown_point(prop, land, fps)
+        np.testing.assert_allclose(got, touchdown, atol=1e-9)
+        worst_sampled = max(worst_sampled, float(np.linalg.norm((pos[land] - touchdown)[:2])))
+    assert worst_sampled > 0.05  # what the frame's sample alone would have read
+
+
+def test_landing_error_between_touchdowns():
+    """Where two flights touch down, horizontally; a ball never launched lands where it ends (at rest: where it was)."""
+    fps = 30.0
+    rest, v0 = np.array([1.0, 0.5, 0.11]), np.array([3.0, 0.4, 2.5])
+    pos, touchdown = _sampled_flight(rest, 5, v0, 40, fps)
+    record = Prop("Ball", 0.11, 0.4, pos, quat.identity((40,)))
+    assert landing_error(record, record, fps) == 0.0
+    shifted = Prop("Ball", 0.11, 0.4, pos + [0.18, -0.24, 0.0], quat.identity((40,)))
+    assert landing_error(shifted, record, fps) == pytest.approx(0.3, abs=1e-9)
+    unkicked = Prop("Ball", 0.11, 0.4, np.repeat(rest[None], 40, axis=0), quat.identity((40,)))
+    assert landing_error(unkicked, record, fps) == pytest.approx(np.linalg.norm((touchdown - rest)[:2]), abs=1e-9)
+
+
+def test_touchdown_point_without_a_flight_to_extrapolate():
+    """A ball that never leaves the ground lands where it ends; one frame in the air gives that frame's sample."""
+    r = 0.1
+    flat = np.column_stack([np.arange(10) * 0.2, np.zeros(10), np.full(10, r)])
+    rolling = Prop("Ball", r, 0.4, flat, quat.identity((10,)))
+    assert (touchdown_point(rolling, landing_frame(rolling, 3), 30.0) == flat[9]).all()
+    hop = flat.copy()
+    hop[4, 2] = r + 0.05
+    one = Prop("Ball", r, 0.4, hop, quat.identity((10,)))
+    assert landing_frame(one, 3) == 5 and (touchdown_point(one, 5, 30.0) == hop[5]).all()
+    assert touchdown_point(one, None, 30.0) is None
+
+
 def test_kick_demo_landing_matches_its_record(kick):
     (entry,) = analyze(kick, "cpu").props
     rec = kick.meta["kick"]
     assert entry["landing_frame"] == rec["landing_frame"]
-    np.testing.assert_allclose(entry["landing_point_m"][:2], np.asarray(rec["landing_point_m"])[:2], atol=0.1)
+    # the touchdown between two frames, not the ball's place a frame of rolling on (`touchdown_point`)
+    np.testing.assert_allclose(entry["landing_point_m"], rec["landing_point_m"], atol=1e-5)
     assert entry["foot_contact_frames"] == []
 
 
@@ -348,7 +408,7 @@ def test_compare_props_landing_and_contact(kick):
     moved.pos_w = ball.pos_w + np.where(np.arange(ball.frames)[:, None] >= ref_e["landing_frame"],
                                         [0.3, 0.0, 0.0], [0.0, 0.0, 0.0])
     e = dict(ref_e, foot_contact_frames=[ref_e["launch_frame"] + 2, ref_e["launch_frame"] + 3],
-             landing_point_m=list(moved.pos_w[ref_e["landing_frame"]]))
+             landing_point_m=list(np.add(ref_e["landing_point_m"], [0.3, 0.0, 0.0])))
     (row,) = compare_props([e], [ref_e], [moved], [ball])
     assert row["landing_error_m"] == pytest.approx(0.3, abs=1e-5)
     assert row["foot_contact_offset_frames"] == 2 and row["reference_launch_frame"] == ref_e["launch_frame"]

@@ -80,7 +80,8 @@ def test_refined_clip_carries_the_simulated_ball(tmp_path):
 
 def test_evaluations_of_a_clip_with_props_are_ranked_by_the_ball_too():
     """The playback error of a clip with a ball: mean relaxed joint error plus the ball's mean distance to its
-    record (m); a ball a metre off costs a metre, a ball on its record nothing."""
+    record and the distance between where the two land (m); a ball on its record costs nothing, one a metre aside
+    all along a metre twice, one left at rest its distance to the record over the flight plus where it ends."""
     from warpclean.kinematics import body_transforms
     from warpclean.train.clean import tracking_and_prop_error
 
@@ -92,8 +93,12 @@ def test_evaluations_of_a_clip_with_props_are_ranked_by_the_ball_too():
             "prop_pos_w": clip.props[0].pos_w[:, None].copy(), "prop_rot_w": clip.props[0].rot_w[:, None].copy()}
     score = tracking_and_prop_error(clip, clip.fps)
     assert score(roll) == pytest.approx(0.2, abs=1e-9)
-    roll["prop_pos_w"][:, 0] += (0.6, 0.0, 0.8)  # 1 m off all along
-    assert score(roll) == pytest.approx(1.2, abs=1e-9)
+    aside = dict(roll, prop_pos_w=roll["prop_pos_w"] + (0.6, 0.8, 0.0))  # 1 m off all along, and where it ends
+    assert score(aside) == pytest.approx(2.2, abs=1e-9)
+    record = clip.props[0].pos_w
+    at_rest = dict(roll, prop_pos_w=np.repeat(record[:1, None], clip.frames, axis=0))
+    gap = np.linalg.norm(record - record[0], axis=1)
+    assert score(at_rest) == pytest.approx(0.2 + gap.mean() + gap[-1], abs=1e-9)
 
 
 def test_clean_ranks_its_evaluations_with_the_ball(tmp_path):

@@ -86,8 +86,11 @@ def test_report_compares_the_ball(tmp_path):
     rep = write_report(raw, refined, tmp_path / "r", device="cpu", pictures=False)
     (row,) = json.loads((rep.out_dir / "report.json").read_text())["props"]
     assert row["name"] == "Ball" and row["reference_launch_frame"] == launch
-    assert row["landing_error_m"] == pytest.approx(0.4 * raw.meta["kick"]["landing_frame"] / (ball.frames - 1),
-                                                   abs=1e-4)
+    # the shift grows by 0.4 / (frames - 1) a frame; at the touchdown, a fraction of a frame before the landing frame
+    land, touchdown, rec = raw.meta["kick"]["landing_frame"], raw.meta["kick"]["landing_point_m"], raw.props[0].pos_w
+    frac = np.linalg.norm((touchdown - rec[land - 1])[:2]) / np.linalg.norm((rec[land - 1] - rec[land - 2])[:2])
+    assert 0.0 < frac < 1.0
+    assert row["landing_error_m"] == pytest.approx(0.4 * (land - 1 + frac) / (ball.frames - 1), abs=1e-4)
     assert row["foot_contact_offset_frames"] is None  # the phantom contact is still phantom
     page = (rep.out_dir / "report.html").read_text()
     assert 'id="props"' in page and "landing point cm" in page

@@ -7,6 +7,9 @@
   ball and the nearest foot shape there is what a phantom contact shows (the kick demo's is 10 cm on purpose).
 - Landing: after the launch, the first frame the ball is back on the ground (its lowest point within
   `ground_m` of z = 0) after having been in the air; a ball that never leaves the ground "lands" where it ends.
+  The landing point is the touchdown between that frame and the one before (`touchdown_point`: the ballistic arc
+  through the last two frames in the air), not the ball's place at the frame: a ball rolls on after it touches
+  down, up to a frame of travel (12 cm at 30 fps on the DeepMimic kick's record) beyond where it landed.
 - `compare_props(refined, reference)`: per prop, the distance of the ball centres over the frames, the landing
   points' horizontal distance, and the refined clip's foot contact nearest the reference's launch (the phantom
   contact made real is a foot touching the ball within a frame or two of the recorded launch).
@@ -34,6 +37,8 @@ class PropAnalysisConfig:
     """The launch is the first frame the prop's speed exceeds this, m/s."""
     ground_m: float = 0.01
     """The prop is on the ground when its lowest point is this close to z = 0 (or below), m."""
+    gravity_m_s2: float = 9.81
+    """What the touchdown between two frames is extrapolated with (the simulator's, -Z)."""
 
 
 def prop_speed(pos_w: np.ndarray, fps: float) -> np.ndarray:
@@ -61,6 +66,32 @@ def landing_frame(prop: Prop, after: int | None, ground_m: float = PropAnalysisC
         return prop.frames - 1
     back = np.flatnonzero(on_ground[airborne[0]:]) + airborne[0]
     return int(back[0]) if back.size else prop.frames - 1
+
+
+def touchdown_point(prop: Prop, land: int | None, fps: float, ground_m: float = PropAnalysisConfig.ground_m,
+                    gravity: float = PropAnalysisConfig.gravity_m_s2) -> np.ndarray | None:
+    """Where the prop's lowest point reaches z = 0 on its way down to frame `land` (`landing_frame`), m [3].
+
+    From frame land-1 on the ballistic arc whose velocity the frames land-2 and land-1 give (both in the air, so no
+    contact in that difference): v = (p[land-1] - p[land-2]) * fps, less g/(2 fps) vertically (that difference is the
+    velocity half a frame earlier), and the time t at which z - radius reaches 0: within the frame before `land`, or
+    within the one after where `land` still has the ball up to `ground_m` above the ground (t <= 2/fps). Exact for
+    a flight without drag. The frame itself where there is no flight to extrapolate (a ball that never left the
+    ground, or one frame in the air), None without a landing."""
+    if land is None:
+        return None
+    pos = prop.pos_w
+    airborne = pos[:, 2] - prop.radius > ground_m
+    if land < 2 or not (airborne[land - 1] and airborne[land - 2]):
+        return pos[land].copy()
+    dt = 1.0 / fps
+    p1 = pos[land - 1]
+    v = (p1 - pos[land - 2]) / dt - np.array([0.0, 0.0, 0.5 * gravity * dt])
+    h = p1[2] - prop.radius  # > ground_m >= 0
+    # h + v_z t - g t^2 / 2 = 0, the positive root (h > 0 gives one)
+    t = (v[2] + np.sqrt(v[2] * v[2] + 2.0 * gravity * h)) / gravity
+    t = min(max(t, 0.0), 2.0 * dt)
+    return p1 + v * t - np.array([0.0, 0.0, 0.5 * gravity * t * t])
 
 
 def sphere_shape_distance_np(centre: np.ndarray, radius: float, body_pos: np.ndarray, body_rot: np.ndarray,
@@ -116,6 +147,7 @@ def analyze_props(clip: Clip, pos: wp.array, rot: wp.array, dev, shape_names: li
             foot_d, foot = round(float(row[s]), 6), list(shape_names[s][:2])
         foot_gap = np.where(foot_shapes[None], gap, np.inf).min(axis=1) if foot_shapes.any() else None
         land = landing_frame(prop, launch, config.ground_m)
+        touchdown = touchdown_point(prop, land, clip.fps, config.ground_m, config.gravity_m_s2)
         entries.append({
             "name": prop.name, "radius_m": float(prop.radius), "mass_kg": float(prop.mass),
             "friction": float(prop.friction), "restitution": float(prop.restitution),
@@ -125,8 +157,8 @@ def analyze_props(clip: Clip, pos: wp.array, rot: wp.array, dev, shape_names: li
             "launch_foot": foot, "foot_distance_at_launch_m": foot_d,
             "foot_contact_frames": ([] if foot_gap is None
                                     else [int(f) for f in np.flatnonzero(foot_gap <= config.contact_m)]),
-            "landing_frame": land, "landing_point_m": None if land is None else [round(float(x), 6)
-                                                                                 for x in prop.pos_w[land]],
+            "landing_frame": land, "landing_point_m": None if touchdown is None else [round(float(x), 6)
+                                                                                      for x in touchdown],
             "per_frame": {"distance_m": [round(float(x), 6) for x in nearest],
                           "speed_m_s": [round(float(x), 6) for x in speed]},
         })
@@ -141,6 +173,19 @@ def prop_trajectory_error(refined: Prop, reference: Prop) -> dict:
     d = np.linalg.norm(refined.pos_w[:n] - reference.pos_w[:n], axis=1)
     return {"name": reference.name, "frames": int(n), "mean_m": float(d.mean()), "max_m": float(d.max()),
             "max_frame": int(np.argmax(d))}
+
+
+def landing_error(refined: Prop, reference: Prop, fps: float,
+                  config: PropAnalysisConfig = PropAnalysisConfig()) -> float:
+    """Horizontal distance (m) between the two props' touchdowns after their launches (`touchdown_point`); a prop
+    that is never launched (a missed kick) lands where it ends, so a ball left at rest is as far off as it is from
+    the recorded touchdown."""
+    points = []
+    for prop in (refined, reference):
+        land = landing_frame(prop, launch_frame(prop, fps, config.launch_speed_m_s), config.ground_m)
+        points.append(prop.pos_w[-1] if land is None
+                      else touchdown_point(prop, land, fps, config.ground_m, config.gravity_m_s2))
+    return float(np.linalg.norm((points[0] - points[1])[:2]))
 
 
 def comparison_text(row: dict) -> str:
