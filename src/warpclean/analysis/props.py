@@ -55,16 +55,21 @@ def launch_frame(prop: Prop, fps: float, threshold_m_s: float = PropAnalysisConf
     return int(fast[0]) if fast.size else None
 
 
+def on_ground(prop: Prop, ground_m: float = PropAnalysisConfig.ground_m) -> np.ndarray:
+    """[T] bool: the prop's lowest point within `ground_m` of z = 0 (or below)."""
+    return prop.pos_w[:, 2] - prop.radius <= ground_m
+
+
 def landing_frame(prop: Prop, after: int | None, ground_m: float = PropAnalysisConfig.ground_m) -> int | None:
     """First frame after `after` where the prop is back on the ground having been in the air since; the last
     frame if it never leaves the ground; None without a launch."""
     if after is None:
         return None
-    on_ground = prop.pos_w[:, 2] - prop.radius <= ground_m
-    airborne = np.flatnonzero(~on_ground[after:]) + after
+    grounded = on_ground(prop, ground_m)
+    airborne = np.flatnonzero(~grounded[after:]) + after
     if airborne.size == 0:
         return prop.frames - 1
-    back = np.flatnonzero(on_ground[airborne[0]:]) + airborne[0]
+    back = np.flatnonzero(grounded[airborne[0]:]) + airborne[0]
     return int(back[0]) if back.size else prop.frames - 1
 
 
@@ -81,7 +86,7 @@ def touchdown_point(prop: Prop, land: int | None, fps: float, ground_m: float = 
     if land is None:
         return None
     pos = prop.pos_w
-    airborne = pos[:, 2] - prop.radius > ground_m
+    airborne = ~on_ground(prop, ground_m)
     if land < 2 or not (airborne[land - 1] and airborne[land - 2]):
         return pos[land].copy()
     dt = 1.0 / fps
