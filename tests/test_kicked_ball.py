@@ -8,11 +8,21 @@ import pytest
 
 from warpclean import InputError
 from warpclean.analysis.artifacts import analyze
+from warpclean.character import HUMANOID
 from warpclean.cli import main
 from warpclean.demo import make_demo_clip
 from warpclean.demo_kick import make_kick_clip
 from warpclean.io.usd_clip import load_clip, save_clip
-from warpclean.kicked_ball import GRAVITY, KickedBallCfg, add_kicked_ball, ball_flight, launch_velocity
+from warpclean.kicked_ball import (
+    GRAVITY,
+    KickedBallCfg,
+    add_kicked_ball,
+    ball_flight,
+    find_strike_frame,
+    launch_velocity,
+    lowest_point,
+)
+from warpclean.kinematics import body_transforms
 
 
 @pytest.fixture(scope="module")
@@ -21,7 +31,7 @@ def kick():
 
 
 def test_launch_velocity_is_a_normal_impact():
-    cfg = KickedBallCfg(restitution=0.5, mass=0.5, loft_deg=30.0)
+    cfg = KickedBallCfg(strike_restitution=0.5, mass=0.5, loft_deg=30.0)
     v = launch_velocity(np.array([0.0, 3.0, 4.0]), 4.5, cfg)  # |v_foot| = 5, heading +Y
     speed = 1.5 * 4.5 / 5.0 * 5.0
     np.testing.assert_allclose(v, speed * np.array([0.0, np.cos(np.radians(30)), np.sin(np.radians(30))]), atol=1e-12)
@@ -29,12 +39,94 @@ def test_launch_velocity_is_a_normal_impact():
 
 def test_launch_follows_the_foot_by_default():
     """Without a loft the ball leaves along the foot's travel; a foot moving down drives it along the ground."""
-    cfg = KickedBallCfg(restitution=0.5, mass=0.5)
+    cfg = KickedBallCfg(strike_restitution=0.5, mass=0.5)
     up = np.array([3.0, 0.0, 1.0])
     v = launch_velocity(up, 4.5, cfg)
     np.testing.assert_allclose(v, 1.5 * 4.5 / 5.0 * up, atol=1e-12)
     down = launch_velocity(np.array([0.0, -2.0, -1.0]), 4.5, cfg)
     np.testing.assert_allclose(down, [0.0, -1.35 * np.sqrt(5.0), 0.0], atol=1e-12)
+
+
+@pytest.mark.parametrize("speed", [1.5, 6.0])
+def test_strike_restitution_is_the_simulators(speed):
+    """The foot's box (the striking leg's mass) flies head-on into the ball at rest in Newton (the training scene's
+    solver, contact settings and rate, no gravity): the ball leaves at the speed `launch_velocity` gives with the
+    default strike restitution (e^-2), not with the ball's own 0.6, which SolverMuJoCo ignores."""
+    import newton
+    import warp as wp
+
+    from warpclean import quat
+    from warpclean.clip import Prop
+    from warpclean.env.config import SimCfg
+    from warpclean.env.scene import add_prop_body, build_solver, set_contact_gap
+
+    cfg, kick_cfg, mass = SimCfg(), KickedBallCfg(), 4.1
+    ball = Prop("Ball", kick_cfg.radius, kick_cfg.mass, np.zeros((1, 3)), quat.identity((1,)), kick_cfg.friction,
+                kick_cfg.restitution)
+    (shape,) = HUMANOID.bodies[HUMANOID.body_index("right_foot")].shapes
+    half = tuple(float(h) for h in shape.half_extents)  # the humanoid's foot box
+    builder = newton.ModelBuilder()
+    newton.solvers.SolverMuJoCo.register_custom_attributes(builder)
+    builder.default_shape_cfg.mu = cfg.friction
+    set_contact_gap(builder, cfg.contact_gap)
+    _, bc, bd = add_prop_body(builder, ball)
+    foot = builder.add_body(xform=wp.transform(wp.vec3(-0.5, 0.0, 0.11), wp.quat_identity()), label="striker")
+    density = float(mass / (8 * np.prod(half)))
+    builder.add_shape_box(foot, hx=half[0], hy=half[1], hz=half[2],
+                          cfg=newton.ModelBuilder.ShapeConfig(density=density, mu=cfg.friction))
+    j = builder.joint_count - 1
+    fq, fd = builder.joint_q_start[j], builder.joint_qd_start[j]
+    model = builder.finalize(device="cpu")
+    model.set_gravity((0.0, 0.0, 0.0))
+    solver = build_solver(model, cfg, mujoco_c=True)
+    s0, s1, control = model.state(), model.state(), model.control()
+    q, qd = s0.joint_q.numpy(), s0.joint_qd.numpy()
+    q[bc:bc + 3] = (0.0, 0.0, kick_cfg.radius)
+    q[fq:fq + 3] = (-kick_cfg.radius - half[0] - 0.005, 0.0, kick_cfg.radius)
+    qd[fd] = speed
+    s0.joint_q.assign(q)
+    s0.joint_qd.assign(qd)
+    newton.eval_fk(model, s0.joint_q, s0.joint_qd, s0)
+    for _ in range(int(0.1 / cfg.physics_dt)):
+        s0.clear_forces()
+        solver.step(s0, s1, control, None, cfg.physics_dt)
+        s0, s1 = s1, s0
+    v_ball = float(s0.joint_qd.numpy()[bd])
+    expected = launch_velocity(np.array([speed, 0.0, 0.0]), mass, kick_cfg)[0]
+    assert v_ball == pytest.approx(expected, rel=0.05)  # measured e 0.10-0.14 over 1-8 m/s
+    nominal = launch_velocity(np.array([speed, 0.0, 0.0]), mass, KickedBallCfg(strike_restitution=0.6))[0]
+    assert v_ball < 0.75 * nominal
+
+
+def test_strike_frame_is_where_the_foot_can_get_under_the_ball():
+    """The fastest frame while the foot's lowest point is below a ball's centre; faster frames higher up are not
+    strikes (a foot over the ball's equator drives it into the ground)."""
+    cfg = KickedBallCfg()
+    x = np.cumsum([0.0, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4])  # speeding up
+    pos = np.stack([x, np.zeros(7), np.full(7, 0.1)], axis=1)
+    low = np.array([0.0, 0.02, 0.05, 0.08, 0.12, 0.2, 0.3])
+    v = np.linalg.norm(np.gradient(pos, axis=0)[:, :2] * 30.0, axis=1)
+    assert find_strike_frame(pos, low, 30.0, cfg) == 3
+    assert v[4] > v[3]
+    assert find_strike_frame(pos, np.full(7, 0.2), 30.0, cfg) is None
+
+
+def test_lowest_point_of_a_tilted_foot_box(kick):
+    """The foot box's lowest corner, against the corners rotated by hand in float64."""
+    motion = kick.characters[0]
+    body = motion.character.body_index("right_foot")
+    pos, rot = body_transforms(motion, "cpu")
+    (shape,) = motion.character.bodies[body].shapes
+    low = lowest_point(motion, pos, rot, body)
+    rng = np.random.default_rng(0)
+    for t in rng.choice(kick.frames, 5, replace=False):
+        x, y, z, w = rot[t, body]
+        m = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        corners = [np.add(shape.p0, np.multiply((sx, sy, sz), shape.half_extents))
+                   for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
+        assert low[t] == pytest.approx(min((pos[t, body] + m @ c)[2] for c in corners), abs=1e-9)
 
 
 def test_flight_is_ballistic_then_rolls():
@@ -110,7 +202,8 @@ def test_kick_ball_command_and_bad_input(tmp_path, capsys):
     src = save_clip(bare, tmp_path / "kick_no_ball.usda")
     before = src.read_bytes()
     out = tmp_path / "kick.usda"
-    assert main(["kick-ball", str(src), "-o", str(out), "--loft-deg", "25"]) == 0  # the demo's chip
+    assert main(["kick-ball", str(src), "-o", str(out), "--loft-deg", "25",  # the demo's chip
+                 "--strike-restitution", "0.6"]) == 0
     assert "ball struck by Performer's right_foot" in capsys.readouterr().out
     assert src.read_bytes() == before  # the input is never modified
     got = load_clip(out)
@@ -119,12 +212,20 @@ def test_kick_ball_command_and_bad_input(tmp_path, capsys):
     assert got.meta["kick"]["launch_frame"] == 27  # the swing's fastest frame is the demo's launch
     np.testing.assert_allclose(ball.pos_w, kick_clip.props[0].pos_w, atol=1e-5)
 
+    soft = tmp_path / "kick_soft.usda"  # at the default, the simulator's restitution: the same flight, slower
+    assert main(["kick-ball", str(src), "-o", str(soft), "--loft-deg", "25"]) == 0
+    capsys.readouterr()
+    k_soft, k_demo = load_clip(soft).meta["kick"], kick_clip.meta["kick"]
+    ratio = np.linalg.norm(k_soft["launch_velocity_m_s"]) / np.linalg.norm(k_demo["launch_velocity_m_s"])
+    assert ratio == pytest.approx((1 + np.exp(-2.0)) / 1.6, rel=1e-3)
+
     standing = save_clip(make_demo_clip(), tmp_path / "demo.usda")
     for argv, words in (([str(standing), "-o", str(tmp_path / "a.usda"), "--foot", "tail"], "no body 'tail'"),
                         ([str(standing), "-o", str(tmp_path / "b.usda"), "--frame", "30"], "slower than a kick"),
                         ([str(src), "-o", str(tmp_path / "c.usda"), "--frame", "5000"], "outside the clip"),
                         ([str(src), "-o", str(tmp_path / "d.usda"), "--mass", "0"], "positive radius and mass"),
                         ([str(src), "-o", str(tmp_path / "g.usda"), "--gap=-0.1"], "gap must be >= 0"),
+                        ([str(src), "-o", str(tmp_path / "h.usda"), "--strike-restitution", "2"], "in [0, 1]"),
                         ([str(tmp_path / "missing.usda"), "-o", str(tmp_path / "e.usda")], "missing.usda")):
         assert main(["kick-ball", *argv]) == 2
         err = capsys.readouterr().err

@@ -43,6 +43,11 @@ class KickConfig:
     """kg."""
     ball_friction: float = 0.6
     ball_restitution: float = 0.6
+    strike_restitution: float = 0.6
+    """Restitution the record's launch speed is computed with. The ball's nominal 0.6, not the simulator's e^-2
+    that `kicked_ball` defaults to since session 26: the demo's shipped policy (H100 and CPU, sessions 6-7) was
+    trained on this record and reaches it by swinging the foot harder than the keys; a record at the simulator's
+    restitution needs that policy trained again."""
 
 
 def _kick_motion(cfg: KickConfig, t: np.ndarray) -> CharacterMotion:
@@ -91,5 +96,5 @@ def make_kick_clip(config: KickConfig | None = None) -> Clip:
                 meta={"generator": "warpclean demo --kick", "config": asdict(cfg)})
     ball = KickedBallCfg(foot="right_foot", strike_frame=launch, gap_m=cfg.foot_gap_m, loft_deg=cfg.loft_deg,
                          radius=cfg.ball_radius, mass=cfg.ball_mass, friction=cfg.ball_friction,
-                         restitution=cfg.ball_restitution)
+                         restitution=cfg.ball_restitution, strike_restitution=cfg.strike_restitution)
     return add_kicked_ball(clip, ball, source="warpclean demo --kick")

@@ -15,6 +15,18 @@ recorded horizontal speed, left at 10.5 deg and landed 35 cm short (session 6, b
 than the foot's travel needs a strike under the ball that the clip's foot does not make, the same kind of target as
 a launch faster than the foot.
 
+Which restitution: the simulator's, not the ball's. SolverMuJoCo ignores a shape's restitution; its contact is a
+critically damped spring (damping ratio 1), which lets go when its force turns to pull, at e^-2 = 0.135 of the
+approach speed. Measured with the foot's box striking the ball head-on at 1-8 m/s: 0.10-0.14
+(tests/test_kicked_ball.py). A record launched with the ball's own 0.6 asks for a ball 1.4 times faster than the
+reference foot can strike in the simulator: the policy has to swing 40% faster than the clip (session 26,
+benchmarks/RESULTS.md). The ball's restitution is still written to the USD prop, for a DCC's physics.
+
+Which frame: the fastest while the foot reaches below the ball's centre. A foot whose lowest point is above the
+equator of a ball on the ground strikes its upper half and drives it into the ground: the shared DeepMimic kick's
+fastest low frame (origin under 0.3 m) has the foot's sole 3 cm above the centre and rising, and a policy that
+strikes there launches flat (sessions 9, 19, 20, 25).
+
 The recorded flight is ballistic (gravity, no drag) up to the first touchdown, which is what issue 6's landing
 figure compares; after it the ball rolls on, as the simulator's ball does (measured, tests/test_kicked_ball.py): no
 bounce (SolverMuJoCo's soft contact does not use restitution), friction turns the sliding landing into rolling at
@@ -24,6 +36,7 @@ resistance). A record the simulated ball cannot follow would make the object ter
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -41,14 +54,12 @@ class KickedBallCfg:
     foot: str = "right_foot"
     """The kicking foot's body."""
     strike_frame: int | None = None
-    """Frame of the strike (the ball's last frame at rest); None: the foot's fastest frame while it is low."""
+    """Frame of the strike (the ball's last frame at rest); None: the foot's fastest frame while its lowest point is
+    below the ball's centre (see the module)."""
     gap_m: float = 0.10
     """Gap between the foot's shapes and the ball at the strike frame, m (the phantom contact)."""
     loft_deg: float | None = None
     """Launch angle above the horizontal, deg; None: the foot's own direction of travel at the strike."""
-    strike_height_m: float = 0.30
-    """A frame can be the strike only while the foot body's origin is below this height, m (a ball on the ground
-    is 0.22 m tall)."""
     min_foot_speed_m_s: float = 1.0
     """A foot slower than this at the strike is not a kick: refused."""
     roll_speed_ratio: float = 5.0 / 7.0
@@ -59,6 +70,9 @@ class KickedBallCfg:
     """kg."""
     friction: float = 0.6
     restitution: float = 0.6
+    """The ball's own, written to its USD prop; the simulator ignores it (see `strike_restitution`)."""
+    strike_restitution: float = math.exp(-2.0)
+    """Restitution of the strike the record is launched with: the simulator's, e^-2 (see the module)."""
 
 
 def foot_velocity(pos: np.ndarray, fps: float) -> np.ndarray:
@@ -66,10 +80,11 @@ def foot_velocity(pos: np.ndarray, fps: float) -> np.ndarray:
     return np.gradient(pos, axis=0) * fps if pos.shape[0] > 1 else np.zeros_like(pos)
 
 
-def find_strike_frame(foot_pos: np.ndarray, fps: float, cfg: KickedBallCfg) -> int | None:
-    """The frame where the foot moves fastest horizontally while its origin is below `strike_height_m`."""
+def find_strike_frame(foot_pos: np.ndarray, foot_low: np.ndarray, fps: float, cfg: KickedBallCfg) -> int | None:
+    """The frame where the foot (origin [T, 3]) moves fastest horizontally while its lowest point (heights [T]) is
+    below the centre of a ball on the ground."""
     v = foot_velocity(foot_pos, fps)
-    speed = np.where(foot_pos[:, 2] < cfg.strike_height_m, np.linalg.norm(v[:, :2], axis=1), -1.0)
+    speed = np.where(foot_low < cfg.radius, np.linalg.norm(v[:, :2], axis=1), -1.0)
     speed[-1] = -1.0  # the ball needs a frame to fly in
     f = int(np.argmax(speed))
     return f if speed[f] > 0.0 else None
@@ -78,7 +93,8 @@ def find_strike_frame(foot_pos: np.ndarray, fps: float, cfg: KickedBallCfg) -> i
 def launch_velocity(foot_vel: np.ndarray, striking_mass: float, cfg: KickedBallCfg) -> np.ndarray:
     """The ball's velocity right after a normal impact of the striking leg moving at `foot_vel` (see the module)."""
     foot_vel = np.asarray(foot_vel, float)
-    speed = (1.0 + cfg.restitution) * striking_mass / (striking_mass + cfg.mass) * float(np.linalg.norm(foot_vel))
+    e = cfg.strike_restitution
+    speed = (1.0 + e) * striking_mass / (striking_mass + cfg.mass) * float(np.linalg.norm(foot_vel))
     d = foot_vel[:2] / np.linalg.norm(foot_vel[:2])
     if cfg.loft_deg is None:  # a foot moving down drives the ball along the ground, not into it
         loft = np.arctan2(max(float(foot_vel[2]), 0.0), float(np.linalg.norm(foot_vel[:2])))
@@ -99,6 +115,22 @@ def ball_flight(rest: np.ndarray, launch: int, v0: np.ndarray, frames: int, fps:
     pos = np.where((dt <= 0.0)[:, None], rest, np.where((dt >= t_land)[:, None], touchdown + rolled, arc))
     on_ground = np.flatnonzero(dt >= t_land)
     return pos, (int(on_ground[0]) if on_ground.size else -1), touchdown
+
+
+def lowest_point(motion: CharacterMotion, pos: np.ndarray, rot: np.ndarray, body: int) -> np.ndarray:
+    """Height [T] of the lowest point of `body`'s shapes, every frame (world positions [T, B, 3], rotations [T, B, 4]
+    x y z w)."""
+    lows = []
+    for s in motion.character.bodies[body].shapes:
+        if s.kind == "box":  # its eight corners
+            signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+            points, r = np.asarray(s.p0, float) + signs * np.asarray(s.half_extents, float), 0.0
+        else:
+            points = np.array([s.p0, s.p1 if s.p1 is not None else s.p0], float)
+            r = s.radius
+        world = pos[:, body, None, :] + quat.rotate(rot[:, body, None, :], points[None])
+        lows.append(world[..., 2].min(axis=1) - r)
+    return np.min(lows, axis=0)
 
 
 def _gap_to_foot(motion: CharacterMotion, pos: np.ndarray, rot: np.ndarray, frame: int, body: int,
@@ -124,6 +156,8 @@ def add_kicked_ball(clip: Clip, cfg: KickedBallCfg = KickedBallCfg(), character:
     (naming `source`) for a bad ball or gap, or when the clip has no such foot or no kick."""
     if not (cfg.radius > 0 and cfg.mass > 0):
         raise InputError(source, f"the ball needs a positive radius and mass (got {cfg.radius}, {cfg.mass})")
+    if not 0.0 <= cfg.strike_restitution <= 1.0:
+        raise InputError(source, f"the strike restitution must be in [0, 1] (got {cfg.strike_restitution})")
     if not cfg.gap_m >= 0:
         raise InputError(source, f"the foot-to-ball gap must be >= 0 (got {cfg.gap_m})")
     motion = clip.characters[character]
@@ -135,9 +169,11 @@ def add_kicked_ball(clip: Clip, cfg: KickedBallCfg = KickedBallCfg(), character:
     body = ch.body_index(cfg.foot)
     pos, rot = body_transforms(motion, "cpu")
     foot = pos[:, body]
-    frame = cfg.strike_frame if cfg.strike_frame is not None else find_strike_frame(foot, clip.fps, cfg)
+    low = lowest_point(motion, pos, rot, body)
+    frame = cfg.strike_frame if cfg.strike_frame is not None else find_strike_frame(foot, low, clip.fps, cfg)
     if frame is None:
-        raise InputError(source, f"{cfg.foot} never comes below {cfg.strike_height_m} m: no kick to put a ball in")
+        raise InputError(source, f"{cfg.foot} never reaches below the centre of a ball on the ground "
+                                 f"({cfg.radius:g} m): no kick to put a ball in")
     if not 0 <= frame < clip.frames - 1:
         raise InputError(source, f"strike frame {frame} outside the clip's frames 0..{clip.frames - 2}")
     v_foot = foot_velocity(foot, clip.fps)[frame]

@@ -14,10 +14,14 @@ def register(sub) -> None:
     p.add_argument("--foot", default="right_foot", help="the kicking foot's body (default right_foot)")
     p.add_argument("--character", default=None, help="the kicking character's name (default: the first)")
     p.add_argument("--frame", type=int, default=None,
-                   help="strike frame, the ball's last at rest (default: the foot's fastest frame near the ground)")
+                   help="strike frame, the ball's last at rest (default: the foot's fastest frame while it reaches "
+                        "below the ball's centre)")
     p.add_argument("--gap", type=float, default=0.10, metavar="M", help="foot-to-ball gap at the strike (0.10 m)")
     p.add_argument("--loft-deg", type=float, default=None,
                    help="launch angle above the horizontal, deg (default: the foot's direction of travel)")
+    p.add_argument("--strike-restitution", type=float, default=None, metavar="E",
+                   help="restitution the launch speed is computed with (default e^-2 = 0.135, what the simulator's "
+                        "contact gives; the ball's own 0.6 is written to the prop but not simulated)")
     p.add_argument("--radius", type=float, default=0.11, metavar="M", help="ball radius (0.11 m, a football)")
     p.add_argument("--mass", type=float, default=0.43, metavar="KG", help="ball mass (0.43 kg)")
     p.add_argument("--force", action="store_true", help="overwrite an existing output")
@@ -36,8 +40,9 @@ def run(args) -> int:
     if args.character is not None and args.character not in names:
         raise InputError(args.clip, f"no character {args.character!r} (characters: {', '.join(names)})")
     index = 0 if args.character is None else names.index(args.character)
+    strike = {} if args.strike_restitution is None else {"strike_restitution": args.strike_restitution}
     cfg = KickedBallCfg(foot=args.foot, strike_frame=args.frame, gap_m=args.gap, loft_deg=args.loft_deg,
-                        radius=args.radius, mass=args.mass)
+                        radius=args.radius, mass=args.mass, **strike)
     out = add_kicked_ball(clip, cfg, character=index, source=str(args.clip))
     save_clip(out, args.output, force=args.force)
     k = out.meta["kick"]
