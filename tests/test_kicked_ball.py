@@ -3,12 +3,14 @@ the command's bad input."""
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from warpclean import InputError
 from warpclean.analysis.artifacts import analyze
-from warpclean.character import HUMANOID
 from warpclean.cli import main
 from warpclean.demo import make_demo_clip
 from warpclean.demo_kick import make_kick_clip
@@ -23,6 +25,8 @@ from warpclean.kicked_ball import (
     lowest_point,
 )
 from warpclean.kinematics import body_transforms
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 
 @pytest.fixture(scope="module")
@@ -50,48 +54,15 @@ def test_launch_follows_the_foot_by_default():
 @pytest.mark.parametrize("speed", [1.5, 6.0])
 def test_strike_restitution_is_the_simulators(speed):
     """The foot's box (the striking leg's mass) flies head-on into the ball at rest in Newton (the training scene's
-    solver, contact settings and rate, no gravity): the ball leaves at the speed `launch_velocity` gives with the
-    default strike restitution (e^-2), not with the ball's own 0.6, which SolverMuJoCo ignores."""
-    import newton
-    import warp as wp
+    solver, contact settings and rate, no gravity; `benchmarks/measure_strike_restitution.py`): the ball leaves at
+    the speed `launch_velocity` gives with the default strike restitution (e^-2), not with the ball's own 0.6,
+    which SolverMuJoCo ignores."""
+    from measure_strike_restitution import strike
 
-    from warpclean import quat
-    from warpclean.clip import Prop
     from warpclean.env.config import SimCfg
-    from warpclean.env.scene import add_prop_body, build_solver, set_contact_gap
 
-    cfg, kick_cfg, mass = SimCfg(), KickedBallCfg(), 4.1
-    ball = Prop("Ball", kick_cfg.radius, kick_cfg.mass, np.zeros((1, 3)), quat.identity((1,)), kick_cfg.friction,
-                kick_cfg.restitution)
-    (shape,) = HUMANOID.bodies[HUMANOID.body_index("right_foot")].shapes
-    half = tuple(float(h) for h in shape.half_extents)  # the humanoid's foot box
-    builder = newton.ModelBuilder()
-    newton.solvers.SolverMuJoCo.register_custom_attributes(builder)
-    builder.default_shape_cfg.mu = cfg.friction
-    set_contact_gap(builder, cfg.contact_gap)
-    _, bc, bd = add_prop_body(builder, ball)
-    foot = builder.add_body(xform=wp.transform(wp.vec3(-0.5, 0.0, 0.11), wp.quat_identity()), label="striker")
-    density = float(mass / (8 * np.prod(half)))
-    builder.add_shape_box(foot, hx=half[0], hy=half[1], hz=half[2],
-                          cfg=newton.ModelBuilder.ShapeConfig(density=density, mu=cfg.friction))
-    j = builder.joint_count - 1
-    fq, fd = builder.joint_q_start[j], builder.joint_qd_start[j]
-    model = builder.finalize(device="cpu")
-    model.set_gravity((0.0, 0.0, 0.0))
-    solver = build_solver(model, cfg, mujoco_c=True)
-    s0, s1, control = model.state(), model.state(), model.control()
-    q, qd = s0.joint_q.numpy(), s0.joint_qd.numpy()
-    q[bc:bc + 3] = (0.0, 0.0, kick_cfg.radius)
-    q[fq:fq + 3] = (-kick_cfg.radius - half[0] - 0.005, 0.0, kick_cfg.radius)
-    qd[fd] = speed
-    s0.joint_q.assign(q)
-    s0.joint_qd.assign(qd)
-    newton.eval_fk(model, s0.joint_q, s0.joint_qd, s0)
-    for _ in range(int(0.1 / cfg.physics_dt)):
-        s0.clear_forces()
-        solver.step(s0, s1, control, None, cfg.physics_dt)
-        s0, s1 = s1, s0
-    v_ball = float(s0.joint_qd.numpy()[bd])
+    kick_cfg, mass = KickedBallCfg(), 4.1
+    v_ball, _ = strike(speed, mass, SimCfg(), kick_cfg)
     expected = launch_velocity(np.array([speed, 0.0, 0.0]), mass, kick_cfg)[0]
     assert v_ball == pytest.approx(expected, rel=0.05)  # measured e 0.10-0.14 over 1-8 m/s
     nominal = launch_velocity(np.array([speed, 0.0, 0.0]), mass, KickedBallCfg(strike_restitution=0.6))[0]
