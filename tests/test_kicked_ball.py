@@ -175,13 +175,19 @@ def test_kick_ball_command_and_bad_input(tmp_path, capsys):
     out = tmp_path / "kick.usda"
     assert main(["kick-ball", str(src), "-o", str(out), "--loft-deg", "25",  # the demo's chip
                  "--strike-restitution", "0.6"]) == 0
-    assert "ball struck by Performer's right_foot" in capsys.readouterr().out
+    said = capsys.readouterr().out
+    assert "ball struck by Performer's right_foot" in said and "touching down at frame 36" in said
     assert src.read_bytes() == before  # the input is never modified
     got = load_clip(out)
     (ball,) = got.props
     assert ball.radius == pytest.approx(0.11) and ball.mass == pytest.approx(0.43)
     assert got.meta["kick"]["launch_frame"] == 27  # the swing's fastest frame is the demo's launch
     np.testing.assert_allclose(ball.pos_w, kick_clip.props[0].pos_w, atol=1e-5)
+
+    rolled = tmp_path / "kick_rolled.usda"  # the foot moving down at frame 25: a ball sent along the ground
+    assert main(["kick-ball", str(src), "-o", str(rolled), "--frame", "25"]) == 0
+    assert "rolling along the ground" in capsys.readouterr().out
+    assert load_clip(rolled).meta["kick"]["launch_velocity_m_s"][2] == 0.0
 
     soft = tmp_path / "kick_soft.usda"  # at the default, the simulator's restitution: the same flight, slower
     assert main(["kick-ball", str(src), "-o", str(soft), "--loft-deg", "25"]) == 0

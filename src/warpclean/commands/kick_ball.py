@@ -47,7 +47,9 @@ def run(args) -> int:
     save_clip(out, args.output, force=args.force)
     k = out.meta["kick"]
     v = k["launch_velocity_m_s"]
+    flight = (f"touching down at frame {k['landing_frame']}" if v[2] > 0.0 else
+              "rolling along the ground (the foot moves level or down at the strike: no flight)")
     print(f"wrote {args.output}: ball struck by {k['character']}'s {k['foot']} at frame {k['launch_frame']} "
           f"(foot {k['foot_gap_m'] * 100:.0f} cm short of it), launched at {sum(x * x for x in v) ** 0.5:.2f} m/s, "
-          f"touching down at frame {k['landing_frame']}")
+          f"{flight}")
     return 0
