@@ -17,15 +17,16 @@ a launch faster than the foot.
 
 Which restitution: the simulator's, not the ball's. SolverMuJoCo ignores a shape's restitution; its contact is a
 critically damped spring (damping ratio 1), which lets go when its force turns to pull, at e^-2 = 0.135 of the
-approach speed. Measured with the foot's box striking the ball head-on at 1-8 m/s: 0.10-0.14
-(tests/test_kicked_ball.py). A record launched with the ball's own 0.6 asks for a ball 1.4 times faster than the
-reference foot can strike in the simulator: the policy has to swing 40% faster than the clip (session 26,
-benchmarks/RESULTS.md). The ball's restitution is still written to the USD prop, for a DCC's physics.
+approach speed. Measured with the foot's box striking the ball head-on at 1-8 m/s: 0.11-0.14
+(benchmarks/measure_strike_restitution.py, tests/test_kicked_ball.py). A record launched with the ball's own 0.6
+asks for a ball 1.4 times faster than the reference foot can strike in the simulator: the policy has to swing 40%
+faster than the clip (session 26, benchmarks/RESULTS.md). The ball's restitution is still written to the USD prop, for a DCC's physics.
 
 Which frame: the fastest while the foot reaches below the ball's centre. A foot whose lowest point is above the
 equator of a ball on the ground strikes its upper half and drives it into the ground: the shared DeepMimic kick's
 fastest low frame (origin under 0.3 m) has the foot's sole 3 cm above the centre and rising, and a policy that
-strikes there launches flat (sessions 9, 19, 20, 25).
+strikes there launches flat (sessions 9, 19, 20, 25). It does not make every kick a lofting one: that clip's foot
+rises 7 cm a frame and meets a ball put 10 cm ahead of it above the equator at any frame (session 26).
 
 The recorded flight is ballistic (gravity, no drag) up to the first touchdown, which is what issue 6's landing
 figure compares; after it the ball rolls on, as the simulator's ball does (measured, tests/test_kicked_ball.py): no
