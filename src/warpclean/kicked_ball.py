@@ -20,7 +20,8 @@ critically damped spring (damping ratio 1), which lets go when its force turns t
 approach speed. Measured with the foot's box striking the ball head-on at 1-8 m/s: 0.11-0.14
 (benchmarks/measure_strike_restitution.py, tests/test_kicked_ball.py). A record launched with the ball's own 0.6
 asks for a ball 1.4 times faster than the reference foot can strike in the simulator: the policy has to swing 40%
-faster than the clip (session 26, benchmarks/RESULTS.md). The ball's restitution is still written to the USD prop, for a DCC's physics.
+faster than the clip (session 26, benchmarks/RESULTS.md). The ball's restitution is still written to the USD prop,
+for a DCC's physics.
 
 Which frame: the fastest while the foot reaches below the ball's centre. A foot whose lowest point is above the
 equator of a ball on the ground strikes its upper half and drives it into the ground: the shared DeepMimic kick's
