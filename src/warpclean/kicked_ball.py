@@ -121,15 +121,16 @@ def ball_flight(rest: np.ndarray, launch: int, v0: np.ndarray, frames: int, fps:
 
 def lowest_point(motion: CharacterMotion, pos: np.ndarray, rot: np.ndarray, body: int) -> np.ndarray:
     """Height [T] of the lowest point of `body`'s shapes, every frame (world positions [T, B, 3], rotations [T, B, 4]
-    x y z w)."""
+    x y z w): the NumPy twin of `kernels.ground.shape_lowest_z` (a box by its corners, otherwise the capsule fit's
+    ends less its radius)."""
     lows = []
     for s in motion.character.bodies[body].shapes:
         if s.kind == "box":  # its eight corners
             signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
             points, r = np.asarray(s.p0, float) + signs * np.asarray(s.half_extents, float), 0.0
         else:
-            points = np.array([s.p0, s.p1 if s.p1 is not None else s.p0], float)
-            r = s.radius
+            p0, p1, r = s.capsule_fit()
+            points = np.array([p0, p1])
         world = pos[:, body, None, :] + quat.rotate(rot[:, body, None, :], points[None])
         lows.append(world[..., 2].min(axis=1) - r)
     return np.min(lows, axis=0)
@@ -171,8 +172,9 @@ def add_kicked_ball(clip: Clip, cfg: KickedBallCfg = KickedBallCfg(), character:
     body = ch.body_index(cfg.foot)
     pos, rot = body_transforms(motion, "cpu")
     foot = pos[:, body]
-    low = lowest_point(motion, pos, rot, body)
-    frame = cfg.strike_frame if cfg.strike_frame is not None else find_strike_frame(foot, low, clip.fps, cfg)
+    frame = cfg.strike_frame
+    if frame is None:
+        frame = find_strike_frame(foot, lowest_point(motion, pos, rot, body), clip.fps, cfg)
     if frame is None:
         raise InputError(source, f"{cfg.foot} never reaches below the centre of a ball on the ground "
                                  f"({cfg.radius:g} m): no kick to put a ball in")
