@@ -173,7 +173,7 @@ def test_kick_ball_command_and_bad_input(tmp_path, capsys):
     src = save_clip(bare, tmp_path / "kick_no_ball.usda")
     before = src.read_bytes()
     out = tmp_path / "kick.usda"
-    assert main(["kick-ball", str(src), "-o", str(out), "--loft-deg", "25",  # the demo's chip
+    assert main(["kick-ball", str(src), "-o", str(out), "--flight", "impact", "--loft-deg", "25",  # the demo's
                  "--strike-restitution", "0.6"]) == 0
     said = capsys.readouterr().out
     assert "ball struck by Performer's right_foot" in said and "touching down at frame 36" in said
@@ -185,12 +185,12 @@ def test_kick_ball_command_and_bad_input(tmp_path, capsys):
     np.testing.assert_allclose(ball.pos_w, kick_clip.props[0].pos_w, atol=1e-5)
 
     rolled = tmp_path / "kick_rolled.usda"  # the foot moving down at frame 25: a ball sent along the ground
-    assert main(["kick-ball", str(src), "-o", str(rolled), "--frame", "25"]) == 0
+    assert main(["kick-ball", str(src), "-o", str(rolled), "--flight", "impact", "--frame", "25"]) == 0
     assert "rolling along the ground" in capsys.readouterr().out
     assert load_clip(rolled).meta["kick"]["launch_velocity_m_s"][2] == 0.0
 
     soft = tmp_path / "kick_soft.usda"  # at the default, the simulator's restitution: the same flight, slower
-    assert main(["kick-ball", str(src), "-o", str(soft), "--loft-deg", "25"]) == 0
+    assert main(["kick-ball", str(src), "-o", str(soft), "--flight", "impact", "--loft-deg", "25"]) == 0
     capsys.readouterr()
     k_soft, k_demo = load_clip(soft).meta["kick"], kick_clip.meta["kick"]
     ratio = np.linalg.norm(k_soft["launch_velocity_m_s"]) / np.linalg.norm(k_demo["launch_velocity_m_s"])
@@ -202,7 +202,9 @@ def test_kick_ball_command_and_bad_input(tmp_path, capsys):
                         ([str(src), "-o", str(tmp_path / "c.usda"), "--frame", "5000"], "outside the clip"),
                         ([str(src), "-o", str(tmp_path / "d.usda"), "--mass", "0"], "positive radius and mass"),
                         ([str(src), "-o", str(tmp_path / "g.usda"), "--gap=-0.1"], "gap must be >= 0"),
-                        ([str(src), "-o", str(tmp_path / "h.usda"), "--strike-restitution", "2"], "in [0, 1]"),
+                        ([str(src), "-o", str(tmp_path / "h.usda"), "--flight", "impact", "--strike-restitution", "2"],
+                         "in [0, 1]"),
+                        ([str(src), "-o", str(tmp_path / "i.usda"), "--loft-deg", "20"], "for --flight impact"),
                         ([str(tmp_path / "missing.usda"), "-o", str(tmp_path / "e.usda")], "missing.usda")):
         assert main(["kick-ball", *argv]) == 2
         err = capsys.readouterr().err

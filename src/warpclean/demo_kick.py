@@ -96,5 +96,6 @@ def make_kick_clip(config: KickConfig | None = None) -> Clip:
                 meta={"generator": "warpclean demo --kick", "config": asdict(cfg)})
     ball = KickedBallCfg(foot="right_foot", strike_frame=launch, gap_m=cfg.foot_gap_m, loft_deg=cfg.loft_deg,
                          radius=cfg.ball_radius, mass=cfg.ball_mass, friction=cfg.ball_friction,
-                         restitution=cfg.ball_restitution, strike_restitution=cfg.strike_restitution)
+                         restitution=cfg.ball_restitution, strike_restitution=cfg.strike_restitution,
+                         flight="impact")
     return add_kicked_ball(clip, ball, source="warpclean demo --kick")

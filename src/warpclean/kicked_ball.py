@@ -4,16 +4,23 @@ Issue 6's phantom contact on any kicking clip (our kick demo, the shared DeepMim
 on the ground `gap_m` short of the kicking foot at the strike frame (the capture "missed" the contact: the foot never
 touches it) and from the next frame on flies as the strike would have launched it.
 
-Why the flight is derived from the foot and not chosen: a recorded flight faster than the foot could launch is not a
-missed contact but a target no physics reaches. (The first kick demo recorded a 7.8 m/s ball off a foot moving at
-2.3 m/s; a trained policy pushed it off at 1 m/s.) The strike is the normal impact of the striking leg (effective
-mass M: the foot and the shin, what swings into the ball) on a ball of mass m at rest, with restitution e:
-|v_ball| = (1 + e) M / (M + m) |v_foot|, along the foot's own direction of travel (vertical part clamped to >= 0),
-or along its horizontal direction lofted by a given `loft_deg`. Why the foot's direction by default: the first kick
-demo recorded a 25 deg loft off a foot rising at 10 deg, and the simulated ball, struck by a trained policy at the
-recorded horizontal speed, left at 10.5 deg and landed 35 cm short (session 6, benchmarks/RESULTS.md): a loft steeper
-than the foot's travel needs a strike under the ball that the clip's foot does not make, the same kind of target as
-a launch faster than the foot.
+Two ways to make the flight (`KickedBallCfg.flight`). "simulated", the default: the clip's own foot, moved forward
+by the gap, strikes the ball in the training solver and the ball's simulated path is the record (`strike_sim`):
+where the foot meets the ball decides where it goes, and only a simulation gets that right for any foot path (the
+DeepMimic kick's foot rises through a grounded ball and meets it above its equator, a ground ball that no launch
+along the foot's travel describes, session 26). "impact": the analytic model below, which the kick demo keeps (its
+keyed foot meets the ball at the equator, and its shipped policy was trained on that record).
+
+Why the impact flight is derived from the foot and not chosen: a recorded flight faster than the foot could launch
+is not a missed contact but a target no physics reaches. (The first kick demo recorded a 7.8 m/s ball off a foot
+moving at 2.3 m/s; a trained policy pushed it off at 1 m/s.) The strike is the normal impact of the striking leg
+(effective mass M: the foot and the shin, what swings into the ball) on a ball of mass m at rest, with restitution
+e: |v_ball| = (1 + e) M / (M + m) |v_foot|, along the foot's own direction of travel (vertical part clamped to >=
+0), or along its horizontal direction lofted by a given `loft_deg`. Why the foot's direction by default: the first
+kick demo recorded a 25 deg loft off a foot rising at 10 deg, and the simulated ball, struck by a trained policy at
+the recorded horizontal speed, left at 10.5 deg and landed 35 cm short (session 6, benchmarks/RESULTS.md): a loft
+steeper than the foot's travel needs a strike under the ball that the clip's foot does not make, the same kind of
+target as a launch faster than the foot.
 
 Which restitution: the simulator's, not the ball's. SolverMuJoCo ignores a shape's restitution; its contact is a
 critically damped spring (damping ratio 1), which lets go when its force turns to pull, at e^-2 = 0.135 of the
@@ -23,13 +30,16 @@ asks for a ball 1.4 times faster than the reference foot can strike in the simul
 faster than the clip (session 26, benchmarks/RESULTS.md). The ball's restitution is still written to the USD prop,
 for a DCC's physics.
 
-Which frame: the fastest while the foot reaches below the ball's centre. A foot whose lowest point is above the
-equator of a ball on the ground strikes its upper half and drives it into the ground: the shared DeepMimic kick's
-fastest low frame (origin under 0.3 m) has the foot's sole 3 cm above the centre and rising, and a policy that
-strikes there launches flat (sessions 9, 19, 20, 25). It does not make every kick a lofting one: that clip's foot
-rises 7 cm a frame and meets a ball put 10 cm ahead of it above the equator at any frame (session 26).
+Which frame, simulated: of the frames where the foot reaches below the ball's centre while rising or level at a
+kick's speed, the one whose simulated strike sends the ball fastest, lifting it if any does (a foot on its way down
+stamps on the ball). Which frame, impact: the fastest while the foot reaches below the ball's centre. A foot whose
+lowest point is above the equator of a ball on the ground strikes its upper half and drives it into the ground: the
+shared DeepMimic kick's fastest low frame (origin under 0.3 m) has the foot's sole 3 cm above the centre and rising,
+and a policy that strikes there launches flat (sessions 9, 19, 20, 25). It does not make every kick a lofting one:
+that clip's foot rises 7 cm a frame and meets a ball put 10 cm ahead of it above the equator at any frame (session
+26).
 
-The recorded flight is ballistic (gravity, no drag) up to the first touchdown, which is what issue 6's landing
+The impact flight is ballistic (gravity, no drag) up to the first touchdown, which is what issue 6's landing
 figure compares; after it the ball rolls on, as the simulator's ball does (measured, tests/test_kicked_ball.py): no
 bounce (SolverMuJoCo's soft contact does not use restitution), friction turns the sliding landing into rolling at
 5/7 of the horizontal speed (a solid sphere: 1 / (1 + I / (m r^2))), and nothing slows it after (no rolling
@@ -56,12 +66,14 @@ class KickedBallCfg:
     foot: str = "right_foot"
     """The kicking foot's body."""
     strike_frame: int | None = None
-    """Frame of the strike (the ball's last frame at rest); None: the foot's fastest frame while its lowest point is
-    below the ball's centre (see the module)."""
+    """Frame of the strike (the ball's last frame at rest); None: for the impact flight the foot's fastest frame
+    while its lowest point is below the ball's centre, for the simulated one the frame among those rising through
+    the ball's height whose strike sends the ball fastest, lifting it if any does (see the module)."""
     gap_m: float = 0.10
     """Gap between the foot's shapes and the ball at the strike frame, m (the phantom contact)."""
     loft_deg: float | None = None
-    """Launch angle above the horizontal, deg; None: the foot's own direction of travel at the strike."""
+    """Launch angle above the horizontal, deg; None: the foot's own direction of travel at the strike. Impact flight
+    only."""
     min_foot_speed_m_s: float = 1.0
     """A foot slower than this at the strike is not a kick: refused."""
     roll_speed_ratio: float = 5.0 / 7.0
@@ -74,7 +86,12 @@ class KickedBallCfg:
     restitution: float = 0.6
     """The ball's own, written to its USD prop; the simulator ignores it (see `strike_restitution`)."""
     strike_restitution: float = math.exp(-2.0)
-    """Restitution of the strike the record is launched with: the simulator's, e^-2 (see the module)."""
+    """Restitution of the strike the record is launched with: the simulator's, e^-2 (see the module). Impact
+    flight only."""
+    flight: str = "simulated"
+    """How the recorded flight is made: "simulated", the clip's foot strikes the ball in the training solver
+    (`strike_sim`); "impact", launched by a normal impact along the foot's travel or `loft_deg` (`launch_velocity`),
+    ballistic, then rolling (`ball_flight`)."""
 
 
 def foot_velocity(pos: np.ndarray, fps: float) -> np.ndarray:
@@ -152,17 +169,81 @@ def _gap_to_foot(motion: CharacterMotion, pos: np.ndarray, rot: np.ndarray, fram
     return min(gaps)
 
 
+def _ball_at_gap(motion: CharacterMotion, pos: np.ndarray, rot: np.ndarray, frame: int, body: int,
+                 direction: np.ndarray, gap: float, radius: float) -> np.ndarray:
+    """The centre of a ball on the ground ahead of the foot along `direction` (horizontal unit), `gap` from its
+    shapes at `frame`: the gap grows along the foot's direction of travel at slope <= 1 once the ball is past the
+    foot, so the fixed-point step converges."""
+    centre = np.array([pos[frame, body, 0], pos[frame, body, 1], radius]) + direction * (radius + gap)
+    for _ in range(30):
+        err = gap - _gap_to_foot(motion, pos, rot, frame, body, centre, radius)
+        centre += err * direction
+        if abs(err) < 1e-7:
+            break
+    return centre
+
+
+def _strike_direction(foot_vel: np.ndarray) -> np.ndarray:
+    return np.array([foot_vel[0], foot_vel[1], 0.0]) / np.linalg.norm(foot_vel[:2])
+
+
+def _simulated_flight(motion: CharacterMotion, pos: np.ndarray, rot: np.ndarray, body: int, frame: int,
+                      striking_mass: float, fps: float, cfg: KickedBallCfg,
+                      frames: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(rest centre [3], centres [T, 3], rotations [T, 4]) of the ball put `gap_m` ahead of the foot at `frame` and
+    struck there by the foot moved forward to touch it (`strike_sim.simulate_strike`)."""
+    from .strike_sim import simulate_strike
+
+    direction = _strike_direction(foot_velocity(pos[:, body], fps)[frame])
+    rest = _ball_at_gap(motion, pos, rot, frame, body, direction, cfg.gap_m, cfg.radius)
+    touching = _ball_at_gap(motion, pos, rot, frame, body, direction, 0.0, cfg.radius)
+    ball = Prop("Ball", cfg.radius, cfg.mass, rest[None], quat.identity((1,)), cfg.friction, cfg.restitution)
+    centres, rotations = simulate_strike(motion.character.bodies[body].shapes, striking_mass, pos[:, body],
+                                         rot[:, body], frame, rest - touching, ball, rest, fps, frames=frames)
+    return rest, centres, rotations
+
+
+AIRBORNE_M = 0.01
+"""A ball whose lowest point rises more than this above the ground is in the air (`analysis.props`' ground_m)."""
+SEARCH_FRAMES = 15
+"""Frames after a candidate strike simulated to rank it (0.5 s at 30 fps: the strike and the start of the flight)."""
+
+
+def find_simulated_strike_frame(motion: CharacterMotion, pos: np.ndarray, rot: np.ndarray, body: int,
+                                low: np.ndarray, striking_mass: float, fps: float, cfg: KickedBallCfg) -> int | None:
+    """Of the frames where the foot reaches below the ball's centre while rising or level and moving at least
+    `min_foot_speed_m_s`, the one whose simulated strike sends the ball fastest, lifting it if any does (a foot on
+    its way down stamps on the ball rather than kicking it); None without such a frame."""
+    v = foot_velocity(pos[:, body], fps)
+    speed = np.linalg.norm(v[:, :2], axis=1)
+    candidates = np.flatnonzero((low < cfg.radius) & (speed >= cfg.min_foot_speed_m_s) & (v[:, 2] >= 0.0))
+    ranked = []
+    for f in candidates[candidates < motion.frames - 1]:
+        end = min(motion.frames, int(f) + SEARCH_FRAMES)
+        _, centres, _ = _simulated_flight(motion, pos, rot, body, int(f), striking_mass, fps, cfg, frames=end)
+        ball_speed = float(np.max(np.linalg.norm(np.diff(centres[f:end], axis=0), axis=1))) * fps
+        lifted = bool(np.max(centres[f:end, 2]) - cfg.radius > AIRBORNE_M)
+        ranked.append((lifted, ball_speed, int(f)))
+    return max(ranked)[2] if ranked else None
+
+
 def add_kicked_ball(clip: Clip, cfg: KickedBallCfg = KickedBallCfg(), character: int = 0,
                     source: str = "<clip>") -> Clip:
     """A copy of `clip` with a ball prop kicked by `cfg.foot` of character `character` (see the module); the kick's
     record (strike frame, gap, launch velocity, landing frame and point) in `meta["kick"]`. Raises InputError
     (naming `source`) for a bad ball or gap, or when the clip has no such foot or no kick."""
+    from .analysis.props import landing_frame, touchdown_point
+
     if not (cfg.radius > 0 and cfg.mass > 0):
         raise InputError(source, f"the ball needs a positive radius and mass (got {cfg.radius}, {cfg.mass})")
     if not 0.0 <= cfg.strike_restitution <= 1.0:
         raise InputError(source, f"the strike restitution must be in [0, 1] (got {cfg.strike_restitution})")
     if not cfg.gap_m >= 0:
         raise InputError(source, f"the foot-to-ball gap must be >= 0 (got {cfg.gap_m})")
+    if cfg.flight not in ("simulated", "impact"):
+        raise InputError(source, f"the flight is 'simulated' or 'impact' (got {cfg.flight!r})")
+    if cfg.flight == "simulated" and cfg.loft_deg is not None:
+        raise InputError(source, "a loft angle is only for the impact flight: the simulated strike gives its own")
     motion = clip.characters[character]
     ch = motion.character
     if cfg.foot not in ch.body_names:
@@ -172,9 +253,13 @@ def add_kicked_ball(clip: Clip, cfg: KickedBallCfg = KickedBallCfg(), character:
     body = ch.body_index(cfg.foot)
     pos, rot = body_transforms(motion, "cpu")
     foot = pos[:, body]
+    striking_mass = float(ch.body_masses[body] + ch.body_masses[ch.parents[body]])
     frame = cfg.strike_frame
     if frame is None:
-        frame = find_strike_frame(foot, lowest_point(motion, pos, rot, body), clip.fps, cfg)
+        low = lowest_point(motion, pos, rot, body)
+        frame = (find_simulated_strike_frame(motion, pos, rot, body, low, striking_mass, clip.fps, cfg)
+                 if cfg.flight == "simulated" else None)
+        frame = find_strike_frame(foot, low, clip.fps, cfg) if frame is None else frame
     if frame is None:
         raise InputError(source, f"{cfg.foot} never reaches below the centre of a ball on the ground "
                                  f"({cfg.radius:g} m): no kick to put a ball in")
@@ -184,28 +269,30 @@ def add_kicked_ball(clip: Clip, cfg: KickedBallCfg = KickedBallCfg(), character:
     if np.linalg.norm(v_foot[:2]) < cfg.min_foot_speed_m_s:
         raise InputError(source, f"{cfg.foot} moves at {np.linalg.norm(v_foot[:2]):.2f} m/s at frame {frame}, "
                                  f"slower than a kick ({cfg.min_foot_speed_m_s:g} m/s)")
-    direction = np.array([v_foot[0], v_foot[1], 0.0]) / np.linalg.norm(v_foot[:2])
-    # The ball on the ground ahead of the foot, `gap_m` from its shapes: the gap grows along the foot's direction of
-    # travel at slope <= 1 once the ball is past the foot, so the fixed-point step converges.
-    centre = np.array([foot[frame, 0], foot[frame, 1], cfg.radius]) + direction * (cfg.radius + cfg.gap_m)
-    for _ in range(30):
-        err = cfg.gap_m - _gap_to_foot(motion, pos, rot, frame, body, centre, cfg.radius)
-        centre += err * direction
-        if abs(err) < 1e-7:
-            break
-    striking_mass = float(ch.body_masses[body] + ch.body_masses[ch.parents[body]])
-    v0 = launch_velocity(v_foot, striking_mass, cfg)
-    centres, landed, touchdown = ball_flight(centre, frame, v0, clip.frames, clip.fps, cfg.roll_speed_ratio)
+    if cfg.flight == "simulated":
+        centre, centres, rotations = _simulated_flight(motion, pos, rot, body, frame, striking_mass, clip.fps, cfg)
+        steps = np.diff(centres[frame:], axis=0) * clip.fps  # the launch: the fastest frame of the flight
+        v0 = steps[int(np.argmax(np.linalg.norm(steps, axis=1)))]
+        probe = Prop("Ball", cfg.radius, cfg.mass, centres, rotations)
+        landed = landing_frame(probe, frame, AIRBORNE_M)
+        touchdown = touchdown_point(probe, landed, clip.fps, AIRBORNE_M, GRAVITY)
+    else:
+        centre = _ball_at_gap(motion, pos, rot, frame, body, _strike_direction(v_foot), cfg.gap_m, cfg.radius)
+        v0 = launch_velocity(v_foot, striking_mass, cfg)
+        centres, landed, touchdown = ball_flight(centre, frame, v0, clip.frames, clip.fps, cfg.roll_speed_ratio)
+        rotations = quat.identity((clip.frames,))
+    prop = Prop("Ball", cfg.radius, cfg.mass, centres, rotations, cfg.friction, cfg.restitution)
+    airborne = bool(np.max(centres[frame:, 2]) - cfg.radius > AIRBORNE_M)
     out = clip.copy()
-    out.props = list(out.props) + [Prop("Ball", cfg.radius, cfg.mass, centres, quat.identity((clip.frames,)),
-                                        cfg.friction, cfg.restitution)]
+    out.props = list(out.props) + [prop]
     out.meta = dict(out.meta)
     out.meta["kick"] = {"launch_frame": frame, "foot": cfg.foot, "character": motion.name, "foot_gap_m": cfg.gap_m,
+                        "flight": cfg.flight, "airborne": airborne,
                         "foot_velocity_m_s": [round(float(x), 4) for x in v_foot],
                         "striking_mass_kg": round(striking_mass, 3),
                         "launch_velocity_m_s": [round(float(x), 4) for x in v0],
                         "ball_rest_m": centre.tolist(), "landing_frame": landed,
-                        "landing_point_m": touchdown.tolist(), "config": asdict(cfg)}
+                        "landing_point_m": np.asarray(touchdown, float).tolist(), "config": asdict(cfg)}
     artifacts = dict(out.meta.get("artifacts", {}))
     artifacts["phantom_contact"] = {"prop": "Ball", "frames": [frame], "gap_m": cfg.gap_m}
     out.meta["artifacts"] = artifacts
