@@ -271,14 +271,16 @@ def add_kicked_ball(clip: Clip, cfg: KickedBallCfg = KickedBallCfg(), character:
                                  f"slower than a kick ({cfg.min_foot_speed_m_s:g} m/s)")
     if cfg.flight == "simulated":
         centre, centres, rotations = _simulated_flight(motion, pos, rot, body, frame, striking_mass, clip.fps, cfg)
-        steps = np.diff(centres[frame:], axis=0) * clip.fps  # the launch: the fastest frame of the flight
-        v0 = steps[int(np.argmax(np.linalg.norm(steps, axis=1)))]
+        steps = np.diff(centres[frame:], axis=0) * clip.fps
+        v0 = steps[min(1, len(steps) - 1)]  # the launch: the first whole frame after the strike's
+        peak = float(np.max(np.linalg.norm(steps, axis=1)))  # a follow-through can push the ball on
         probe = Prop("Ball", cfg.radius, cfg.mass, centres, rotations)
         landed = landing_frame(probe, frame, AIRBORNE_M)
         touchdown = touchdown_point(probe, landed, clip.fps, AIRBORNE_M, GRAVITY)
     else:
         centre = _ball_at_gap(motion, pos, rot, frame, body, _strike_direction(v_foot), cfg.gap_m, cfg.radius)
         v0 = launch_velocity(v_foot, striking_mass, cfg)
+        peak = float(np.linalg.norm(v0))
         centres, landed, touchdown = ball_flight(centre, frame, v0, clip.frames, clip.fps, cfg.roll_speed_ratio)
         rotations = quat.identity((clip.frames,))
     prop = Prop("Ball", cfg.radius, cfg.mass, centres, rotations, cfg.friction, cfg.restitution)
@@ -291,6 +293,7 @@ def add_kicked_ball(clip: Clip, cfg: KickedBallCfg = KickedBallCfg(), character:
                         "foot_velocity_m_s": [round(float(x), 4) for x in v_foot],
                         "striking_mass_kg": round(striking_mass, 3),
                         "launch_velocity_m_s": [round(float(x), 4) for x in v0],
+                        "peak_speed_m_s": round(peak, 4),
                         "ball_rest_m": centre.tolist(), "landing_frame": landed,
                         "landing_point_m": np.asarray(touchdown, float).tolist(), "config": asdict(cfg)}
     artifacts = dict(out.meta.get("artifacts", {}))

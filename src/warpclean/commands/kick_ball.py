@@ -58,10 +58,13 @@ def run(args) -> int:
     save_clip(out, args.output, force=args.force)
     k = out.meta["kick"]
     v = k["launch_velocity_m_s"]
+    speed = sum(x * x for x in v) ** 0.5
+    pushed = (f" (the follow-through pushes it on to {k['peak_speed_m_s']:.2f})"
+              if k["peak_speed_m_s"] > 1.05 * speed else "")
     flight = (f"touching down at frame {k['landing_frame']}" if k["airborne"] else
               "rolling along the ground (no flight: the foot moves level or down, or meets the ball above its "
               "equator)")
     print(f"wrote {args.output}: ball struck by {k['character']}'s {k['foot']} at frame {k['launch_frame']} "
-          f"(foot {k['foot_gap_m'] * 100:.0f} cm short of it), launched at {sum(x * x for x in v) ** 0.5:.2f} m/s, "
+          f"(foot {k['foot_gap_m'] * 100:.0f} cm short of it), launched at {speed:.2f} m/s{pushed}, "
           f"{flight}")
     return 0
