@@ -203,8 +203,6 @@ def _simulated_flight(motion: CharacterMotion, pos: np.ndarray, rot: np.ndarray,
     return rest, centres, rotations
 
 
-AIRBORNE_M = 0.01
-"""A ball whose lowest point rises more than this above the ground is in the air (`analysis.props`' ground_m)."""
 SEARCH_FRAMES = 15
 """Frames after a candidate strike simulated to rank it (0.5 s at 30 fps: the strike and the start of the flight)."""
 
@@ -214,15 +212,17 @@ def find_simulated_strike_frame(motion: CharacterMotion, pos: np.ndarray, rot: n
     """Of the frames where the foot reaches below the ball's centre while rising or level and moving at least
     `min_foot_speed_m_s`, the one whose simulated strike sends the ball fastest, lifting it if any does (a foot on
     its way down stamps on the ball rather than kicking it); None without such a frame."""
+    from .analysis.props import on_ground
+
     v = foot_velocity(pos[:, body], fps)
     speed = np.linalg.norm(v[:, :2], axis=1)
     candidates = np.flatnonzero((low < cfg.radius) & (speed >= cfg.min_foot_speed_m_s) & (v[:, 2] >= 0.0))
     ranked = []
     for f in candidates[candidates < motion.frames - 1]:
         end = min(motion.frames, int(f) + SEARCH_FRAMES)
-        _, centres, _ = _simulated_flight(motion, pos, rot, body, int(f), striking_mass, fps, cfg, frames=end)
+        _, centres, rotations = _simulated_flight(motion, pos, rot, body, int(f), striking_mass, fps, cfg, frames=end)
         ball_speed = float(np.max(np.linalg.norm(np.diff(centres[f:end], axis=0), axis=1))) * fps
-        lifted = bool(np.max(centres[f:end, 2]) - cfg.radius > AIRBORNE_M)
+        lifted = not on_ground(Prop("Ball", cfg.radius, cfg.mass, centres, rotations))[f:end].all()
         ranked.append((lifted, ball_speed, int(f)))
     return max(ranked)[2] if ranked else None
 
@@ -232,7 +232,7 @@ def add_kicked_ball(clip: Clip, cfg: KickedBallCfg = KickedBallCfg(), character:
     """A copy of `clip` with a ball prop kicked by `cfg.foot` of character `character` (see the module); the kick's
     record (strike frame, gap, launch velocity, landing frame and point) in `meta["kick"]`. Raises InputError
     (naming `source`) for a bad ball or gap, or when the clip has no such foot or no kick."""
-    from .analysis.props import landing_frame, touchdown_point
+    from .analysis.props import landing_frame, on_ground, touchdown_point
 
     if not (cfg.radius > 0 and cfg.mass > 0):
         raise InputError(source, f"the ball needs a positive radius and mass (got {cfg.radius}, {cfg.mass})")
@@ -274,9 +274,6 @@ def add_kicked_ball(clip: Clip, cfg: KickedBallCfg = KickedBallCfg(), character:
         steps = np.diff(centres[frame:], axis=0) * clip.fps
         v0 = steps[min(1, len(steps) - 1)]  # the launch: the first whole frame after the strike's
         peak = float(np.max(np.linalg.norm(steps, axis=1)))  # a follow-through can push the ball on
-        probe = Prop("Ball", cfg.radius, cfg.mass, centres, rotations)
-        landed = landing_frame(probe, frame, AIRBORNE_M)
-        touchdown = touchdown_point(probe, landed, clip.fps, AIRBORNE_M, GRAVITY)
     else:
         centre = _ball_at_gap(motion, pos, rot, frame, body, _strike_direction(v_foot), cfg.gap_m, cfg.radius)
         v0 = launch_velocity(v_foot, striking_mass, cfg)
@@ -284,7 +281,10 @@ def add_kicked_ball(clip: Clip, cfg: KickedBallCfg = KickedBallCfg(), character:
         centres, landed, touchdown = ball_flight(centre, frame, v0, clip.frames, clip.fps, cfg.roll_speed_ratio)
         rotations = quat.identity((clip.frames,))
     prop = Prop("Ball", cfg.radius, cfg.mass, centres, rotations, cfg.friction, cfg.restitution)
-    airborne = bool(np.max(centres[frame:, 2]) - cfg.radius > AIRBORNE_M)
+    if cfg.flight == "simulated":  # the analysis' own landing, on the simulated path
+        landed = landing_frame(prop, frame)
+        touchdown = touchdown_point(prop, landed, clip.fps, gravity=GRAVITY)
+    airborne = not on_ground(prop)[frame:].all()
     out = clip.copy()
     out.props = list(out.props) + [prop]
     out.meta = dict(out.meta)

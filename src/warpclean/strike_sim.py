@@ -93,8 +93,8 @@ def simulate_strike(shapes: list[Shape], striking_mass: float, pos: np.ndarray, 
     com_local = model.body_com.numpy()[striker].astype(float)
     substeps = max(1, int(round(1.0 / (fps * cfg.physics_dt))))
     dt = 1.0 / (fps * substeps)
-    lift = np.zeros(6, np.float32)
-    lift[2] = striking_mass * float(-model.gravity.numpy()[0][2])  # body_f is (force, torque): hold it up
+    lift = np.zeros((model.body_count, 6), np.float32)  # body_f is (force, torque): hold the striker up
+    lift[striker, 2] = striking_mass * float(-model.gravity.numpy()[0][2])
 
     q = s0.joint_q.numpy()
     q[ball_q:ball_q + 3] = rest
@@ -117,10 +117,7 @@ def simulate_strike(shapes: list[Shape], striking_mass: float, pos: np.ndarray, 
         s0.joint_qd.assign(qd)
         newton.eval_fk(model, s0.joint_q, s0.joint_qd, s0)
         for _ in range(substeps):
-            s0.clear_forces()
-            body_f = s0.body_f.numpy()
-            body_f[striker] = lift
-            s0.body_f.assign(body_f)
+            s0.body_f.assign(lift)  # the only applied force, so it also clears the last step's
             solver.step(s0, s1, control, None, dt)
             s0, s1 = s1, s0
         q = s0.joint_q.numpy()
