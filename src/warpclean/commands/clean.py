@@ -62,6 +62,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                                                           "profile.json in the run directory")
     p.add_argument("--shared-policy", action="store_true", help="several characters: one policy for all of them "
                                                                    "(the paper's baseline) instead of MAPPO")
+    p.add_argument("--separate-characters", action="store_true", help="several characters: move them apart "
+                   "sideways (smoothly, only where they overlap) before training, for captures that put them deep "
+                   "inside each other")
     p.add_argument("--max-characters", type=int, default=4, help="refuse clips with more characters (default 4)")
     p.add_argument("--force", action="store_true", help="overwrite an existing refined clip; also accept "
                                                         "characters that start inside each other")
@@ -127,6 +130,8 @@ def run(args) -> int:
             cfg.env.action.pd_base = args.pd_base
         if args.shared_policy:
             cfg.shared_policy = True
+        if args.separate_characters:
+            cfg.separation.enabled = True
         cfg.init_policy = args.init_policy or cfg.init_policy
         if cfg.init_policy is None and not args.from_scratch:
             use_shipped_policy(cfg, clip)

@@ -59,6 +59,20 @@ def repaired_reference_clip(clip: Clip, report, quiet: bool) -> Clip:
     return repair_pops(clip, flags)
 
 
+def separated_reference_clip(clip: Clip, cfg, device, quiet: bool) -> tuple[Clip, dict]:
+    """`clip` with its characters moved apart where they overlap (`warpclean.separate`), saying how far."""
+    from ..separate import separate_characters
+
+    out, report = separate_characters(clip, cfg, device)
+    summary = report.to_json()
+    if not quiet:
+        moved = ", ".join(f"{m.name} up to {d * 100:.1f} cm" for m, d in zip(clip.characters, summary["offset_max_m"]))
+        eprint(f"reference: characters moved apart sideways on {summary['frames_moved_1cm']} frames ({moved}): "
+               f"inter-character depth {summary['inter_depth_before_max_m'] * 100:.1f} -> "
+               f"{summary['inter_depth_after_max_m'] * 100:.1f} cm")
+    return out, summary
+
+
 def clip_signature(clip: Clip) -> dict:
     """What a run's policy and reference depend on: frames, fps, characters with their bodies, props. A resumed run
     must see the same (another clip gives networks of another size, or trains one policy on two clips)."""
@@ -134,6 +148,9 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     t0 = time.monotonic()
     before = analyze(clip, device=wp_device)
     target = repaired_reference_clip(clip, before, quiet) if cfg.repair_pops else clip
+    separation = None
+    if cfg.separation.enabled and len(clip.characters) > 1:
+        target, separation = separated_reference_clip(target, cfg.separation, wp_device, quiet)
     save_run_reference(target if observed_clip is None else observed_clip, run_dir)
     reference = build_reference(target, cfg.env.sim.control_hz, wp_device, cfg.env.termination.rsi_max_penetration,
                                 frame_weight=frame_weight, pose_weight=pose_weight, start_weight=start_weight,
@@ -180,7 +197,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
                "evaluations": progress.get("evaluations", []),
                "max_relaxed_error_m": float(np.max(roll["max_relaxed_d"])), "preview": preview,
                "before": before.to_json()["summary"], "after": after.to_json()["summary"],
-               "props_vs_input": props,
+               "props_vs_input": props, "separation": separation,
                "config": config_to_dict(cfg)}
     write_text_atomic(run_dir / "result.json", json.dumps(summary, indent=1))
     return CleanResult(refined, run_dir, before, after, progress["iterations"], progress["train_seconds"], lost,

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from ..env.config import TrackingEnvCfg
 from ..errors import InputError
+from ..separate import SeparationCfg
 
 
 @dataclass
@@ -74,6 +75,9 @@ class CleanConfig:
     """Bridge the clip's pops (capture glitches, `analysis.pops`) in the reference before training: a frame a body
     jumps 25+ cm off and back ends every episode that reaches it, and the cleanup never gets past it. The before
     table still measures the input as it is."""
+    separation: SeparationCfg = field(default_factory=SeparationCfg)
+    """With several characters: move them apart sideways before training where the capture put them through each
+    other (`warpclean.separate`; off by default, `--separate-characters`)."""
     shared_policy: bool = False
     """With several characters: one policy for all of them (PPO on the joint state and action, the paper's
     baseline) instead of MAPPO's policy per character and central critic."""
