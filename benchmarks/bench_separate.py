@@ -23,7 +23,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 
-def measure(clip, cfg, device) -> dict:
+def measure(clip, before, cfg, device) -> dict:
+    """One setting on `clip`, whose own analysis summary is `before`."""
     from warpclean.analysis.artifacts import analyze, summarize
     from warpclean.separate import separate_characters
 
@@ -31,7 +32,7 @@ def measure(clip, cfg, device) -> dict:
     moved, report = separate_characters(clip, cfg, device)
     seconds = time.perf_counter() - t0
     speed = np.linalg.norm(np.diff(report.offsets_m, axis=0), axis=-1) * clip.fps  # [T-1, M]
-    before, after = summarize(analyze(clip, device)), summarize(analyze(moved, device))
+    after = summarize(analyze(moved, device))
     return dict(report.to_json(), seconds=round(seconds, 2),
                 offset_speed_max_m_s=float(speed.max(initial=0.0)),
                 offset_end_m=[float(v) for v in np.linalg.norm(report.offsets_m[[0, -1]], axis=-1).max(axis=0)],
@@ -43,6 +44,7 @@ def measure(clip, cfg, device) -> dict:
 
 def main(argv=None) -> int:
     from bench_multi import make_clips
+    from warpclean.analysis.artifacts import analyze, summarize
     from warpclean.separate import SeparationCfg
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -55,11 +57,12 @@ def main(argv=None) -> int:
 
     rows = []
     for name, clip, _ in make_clips(args.clips.split(",")):
+        before = summarize(analyze(clip, args.device))  # the input's figures, the same for every setting
         for tol in (float(v) for v in args.tolerances.split(",")):
             for smooth in (float(v) for v in args.smooth.split(",")):
                 cfg = SeparationCfg(enabled=True, tolerance_m=tol, smooth_s=smooth)
                 row = dict(clip=name, frames=clip.frames, fps=clip.fps, config=asdict(cfg),
-                           **measure(clip, cfg, args.device))
+                           **measure(clip, before, cfg, args.device))
                 rows.append(row)
                 print(f"{name:12s} tol {tol:.3f} sigma {smooth:.2f}s: {100 * row['inter_depth_before_max_m']:.1f} -> "
                       f"{100 * row['inter_depth_after_max_m']:.1f} cm in {row['iterations']} rounds, moved "

@@ -1,5 +1,7 @@
 """The pre-pass that moves characters apart where they overlap (`warpclean.separate`)."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -109,13 +111,14 @@ def test_clean_command_trains_on_the_parted_reference(tmp_path):
                  "--max-iterations", "1", "--run-dir", str(run), "--quiet", "--from-scratch",
                  "--separate-characters"]) == 0
     assert clip_path.read_bytes() == data
-    import json
+    tolerance = SeparationCfg().tolerance_m  # the command's: the default
 
     result = json.loads((run / "result.json").read_text())
     sep = result["separation"]
-    assert sep["inter_depth_before_max_m"] > 0.10 and sep["inter_depth_after_max_m"] <= 0.03 + 1e-4
+    assert sep["inter_depth_before_max_m"] > 0.10 and sep["inter_depth_after_max_m"] <= tolerance + 1e-4
     assert result["config"]["separation"]["enabled"] is True
+    assert result["config"]["separation"]["tolerance_m"] == tolerance
     kept = load_clip(run / "reference.usdc")  # what the policy observed: the parted walkers
-    assert analyze(kept, device=DEVICE).summary.inter_penetration_max_m <= 0.03 + 1e-4
+    assert analyze(kept, device=DEVICE).summary.inter_penetration_max_m <= tolerance + 1e-4
     refined = load_clip(out)
     assert refined.frames == 120 and len(refined.characters) == 2
