@@ -79,19 +79,17 @@ def make_clips(names: list[str]):
 
 def learning_curve(evaluations: list[dict], marks_minutes=(10, 20, 30, 40, 50, 60)) -> dict:
     """What the deterministic playbacks had reached by each mark of training time: the most control steps played
-    before tracking was lost ("whole" once one played the clip through), and the train minutes of the first whole
-    playback (None if none). The tables of benchmarks/RESULTS.md compare algorithms by these."""
+    before tracking was lost, "whole" once one played the clip through. Marks more than a minute past the last
+    evaluation (the training's end) are left out. The tables of benchmarks/RESULTS.md compare algorithms by these;
+    the first whole playback is the runner's own record (`first_full_play_train_s`)."""
     def reach(evs):
         if any(e["lost_at_step"] is None for e in evs):
             return "whole"
         return max((e["lost_at_step"] for e in evs), default=None)
 
-    whole = [e["train_seconds"] for e in evaluations if e["lost_at_step"] is None]
     last = max((e["train_seconds"] for e in evaluations), default=0.0)
-    by_mark = {str(m): reach([e for e in evaluations if e["train_seconds"] <= 60.0 * m])
-               for m in marks_minutes if 60.0 * m <= last + 60.0}
-    return {"first_whole_train_minutes": round(min(whole) / 60.0, 2) if whole else None,
-            "best_reached_by_train_minutes": by_mark}
+    return {str(m): reach([e for e in evaluations if e["train_seconds"] <= 60.0 * m])
+            for m in marks_minutes if 60.0 * m <= last + 60.0}
 
 
 def main(argv=None) -> int:
@@ -154,7 +152,10 @@ def main(argv=None) -> int:
                    "whole_clip_played": res.lost_at_frame is None, "lost_at_frame": res.lost_at_frame,
                    "inter_rho_max_before_m": before["inter_penetration_max_m"],
                    "inter_rho_max_after_m": after["inter_penetration_max_m"], "before": before, "after": after}
-            row.update(learning_curve(json.loads((out / run_name / "result.json").read_text())["evaluations"]))
+            summary = json.loads((res.run_dir / "result.json").read_text())
+            row["best_reached_by_train_minutes"] = learning_curve(summary["evaluations"])
+            first = summary["first_full_play_train_s"]  # named as bench_cleanup.py names it
+            row["first_full_play_train_minutes"] = None if first is None else round(first / 60.0, 3)
             row["mpjpe_to_clean"] = clip_mpjpe(res.refined, reference, dev)
             row["mpjpe_to_clean_per_character"] = per_character_mpjpe(res.refined, reference, dev)
             row["self_penetration_max_after_m"] = dict(zip(res.after.characters,

@@ -25,14 +25,14 @@ def test_cross_near_puts_shoulder_into_shoulder_with_the_torsos_clear():
     assert inter[0] == 0.0 and inter[-1] == 0.0  # apart at both ends
 
 
-def test_learning_curve_reports_the_best_reach_by_each_mark_and_the_first_whole_playback():
+def test_learning_curve_reports_the_best_reach_by_each_mark():
     evs = [{"train_seconds": 300.0, "lost_at_step": 12}, {"train_seconds": 590.0, "lost_at_step": 30},
            {"train_seconds": 700.0, "lost_at_step": 25}, {"train_seconds": 1300.0, "lost_at_step": None},
            {"train_seconds": 1500.0, "lost_at_step": 31}, {"train_seconds": 1900.0, "lost_at_step": None}]
     curve = learning_curve(evs, marks_minutes=(5, 10, 20, 30, 40))
     # 5 min: only the first playback; 10: the best of the first two, not the worse later one; 30: one played whole
     # even though a later one lost it; 40 min is past the training (31.7 min), so it is not reported
-    assert curve["best_reached_by_train_minutes"] == {"5": 12, "10": 30, "20": 30, "30": "whole"}
-    assert curve["first_whole_train_minutes"] == round(1300.0 / 60.0, 2)
-    assert learning_curve(evs[:3])["first_whole_train_minutes"] is None
-    assert learning_curve([])["best_reached_by_train_minutes"] == {}
+    assert curve == {"5": 12, "10": 30, "20": 30, "30": "whole"}
+    # training that ended at 11.7 min: the 20-min mark is more than a minute past it, left out
+    assert learning_curve(evs[:3], marks_minutes=(10, 20)) == {"10": 30}
+    assert learning_curve([]) == {}
