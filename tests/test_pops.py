@@ -20,10 +20,11 @@ def brute_force_deviation(pos: np.ndarray, h: int) -> np.ndarray:
     return out
 
 
-@pytest.mark.parametrize("h", [2, 3, 6])
-def test_pop_deviation_matches_brute_force(h):
-    rng = np.random.default_rng(h)
-    pos = rng.normal(size=(40, 5, 3))
+@pytest.mark.parametrize("h,frames", [(2, 40), (3, 40), (6, 40), (3, 7), (3, 6), (2, 3)])
+def test_pop_deviation_matches_brute_force(h, frames):
+    # 7 frames at h=3: one full window; 6 and 3 frames: every window cut by the clip's ends
+    rng = np.random.default_rng(h + frames)
+    pos = rng.normal(size=(frames, 5, 3))
     np.testing.assert_allclose(pop_deviation(pos, h), brute_force_deviation(pos, h), atol=1e-12)
 
 
