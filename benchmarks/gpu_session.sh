@@ -24,10 +24,11 @@
 #         loop:CLIP:SECONDS   a shared DeepMimic looping clip tiled to SECONDS (benchmarks/make_loop_clip.py),
 #                         trained from scratch, run dir /tmp/runs/CLIPSECONDS (e.g. loop:walk:10 -> walk10): step 1
 #                         of a re-clean bench on a longer clip than the demo's 4 s
-#         reclean:NAME:MODE[:KSW[:WARMUP[:KAS]]]   bench_reclean.py on /tmp/runs/NAME, MODE warm|scratch (run both
-#                         side by side), up to MINUTES of training in 0.5-min chunks; KSW: --key-start-weight (RSI
+#         reclean:NAME:MODE[:KSW[:WARMUP[:KAS[:CHUNK]]]]   bench_reclean.py on /tmp/runs/NAME, MODE warm|scratch (run
+#                         both side by side), up to MINUTES of training in CHUNK-min chunks (default 0.5; the checks
+#                         run after each, so CHUNK is the resolution of the pass time); KSW: --key-start-weight (RSI
 #                         towards the keys), WARMUP: --critic-warmup iterations, KAS: --key-action-std (the keyed
-#                         joints' action std at the warm start), e.g. reclean:walk10:warm:::0.6
+#                         joints' action std at the warm start), e.g. reclean:walk10:warm:::0.6, reclean:demo_first:warm::::0.1
 #   bash benchmarks/gpu_session.sh resume NAME TOTAL_MINUTES    continue /tmp/runs/NAME to a new total budget
 #   bash benchmarks/gpu_session.sh reclean NAME MAX_MINUTES     bench_reclean.py warm vs scratch on /tmp/runs/NAME
 #   bash benchmarks/gpu_session.sh batch CLIPS MINUTES GPUS_PER_CLIP   bench_batch.py on the one GPU (needs Ray:
@@ -123,9 +124,10 @@ for i, paths in enumerate(c for c in chunks if c):
         kickft:*) train_clip "kick_ft_${job#kickft:}" /tmp/kick.usda "$minutes" "${job#kickft:}" \
                     .gpu/policies/kick_h100_s6.pt & ;;
         reclean:*)
-          IFS=: read -r name mode ksw warmup kas <<< "${job#reclean:}"; tag=${name}_$mode
+          IFS=: read -r name mode ksw warmup kas chunk <<< "${job#reclean:}"; tag=${name}_$mode
           [ -n "$ksw" ] && tag=${tag}_ksw$ksw; [ -n "$warmup" ] && tag=${tag}_cw$warmup; [ -n "$kas" ] && tag=${tag}_std$kas
-          (python benchmarks/bench_reclean.py --first-run /tmp/runs/$name --modes "$mode" --chunk-minutes 0.5 \
+          [ -n "$chunk" ] && tag=${tag}_chunk$chunk
+          (python benchmarks/bench_reclean.py --first-run /tmp/runs/$name --modes "$mode" --chunk-minutes "${chunk:-0.5}" \
              --max-minutes "$minutes" --key-start-weight "${ksw:-1}" --critic-warmup "${warmup:-0}" \
              --key-action-std "${kas:-0}" \
              --out "$OUT/reclean_$tag" > "$OUT/reclean_$tag.log" 2>&1 || true
