@@ -33,6 +33,10 @@ class SimCfg:
     iterations: int = 20
     """Solver iterations. MimicKit uses 100; 20 converge for a humanoid in contact at 240 Hz and cost a fifth."""
     ls_iterations: int = 10
+    warn_linesearch_limit: bool = False
+    """Let mujoco-warp print a line every step in which some world's line search stops at `ls_iterations` (two a
+    PPO iteration on the H100, interleaved with the progress bar). Off: the cap is chosen (the solver goes on with
+    the step it has); the overflows that lose contacts or constraints still print."""
     impratio: float = 1.0
     nconmax_per_world: int | None = 160
     """Contacts per world: feet boxes plus self- and inter-character contacts. 64 overflowed mujoco-warp's

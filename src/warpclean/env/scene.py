@@ -162,11 +162,25 @@ def build_solver(model: newton.Model, cfg: SimCfg, mujoco_c: bool,
                  per_sim_world: int = 1) -> newton.solvers.SolverMuJoCo:
     """SolverMuJoCo with the settings of `cfg` (MuJoCo C or mujoco-warp), contact and constraint capacity for
     `per_sim_world` world copies in one simulated world."""
-    return newton.solvers.SolverMuJoCo(
+    solver = newton.solvers.SolverMuJoCo(
         model, use_mujoco_cpu=mujoco_c, solver=cfg.solver, integrator=cfg.integrator, cone=cfg.cone,
         iterations=cfg.iterations, ls_iterations=cfg.ls_iterations, impratio=cfg.impratio,
         nconmax=None if cfg.nconmax_per_world is None else cfg.nconmax_per_world * per_sim_world,
         njmax=None if cfg.njmax_per_world is None else cfg.njmax_per_world * per_sim_world)
+    if not cfg.warn_linesearch_limit:
+        quiet_linesearch_warning(solver)
+    return solver
+
+
+def quiet_linesearch_warning(solver: newton.solvers.SolverMuJoCo) -> None:
+    """Clear mujoco-warp's line-search-limit bit from the overflows it prints (before the first step: its kernels are
+    specialised on the mask). MuJoCo C has no such print (no mujoco-warp model)."""
+    mjw_model = getattr(solver, "mjw_model", None)
+    if mjw_model is None:
+        return
+    from mujoco_warp import OverflowType
+
+    mjw_model.opt.warn_overflow = int(mjw_model.opt.warn_overflow) & ~int(OverflowType.LS_ITERATIONS)
 
 
 def build_scene(num_worlds: int, num_characters: int = 1, cfg: SimCfg | None = None, device: str | None = None,
