@@ -13,6 +13,9 @@
    the keyed frames, MPJPE <= 2 cm to the previous refinement outside the windows, artifact summary not worse.
    Recorded per mode: the training seconds (and wall seconds) until all checks first pass, or None within
    --max-minutes, with the checks after every chunk. The issue's target: warm >= 3x faster than scratch.
+   With --check-every-s S instead: one run per mode (`reclean --until-pass`), its playback checked every S seconds
+   of training and stopped at the first pass, so the pass time is placed to S without a chunk's restart, and the
+   wall time is the re-clean's own, start to written result.
 JSON in --out (reclean_<device>.json). `--continue` extends that JSON to a larger --max-minutes: each mode resumes its
 run directory from the budget its recorded chunks reached, and keeps them.
 """
@@ -93,6 +96,31 @@ def until_pass(refined, layer, first_run: Path, run_dir: Path, warm: bool, args,
             "chunks": chunks}
 
 
+def until_pass_single(refined, layer, first_run: Path, run_dir: Path, warm: bool, args) -> dict:
+    """One re-clean with `until_pass`, evaluated every --check-every-s: train/wall seconds at the pass and the
+    evaluations that led there."""
+    rcfg = RecleanCfg(warm_start=warm, key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,
+                      observe_previous_reference=args.observe == "previous",
+                      key_velocity_feedforward=args.key_feedforward, until_pass=True)
+    cfg = warm_start_config(first_run, warm)
+    cfg.max_minutes, cfg.max_iterations, cfg.device = args.max_minutes, None, args.device
+    cfg.eval_every_s = args.check_every_s
+    cfg.ppo.critic_warmup_iterations = args.critic_warmup
+    if args.seed is not None:
+        cfg.seed = args.seed
+    res = reclean(refined, layer, first_run, run_dir, rcfg, cfg, quiet=True)
+    evaluations = json.loads((run_dir / "progress.json").read_text()).get("evaluations", [])
+    at = res.passed_at if res.checks.passed else None
+    print(f"  {'warm' if warm else 'scratch'}: " + (f"passed at {at['train_seconds']:.1f} train s" if at else
+                                                      "not passed") + "; " + "; ".join(res.checks.lines()),
+          file=sys.stderr)
+    return {"passed_train_s": at and at["train_seconds"], "passed_wall_s": at and round(res.wall_seconds, 2),
+            "passed_iteration": at and at["iteration"], "train_s": round(res.train_seconds, 2),
+            "wall_s": round(res.wall_seconds, 2), "iterations": res.iterations, "checks": res.checks.to_json(),
+            "evaluations": [{k: e.get(k) for k in ("train_seconds", "iteration", "playback_score", "goal_reached")}
+                            for e in evaluations]}
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--clip", default="demo")
@@ -101,6 +129,8 @@ def main() -> int:
                    "--first-refined) as step 1 instead of training one")
     p.add_argument("--first-refined", type=Path, help="the refined clip of --first-run (default RUN/refined.usda)")
     p.add_argument("--chunk-minutes", type=float, default=0.5)
+    p.add_argument("--check-every-s", type=float, help="one run per mode checked every S seconds of training and "
+                   "stopped at the first pass (`reclean --until-pass`) instead of chunks")
     p.add_argument("--max-minutes", type=float, default=10.0)
     p.add_argument("--num-envs", type=int, default=4096)
     p.add_argument("--device", default="cuda:0" if wp.is_cuda_available() else "cpu")
@@ -123,6 +153,8 @@ def main() -> int:
     p.add_argument("--continue", dest="cont", action="store_true", help="extend the JSON already in --out (same "
                    "--first-run, --chunk-minutes, modes) to a larger --max-minutes, resuming each mode's run")
     args = p.parse_args()
+    if args.cont and args.check_every_s is not None:
+        p.error("--continue extends chunked runs; --check-every-s runs each mode once")
     if args.cont and not args.first_run:
         p.error("--continue needs --first-run: a step 1 trained again would give another refined clip and other keys")
     out = Path(args.out)
@@ -155,11 +187,12 @@ def main() -> int:
     tag = "cuda" if device.is_cuda else "cpu"
     path = out / (f"reclean_{tag}.json" if modes == ["warm", "scratch"] else f"reclean_{tag}_{'_'.join(modes)}.json")
     # what a --continue must share with the call it extends (missing in older JSON: the defaults of then)
-    settings = {"chunk_minutes": args.chunk_minutes, "key_start_weight": args.key_start_weight,
+    settings = {"chunk_minutes": None if args.check_every_s else args.chunk_minutes,
+                "check_every_s": args.check_every_s, "key_start_weight": args.key_start_weight,
                 "critic_warmup": args.critic_warmup, "key_action_std": args.key_action_std, "observe": args.observe,
                 "seed": args.seed, "key_feedforward": args.key_feedforward}
-    settings_then = {"chunk_minutes": None, "key_start_weight": 1.0, "critic_warmup": 0, "key_action_std": 0.0,
-                     "observe": "refined", "seed": None, "key_feedforward": False}
+    settings_then = {"chunk_minutes": None, "check_every_s": None, "key_start_weight": 1.0, "critic_warmup": 0,
+                     "key_action_std": 0.0, "observe": "refined", "seed": None, "key_feedforward": False}
     result = {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "host": platform.node(),
               "device": getattr(device, "name", str(device)), "clip": args.clip, "num_envs": args.num_envs,
               "first_clean": first_info, "keys": layer.key_count(), "max_minutes": args.max_minutes, **settings,
@@ -182,12 +215,18 @@ def main() -> int:
         def on_chunk(partial, mode=mode):
             result[mode] = partial
             write()
-        result[mode] = until_pass(refined, layer, first_dir, work / mode, mode == "warm", args, on_chunk,
-                                  earlier.get(mode))
+        if args.check_every_s is not None:
+            result[mode] = until_pass_single(refined, layer, first_dir, work / mode, mode == "warm", args)
+        else:
+            result[mode] = until_pass(refined, layer, first_dir, work / mode, mode == "warm", args, on_chunk,
+                                      earlier.get(mode))
         write()
     warm, scratch = result.get("warm"), result.get("scratch")
-    if warm and scratch and warm["passed_train_s"] and scratch["passed_train_s"]:
-        result["speedup_train_time"] = scratch["passed_train_s"] / warm["passed_train_s"]
+    if warm and scratch and warm["passed_train_s"] is not None and scratch["passed_train_s"] is not None:
+        # a warm start that passes untrained (0 train s) has no train-time ratio; its wall time still counts
+        result["speedup_train_time"] = (scratch["passed_train_s"] / warm["passed_train_s"]
+                                        if warm["passed_train_s"] > 0 else None)
+        result["speedup_wall_time"] = scratch["passed_wall_s"] / warm["passed_wall_s"]
     write()
     print(json.dumps({k: result[k] for k in ("device", "speedup_train_time")}), f"-> {path}")
     return 0

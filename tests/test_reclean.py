@@ -393,3 +393,55 @@ def test_cli_reclean(first_run, tmp_path):
     assert back.frames == refined.frames and back.meta["refined_by"] == "warpclean reclean"
     settings = json.loads((tmp_path / "re" / "reclean.json").read_text())["settings"]
     assert settings["window_s"] == 0.3 and settings["key_joint_weight"] == 5.0 and settings["key_start_weight"] == 1.0
+    bad = main(["reclean", str(src), "--keys", str(keys), "--from", str(run_dir), "-o", str(out), "--force",
+                "--check-every", "0", "--run-dir", str(tmp_path / "never")])
+    assert bad == 2 and not (tmp_path / "never").exists()
+    rc = main(["reclean", str(src), "--keys", str(keys), "--from", str(run_dir), "-o", str(out), "--force",
+               "--max-iterations", "1", "--device", "cpu", "--run-dir", str(tmp_path / "re2"), "--quiet",
+               "--until-pass", "--check-every", "5"])
+    assert rc == 0
+    summary = json.loads((tmp_path / "re2" / "reclean.json").read_text())
+    assert summary["settings"]["until_pass"] is True
+    assert json.loads((tmp_path / "re2" / "config.json").read_text())["eval_every_s"] == 5.0
+
+
+def test_training_stops_at_the_first_evaluation_that_meets_the_goal(tmp_path):
+    """`stop_when` ends training at the evaluation that met it and plays that policy back, even where an earlier
+    evaluation ranks higher (the re-clean's --until-pass)."""
+    clip = make_demo_clip(DemoConfig(seconds=1.5))
+    cfg = small_config(iterations=6)
+    cfg.eval_every_s = 1e-9  # an evaluation after every iteration
+    seen = []
+
+    def stop_when(played):
+        seen.append(played)
+        return len(seen) == 3
+
+    result = clean(clip, cfg, tmp_path / "run", quiet=True, stop_when=stop_when,
+                   playback_score=lambda played: -float(len(seen)) if len(seen) < 3 else 1e9)  # 3rd ranks last
+    assert result.iterations == 3 and len(seen) == 3
+    assert result.goal_reached["iteration"] == 3 and result.goal_reached["goal_reached"]
+    progress = json.loads((tmp_path / "run" / "progress.json").read_text())
+    assert [e["iteration"] for e in progress["evaluations"]] == [1, 2, 3]
+    assert progress["best_evaluation"] == progress["evaluations"][-1] == progress["goal_reached"]
+    # the refined clip is the third evaluation's playback (deterministic), not the better-ranked second's
+    np.testing.assert_array_equal(result.refined.characters[0].root_pos_w, seen[2].characters[0].root_pos_w)
+    assert not np.array_equal(seen[1].characters[0].root_pos_w, seen[2].characters[0].root_pos_w)
+
+
+def test_reclean_until_pass_stops_where_the_checks_pass(first_run, tmp_path, monkeypatch):
+    _, refined, run_dir = first_run
+    # the artifact check has its own test (test_checks_on_hand_made_results); here only where training stops
+    monkeypatch.setattr("warpclean.train.reclean.worse_artifacts", lambda before, after, keyed=None: {})
+    layer = keys_from_values(refined, [(None, 20, "right_elbow", (60.0,))])
+    cfg = warm_start_config(run_dir)
+    cfg.max_iterations, cfg.eval_every_s = 3, 1e-9
+    # limits no playback can miss: the starting policy's evaluation passes and nothing is trained
+    loose = RecleanCfg(window_s=0.4, until_pass=True, max_key_error_deg=360.0, max_outside_mpjpe_m=100.0)
+    r = reclean(refined, layer, run_dir, tmp_path / "loose", loose, cfg, quiet=True)
+    assert r.iterations == 0 and r.passed_at["iteration"] == 0 and r.checks.passed
+    # limits no playback meets: it trains to the budget and says so
+    strict = dataclasses.replace(loose, max_key_error_deg=1e-9)
+    r = reclean(refined, layer, run_dir, tmp_path / "strict", strict, cfg, quiet=True)
+    assert r.iterations == 3 and r.passed_at is None and not r.checks.passed
+    assert json.loads((tmp_path / "strict" / "reclean.json").read_text())["passed_at"] is None

@@ -41,6 +41,10 @@ def register(sub) -> None:
     budget.add_argument("--max-minutes", type=float, help=f"training budget (default {DEFAULT_MAX_MINUTES:g})")
     budget.add_argument("--max-iterations", type=int, help="stop after K PPO iterations")
     p.add_argument("--from-scratch", action="store_true", help="do not warm-start (baseline for timing)")
+    p.add_argument("--until-pass", action="store_true", help="check every evaluation's playback (keys, the rest of "
+                   "the clip, artifacts) and stop at the first that passes; the budget caps it")
+    p.add_argument("--check-every", type=float, metavar="SECONDS", help="seconds of training between evaluations "
+                   "(default: the previous run's, 30); with --until-pass, how finely the stop is placed")
     p.add_argument("--device", help="cuda:0 or cpu (default: the previous run's, cpu without a GPU)")
     p.add_argument("--force", action="store_true", help="overwrite an existing output")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -64,7 +68,7 @@ def run(args) -> int:
     cfg = RecleanCfg(window_s=args.window, key_weight=args.key_weight, key_joint_weight=args.key_joint_weight,
                      key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,
                      warm_start=not args.from_scratch, observe_previous_reference=not args.observe_refined,
-                     key_velocity_feedforward=not args.no_key_feedforward)
+                     key_velocity_feedforward=not args.no_key_feedforward, until_pass=args.until_pass)
     clean_cfg = warm_start_config(previous, cfg.warm_start)
     gpu = _cuda_available()
     if args.device:
@@ -78,6 +82,10 @@ def run(args) -> int:
     else:
         clean_cfg.max_iterations = None
         clean_cfg.max_minutes = args.max_minutes if args.max_minutes is not None else DEFAULT_MAX_MINUTES
+    if args.check_every is not None:
+        if not 1 <= args.check_every <= 3600:
+            raise InputError(None, "--check-every must be between 1 and 3600 seconds")
+        clean_cfg.eval_every_s = args.check_every
     if args.window < 0:
         raise InputError(None, "--window must be >= 0")
     for flag, value in (("--key-weight", args.key_weight), ("--key-joint-weight", args.key_joint_weight),
@@ -92,6 +100,10 @@ def run(args) -> int:
     print(f"re-refined clip: {out}  (run dir {result.run_dir}, {result.iterations} iterations, "
           f"{result.train_seconds / 60:.1f} min of training, "
           f"{'warm-started from ' + str(clean_cfg.init_policy) if cfg.warm_start else 'from scratch'})")
+    if cfg.until_pass:
+        at = result.passed_at
+        print(f"checks passed at {at['train_seconds'] / 60:.2f} min of training (iteration {at['iteration']})" if at
+              else "checks not passed within the budget: the best evaluated policy is played back")
     for line in result.checks.lines():
         print(line)
     print("artifacts, previous refinement -> re-refined:")

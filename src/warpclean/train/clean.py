@@ -34,6 +34,7 @@ class CleanResult:
     max_relaxed_error_m: float
     preview: bool  # True when the budget was too small to call the result a cleanup
     props_vs_input: list = field(default_factory=list)  # analysis.props.compare_props rows
+    goal_reached: dict | None = None  # with `stop_when`: the evaluation that met it (train seconds, iteration)
 
 
 def check_trainable(clip: Clip) -> None:
@@ -116,7 +117,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
           frame_weight: np.ndarray | None = None, pose_weight: np.ndarray | None = None,
           start_weight: np.ndarray | None = None, playback_score=None,
           action_std_floor: np.ndarray | None = None, observed_clip: Clip | None = None,
-          feedforward_base: Clip | None = None) -> CleanResult:
+          feedforward_base: Clip | None = None, stop_when=None) -> CleanResult:
     """Clean `clip` under physics; returns the refined clip (input fps and frame count) and both analyses.
 
     frame_weight: optional reward multiplier per character and frame [M, T] (keyed frames, `warpclean reclean`).
@@ -131,6 +132,8 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     reference with the keys in).
     feedforward_base: optional clip (same frames and characters) whose difference to `clip` has its velocity fed
     forward into the PD targets (`reference.edit_feedforward`; `reclean`: the refined clip without the keys).
+    stop_when: optional (refined clip of an evaluation's playback) -> bool: training ends at the first evaluation
+    that meets it, and its policy is played back (`reclean --until-pass`).
     """
     import warp as wp
 
@@ -173,8 +176,12 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
             return playback_score(refined_clip_from_rollout(clip, roll, reference.fps))
     else:
         score = tracking_and_prop_error(target, reference.fps) if clip.props else None
+    stop = None
+    if stop_when is not None:
+        def stop(roll):
+            return stop_when(refined_clip_from_rollout(clip, roll, reference.fps))
     runner, progress = train_policy(env, cfg, run_dir, resume=resume, quiet=quiet, playback_score=score,
-                                    action_std_floor=action_std_floor)
+                                    action_std_floor=action_std_floor, stop_when=stop)
     policy = runner.get_inference_policy(device=env.device)
     if profile:
         from .profile import profile_env_step, profile_table
@@ -194,6 +201,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
                "train_seconds": progress["train_seconds"], "env_steps": progress["env_steps"],
                "cold_start_s": cold_start_s, "wall_seconds": time.monotonic() - t0, "lost_at_frame": lost,
                "first_full_play_train_s": progress.get("first_full_play_s"),
+               "goal_reached": progress.get("goal_reached"),
                "evaluations": progress.get("evaluations", []),
                "max_relaxed_error_m": float(np.max(roll["max_relaxed_d"])), "preview": preview,
                "before": before.to_json()["summary"], "after": after.to_json()["summary"],
@@ -201,7 +209,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
                "config": config_to_dict(cfg)}
     write_text_atomic(run_dir / "result.json", json.dumps(summary, indent=1))
     return CleanResult(refined, run_dir, before, after, progress["iterations"], progress["train_seconds"], lost,
-                       summary["max_relaxed_error_m"], preview, props)
+                       summary["max_relaxed_error_m"], preview, props, progress.get("goal_reached"))
 
 
 def tracking_and_prop_error(clip: Clip, control_hz: float):

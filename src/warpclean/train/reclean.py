@@ -72,6 +72,11 @@ class RecleanCfg:
     """Check: keyed joints at the keyed frames at most this far from their keys."""
     max_outside_mpjpe_m: float = 0.02
     """Check: MPJPE to the previous refinement over the frames outside every blend window."""
+    until_pass: bool = False
+    """Run all three checks on every evaluation's playback (every `CleanConfig.eval_every_s` of training) and stop
+    at the first that passes, playing that policy back: the re-clean takes as long as the fix needs, the budget
+    only caps it. (A clip at another fps than the control's is checked on control-step samples during training and
+    on physics-step samples at the end, so the final checks can differ slightly.)"""
 
 
 # Artifact summary figures that are better when lower, and how much worse than before still counts as "not worse":
@@ -245,6 +250,7 @@ class RecleanResult:
     iterations: int
     train_seconds: float
     wall_seconds: float
+    passed_at: dict | None = None  # with `until_pass`: the evaluation that passed (train seconds, iteration)
 
 
 def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: str | Path,
@@ -295,10 +301,19 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
             eprint(f"warpclean reclean: {previous_run}: {reason}; the policy observes the refined clip with the keys "
                    "in (a warm start then relearns the whole clip)")
     std_floor = keyed_action_std(layer, refined, cfg.key_action_std) if clean_cfg.init_policy else None
+    passes = None
+    if cfg.until_pass:
+        before_summary = before.to_json()["summary"]
+        keyed_summary = analyze(blended, device=wp_device).to_json()["summary"]  # as clean's own `before` will be
+
+        def passes(clip: Clip) -> bool:
+            after_summary = analyze(clip, device=wp_device).to_json()["summary"]
+            return reclean_checks(clip, refined, layer, cfg, before_summary, after_summary, keyed_summary).passed
     result = clean(blended, clean_cfg, run_dir, resume=resume, quiet=quiet, frame_weight=weight,
                    pose_weight=pose_weight, start_weight=start_weight, action_std_floor=std_floor,
                    observed_clip=observed, feedforward_base=refined if cfg.key_velocity_feedforward else None,
-                   playback_score=lambda clip: distance_to_checks(clip, refined, layer, outside, cfg))
+                   playback_score=lambda clip: distance_to_checks(clip, refined, layer, outside, cfg),
+                   stop_when=passes)
     out = result.refined
     out.name = refined.name
     out.meta = dict(out.meta, refined_by="warpclean reclean", keys=blended.meta.get("keys"))
@@ -311,6 +326,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
                "observed": "previous reference with keys" if observed is not None else "refined with keys",
                "settings": asdict(cfg), "warm_start_from": clean_cfg.init_policy, "iterations": result.iterations,
                "train_seconds": result.train_seconds, "wall_seconds": wall, "checks": checks.to_json(),
-               "keys_moving_the_stance": displaced}
+               "keys_moving_the_stance": displaced, "passed_at": result.goal_reached}
     write_text_atomic(run_dir / "reclean.json", json.dumps(summary, indent=1))
-    return RecleanResult(out, blended, run_dir, checks, before, after, result.iterations, result.train_seconds, wall)
+    return RecleanResult(out, blended, run_dir, checks, before, after, result.iterations, result.train_seconds, wall,
+                         result.goal_reached)

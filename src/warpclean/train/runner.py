@@ -35,6 +35,10 @@ class NonFiniteTraining(RuntimeError):
     pass
 
 
+class _GoalReached(Exception):
+    """Raised from the iteration callback to leave the learning loop when an evaluation met `stop_when`."""
+
+
 def rsl_rl_train_cfg(ppo: PPOCfg, obs_groups: dict | None = None) -> dict:
     """rsl-rl's runner dict from our typed PPO config."""
     dist = {"class_name": "GaussianDistribution", "init_std": ppo.init_std, "std_type": "log"}
@@ -231,11 +235,15 @@ def _load_init_actor(runner, path: str, device) -> None:
 
 
 def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, quiet: bool = False,
-                 playback_score: Callable[[dict], float] | None = None, action_std_floor=None):
+                 playback_score: Callable[[dict], float] | None = None, action_std_floor=None,
+                 stop_when: Callable[[dict], bool] | None = None):
     """Train on `env` until the budget is spent; returns (runner, progress dict).
 
     playback_score: optional rollout -> error (lower is better) that ranks the evaluated policies instead of their
     mean relaxed error (among those that played as much of the clip).
+    stop_when: optional rollout -> bool: training ends at the first evaluation whose playback meets it (the
+    re-clean's checks: `warpclean reclean --until-pass`), and that evaluation's policy is the one played back
+    (`progress["goal_reached"]` is the evaluation).
     action_std_floor: optional [num_actions] lowest std per action dimension (0: leave), applied to a policy loaded
     from `cfg.init_policy` (`raise_action_std`)."""
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -285,19 +293,25 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
               "mean_relaxed_d": round(float(roll["max_relaxed_d"].mean()), 5)}
         if playback_score is not None:
             ev["playback_score"] = round(float(playback_score(roll)), 5)
+        reached = stop_when is not None and bool(stop_when(roll))
+        if reached:
+            ev["goal_reached"] = True
         progress.setdefault("evaluations", []).append(ev)
         if lost is None and progress.get("first_full_play_s") is None:
             progress["first_full_play_s"] = round(progress["train_seconds"], 2)
             progress["first_full_play_iteration"] = progress["iterations"]
         best = progress.get("best_evaluation")
         steps = env.reference.frames
-        if best is None or evaluation_score(ev, steps) >= evaluation_score(best, steps):
+        if reached or best is None or evaluation_score(ev, steps) >= evaluation_score(best, steps):
             # the playback of a policy is deterministic: keeping the best one keeps its result (a fine-tune on few
             # worlds can wander off a good shipped policy before it improves on it)
             with atomic_path(run_dir / "best_actor.pt") as tmp:
                 torch.save(_actor_module(runner).state_dict(), tmp)
             progress["best_evaluation"] = ev
         env.reset(torch.ones(env.num_envs, dtype=torch.bool, device=env.device), random_start=True)
+        if reached:
+            progress["goal_reached"] = ev
+            raise _GoalReached
 
     def on_iteration(it, collect_time, learn_time):
         nonlocal last_ck, last_eval
@@ -317,16 +331,20 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
             _save_checkpoint(runner, run_dir, progress)
             last_ck = time.monotonic()
 
-    if cfg.init_policy and ck is None and cfg.eval_every_s is not None:
-        evaluate()  # the starting policy is a candidate too
     warmup = cfg.ppo.critic_warmup_iterations if cfg.init_policy and ck is None else 0
     try:
-        with contextlib.redirect_stdout(log_file):
-            if warmup > 0 and hasattr(runner.alg, "get_policy"):
-                spent = _critic_warmup(runner, warmup, cfg.max_iterations, budget_s, on_iteration,
-                                       cfg.ppo.learning_rate)
-                budget_s = None if budget_s is None else max(budget_s - spent, 0.0)
-            runner.learn_budget(cfg.max_iterations, budget_s, on_iteration)
+        if cfg.init_policy and ck is None and cfg.eval_every_s is not None:
+            evaluate()  # the starting policy is a candidate too
+            last_eval = time.monotonic()
+        if progress.get("goal_reached") is None:  # a resumed run that had reached it does not train on
+            with contextlib.redirect_stdout(log_file):
+                if warmup > 0 and hasattr(runner.alg, "get_policy"):
+                    spent = _critic_warmup(runner, warmup, cfg.max_iterations, budget_s, on_iteration,
+                                           cfg.ppo.learning_rate)
+                    budget_s = None if budget_s is None else max(budget_s - spent, 0.0)
+                runner.learn_budget(cfg.max_iterations, budget_s, on_iteration)
+    except _GoalReached:
+        pass
     except NonFiniteTraining as err:
         bar.close()
         last = _latest_checkpoint(run_dir)
@@ -336,7 +354,10 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
     bar.close()
     last_evaluated = progress.get("evaluations", [{}])[-1].get("iteration")
     if cfg.eval_every_s is not None and last_evaluated != progress["iterations"]:
-        evaluate()  # the final policy competes with the evaluated ones
+        try:
+            evaluate()  # the final policy competes with the evaluated ones
+        except _GoalReached:
+            pass
     _save_checkpoint(runner, run_dir, progress)  # the policy as trained: what a resumed run continues from
     if cfg.eval_every_s is not None:
         # play back the best evaluated policy (the latest unless an earlier one played more of the clip)
