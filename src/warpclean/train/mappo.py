@@ -76,7 +76,8 @@ class MAPPO:
         common = {"hidden_dims": list(ppo_cfg.hidden_dims), "activation": ppo_cfg.activation, "obs_normalization": True}
         groups = {f"actor{i}": [f"agent{i}"] for i in range(num_agents)} | {"critic": ["shared"]}
         self.actors = torch.nn.ModuleList(
-            [MLPModel(example, groups, f"actor{i}", act_dim, distribution_cfg=dist, **common) for i in range(num_agents)]
+            [MLPModel(example, groups, f"actor{i}", act_dim, distribution_cfg=dist, **common)
+             for i in range(num_agents)]
         ).to(device)
         self.critic = MLPModel(example, groups, "critic", num_agents, **common).to(device)
         self.learning_rate = ppo_cfg.learning_rate
@@ -284,7 +285,8 @@ class MAPPORunner:
                     self.writer.add_scalar(f"Loss/{k}", v, it)
                 self.writer.add_scalar("Loss/learning_rate", alg.learning_rate, it)
                 if self.logger.rewbuffer:
-                    self.writer.add_scalar("Train/mean_reward", sum(self.logger.rewbuffer) / len(self.logger.rewbuffer), it)
+                    self.writer.add_scalar("Train/mean_reward",
+                                           sum(self.logger.rewbuffer) / len(self.logger.rewbuffer), it)
                     self.writer.add_scalar("Train/mean_episode_length",
                                            sum(self.logger.lenbuffer) / len(self.logger.lenbuffer), it)
             it += 1
