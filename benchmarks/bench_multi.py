@@ -77,7 +77,11 @@ def make_clips(names: list[str]):
     return out
 
 
-def learning_curve(evaluations: list[dict], marks_minutes=(10, 20, 30, 40, 50, 60)) -> dict:
+CURVE_MARKS_CPU = (10, 20, 30, 40, 50, 60)  # train minutes
+CURVE_MARKS_GPU = (1, 2, 3, 4, 5, 6, 8, 10)
+
+
+def learning_curve(evaluations: list[dict], marks_minutes=CURVE_MARKS_CPU) -> dict:
     """What the deterministic playbacks had reached by each mark of training time: the most control steps played
     before tracking was lost, "whole" once one played the clip through. Marks more than a minute past the last
     evaluation (the training's end) are left out. The tables of benchmarks/RESULTS.md compare algorithms by these;
@@ -153,7 +157,9 @@ def main(argv=None) -> int:
                    "inter_rho_max_before_m": before["inter_penetration_max_m"],
                    "inter_rho_max_after_m": after["inter_penetration_max_m"], "before": before, "after": after}
             summary = json.loads((res.run_dir / "result.json").read_text())
-            row["best_reached_by_train_minutes"] = learning_curve(summary["evaluations"])
+            # a GPU run learns in minutes, the CPU's in tens of them: marks that say something about each
+            marks = CURVE_MARKS_GPU if str(dev).startswith("cuda") else CURVE_MARKS_CPU
+            row["best_reached_by_train_minutes"] = learning_curve(summary["evaluations"], marks)
             first = summary["first_full_play_train_s"]  # named as bench_cleanup.py names it
             row["first_full_play_train_minutes"] = None if first is None else round(first / 60.0, 3)
             row["mpjpe_to_clean"] = clip_mpjpe(res.refined, reference, dev)
