@@ -39,15 +39,11 @@ def pop_deviation(body_pos: np.ndarray, half_window: int) -> np.ndarray:
         return np.zeros(t)
     h = min(half_window, t - 1)
     median = np.empty_like(pos)
-    # NaN-aware medians are ~10x slower than plain ones (masked sorts), so only the 2h frames whose window is cut
-    # by the clip's ends take them; the interior's full windows are sorted plainly.
-    edge = list(range(min(h, t))) + list(range(max(h, t - h), t))
     if t > 2 * h:  # a full window has 2h+1 values, an odd count: its median is the middle one once sorted
         windows = np.stack([pos[k:t - 2 * h + k] for k in range(2 * h + 1)])  # [2h+1, T - 2h, B, 3]
         median[h:t - h] = np.sort(windows, axis=0)[h]
-    padded = np.concatenate([np.full((h,) + pos.shape[1:], np.nan), pos, np.full((h,) + pos.shape[1:], np.nan)])
-    for f in edge:
-        median[f] = np.nanmedian(padded[f:f + 2 * h + 1], axis=0)
+    for f in list(range(min(h, t))) + list(range(max(h, t - h), t)):  # the windows the clip's ends cut
+        median[f] = np.median(pos[max(f - h, 0):f + h + 1], axis=0)
     return np.linalg.norm(pos - median, axis=-1).max(axis=-1)
 
 
