@@ -62,26 +62,33 @@ def load(clip_arg: str):
     return load_clip(clip_arg)
 
 
+def reclean_configs(first_run: Path, warm: bool, args, minutes: float, until_pass: bool = False):
+    """(RecleanCfg, CleanConfig) of one re-clean from the bench's arguments, with a budget of `minutes`."""
+    rcfg = RecleanCfg(warm_start=warm, key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,
+                      observe_previous_reference=args.observe == "previous",
+                      key_velocity_feedforward=args.key_feedforward, until_pass=until_pass)
+    cfg = warm_start_config(first_run, warm)
+    cfg.max_minutes, cfg.max_iterations, cfg.device = minutes, None, args.device
+    cfg.ppo.critic_warmup_iterations = args.critic_warmup
+    if args.seed is not None:
+        cfg.seed = args.seed
+    return rcfg, cfg
+
+
 def until_pass(refined, layer, first_run: Path, run_dir: Path, warm: bool, args, on_chunk=None,
                earlier: dict | None = None) -> dict:
     """Train in chunks until the checks pass or the budget is spent; the train/wall seconds at the first pass.
     `on_chunk(partial)` is called after every chunk (the bench writes its JSON then: a killed call keeps its chunks).
     `earlier`: this mode's record from a previous call (`--continue`): its chunks are kept and training resumes
     from the run directory's checkpoint at the budget they reached."""
-    rcfg = RecleanCfg(warm_start=warm, key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,
-                      observe_previous_reference=args.observe == "previous",
-                      key_velocity_feedforward=args.key_feedforward)
+    rcfg = reclean_configs(first_run, warm, args, args.max_minutes)[0]
     chunks, t0 = list((earlier or {}).get("chunks", [])), time.monotonic()
     passed_at = next((c for c in chunks if c["passed"]), None)
     wall0 = chunks[-1]["wall_s"] if chunks else 0.0  # wall seconds keep adding up across calls
     minutes = len(chunks) * args.chunk_minutes
     while minutes < args.max_minutes - 1e-9 and passed_at is None:
         minutes = min(minutes + args.chunk_minutes, args.max_minutes)
-        cfg = warm_start_config(first_run, warm)
-        cfg.max_minutes, cfg.max_iterations, cfg.device = minutes, None, args.device
-        cfg.ppo.critic_warmup_iterations = args.critic_warmup
-        if args.seed is not None:
-            cfg.seed = args.seed
+        cfg = reclean_configs(first_run, warm, args, minutes)[1]
         res = reclean(refined, layer, first_run, run_dir, rcfg, cfg, quiet=True, resume=bool(chunks))
         c = res.checks
         chunks.append({"train_s": round(res.train_seconds, 2), "wall_s": round(wall0 + time.monotonic() - t0, 2),
@@ -99,15 +106,8 @@ def until_pass(refined, layer, first_run: Path, run_dir: Path, warm: bool, args,
 def until_pass_single(refined, layer, first_run: Path, run_dir: Path, warm: bool, args) -> dict:
     """One re-clean with `until_pass`, evaluated every --check-every-s: train/wall seconds at the pass and the
     evaluations that led there."""
-    rcfg = RecleanCfg(warm_start=warm, key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,
-                      observe_previous_reference=args.observe == "previous",
-                      key_velocity_feedforward=args.key_feedforward, until_pass=True)
-    cfg = warm_start_config(first_run, warm)
-    cfg.max_minutes, cfg.max_iterations, cfg.device = args.max_minutes, None, args.device
+    rcfg, cfg = reclean_configs(first_run, warm, args, args.max_minutes, until_pass=True)
     cfg.eval_every_s = args.check_every_s
-    cfg.ppo.critic_warmup_iterations = args.critic_warmup
-    if args.seed is not None:
-        cfg.seed = args.seed
     res = reclean(refined, layer, first_run, run_dir, rcfg, cfg, quiet=True)
     evaluations = json.loads((run_dir / "progress.json").read_text()).get("evaluations", [])
     at = res.passed_at if res.checks.passed else None
