@@ -6,7 +6,7 @@
 
 1. `clean` the clip (--first-minutes of training): the previous refinement and its run directory.
 2. Keys on it (`default_keys`): the right elbow bent to 70 deg and the right shoulder raised at 40% of the clip, the
-   left knee at 60%; blend window 0.5 s, key weight 3.
+   left knee at 60% (or the nearest frame where it swings); blend window 0.5 s, key weight 3.
 3. `reclean` warm-started from step 1's latest checkpoint, and the same re-clean from scratch (same config, same
    reference and reward weights, no initial policy). Each trains in chunks of --chunk-minutes (resuming its own
    run directory) and after each chunk rolls out and runs `reclean_checks`: keyed joints within 5 deg of the keys at
@@ -46,10 +46,27 @@ from warpclean.train.config import CleanConfig  # noqa: E402
 from warpclean.train.reclean import RecleanCfg, reclean, warm_start_config  # noqa: E402
 
 
-def default_keys(clip):
+def default_keys(clip, device: str = "cpu"):
+    """The arm keys at 40% of the clip; the left knee at the frame nearest 60% where bending it moves no planted
+    foot (an animator keys the swing leg: on a 10-s walk, 60% can fall on the left foot's stance, and that key the
+    physics can only meet by moving the whole body, `displaced_stance_feet`)."""
+    from warpclean.analysis.artifacts import analyze
+    from warpclean.keys import blend_keys, displaced_stance_feet
+
     a, b = int(0.4 * clip.frames), int(0.6 * clip.frames)
-    return keys_from_values(clip, [(None, a, "right_elbow", (70.0,)), (None, a, "right_shoulder", (0.0, 0.0, -40.0)),
-                                   (None, b, "left_knee", (60.0,))])
+    arms = [(None, a, "right_elbow", (70.0,)), (None, a, "right_shoulder", (0.0, 0.0, -40.0))]
+    report = analyze(clip, device=device)
+    stance = {name: report.foot_stance[:, f] for f, name in enumerate(report.foot_names)}
+    window = RecleanCfg().window_s
+    for shift in sorted(range(-clip.frames // 5, clip.frames // 5 + 1), key=lambda d: (abs(d), -d)):
+        frame = b + shift
+        if not (a < frame < clip.frames):
+            continue
+        knee = keys_from_values(clip, [(None, frame, "left_knee", (60.0,))])
+        if not displaced_stance_feet(blend_keys(clip, knee, window), clip, knee, stance):
+            b = frame
+            break
+    return keys_from_values(clip, arms + [(None, b, "left_knee", (60.0,))])
 
 
 def load(clip_arg: str):
@@ -117,8 +134,8 @@ def until_pass_single(refined, layer, first_run: Path, run_dir: Path, warm: bool
     return {"passed_train_s": at and at["train_seconds"], "passed_wall_s": at and round(res.wall_seconds, 2),
             "passed_iteration": at and at["iteration"], "train_s": round(res.train_seconds, 2),
             "wall_s": round(res.wall_seconds, 2), "iterations": res.iterations, "checks": res.checks.to_json(),
-            "evaluations": [{k: e.get(k) for k in ("train_seconds", "iteration", "playback_score", "goal_reached")}
-                            for e in evaluations]}
+            "evaluations": [{k: e.get(k) for k in ("train_seconds", "iteration", "playback_score", "goal_reached",
+                                                   "goal_checks")} for e in evaluations]}
 
 
 def main() -> int:
@@ -179,7 +196,7 @@ def main() -> int:
         first = clean(clip, cfg, first_dir, quiet=True)
         refined = first.refined
         first_info = {"train_s": first.train_seconds, "wall_s": time.monotonic() - t0, "iterations": first.iterations}
-    layer = default_keys(refined)
+    layer = default_keys(refined, args.device)
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
     if not modes or set(modes) - {"warm", "scratch"}:
         p.error(f"--modes: warm and/or scratch, not {args.modes!r}")
@@ -194,7 +211,8 @@ def main() -> int:
     settings_then = {"chunk_minutes": None, "check_every_s": None, "key_start_weight": 1.0, "critic_warmup": 0,
                      "key_action_std": 0.0, "observe": "refined", "seed": None, "key_feedforward": False}
     result = {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "host": platform.node(),
-              "device": getattr(device, "name", str(device)), "clip": args.clip, "num_envs": args.num_envs,
+              "device": getattr(device, "name", str(device)), "clip": refined.name if args.first_run else args.clip,
+              "num_envs": args.num_envs,
               "first_clean": first_info, "keys": layer.key_count(), "max_minutes": args.max_minutes, **settings,
               "speedup_train_time": None}
 

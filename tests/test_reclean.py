@@ -445,3 +445,14 @@ def test_reclean_until_pass_stops_where_the_checks_pass(first_run, tmp_path, mon
     r = reclean(refined, layer, run_dir, tmp_path / "strict", strict, cfg, quiet=True)
     assert r.iterations == 3 and r.passed_at is None and not r.checks.passed
     assert json.loads((tmp_path / "strict" / "reclean.json").read_text())["passed_at"] is None
+    # every evaluation keeps the checks behind its verdict: which one held the pass back
+    progress = json.loads((tmp_path / "strict" / "progress.json").read_text())
+    evaluations = progress["evaluations"]
+    assert len(evaluations) == 4  # the starting policy's and one after each of the 3 iterations
+    for ev in evaluations:
+        checks = ev["goal_checks"]
+        assert checks["passed"] is False and checks["keys_ok"] is False and checks["outside_ok"] is True
+        assert checks["max_key_error_deg"] > 0 and set(checks["key_error_deg"]) == {"Performer/right_elbow"}
+    # the playback written is the best-ranked evaluation's, and so are its checks
+    assert progress["best_evaluation"] in evaluations
+    assert r.checks.max_key_error_deg == pytest.approx(progress["best_evaluation"]["goal_checks"]["max_key_error_deg"])

@@ -132,8 +132,9 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     reference with the keys in).
     feedforward_base: optional clip (same frames and characters) whose difference to `clip` has its velocity fed
     forward into the PD targets (`reference.edit_feedforward`; `reclean`: the refined clip without the keys).
-    stop_when: optional (refined clip of an evaluation's playback) -> bool: training ends at the first evaluation
-    that meets it, and its policy is played back (`reclean --until-pass`).
+    stop_when: optional (refined clip of an evaluation's playback) -> bool, or a mapping with "passed" (kept with the
+    evaluation): training ends at the first evaluation that meets it, and its policy is played back (`reclean
+    --until-pass`).
     """
     import warp as wp
 

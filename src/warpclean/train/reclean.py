@@ -306,9 +306,9 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
         before_summary = before.to_json()["summary"]
         keyed_summary = analyze(blended, device=wp_device).to_json()["summary"]  # as clean's own `before` will be
 
-        def passes(clip: Clip) -> bool:
+        def passes(clip: Clip) -> dict:  # the checks, kept with each evaluation: which one held a late pass
             after_summary = analyze(clip, device=wp_device).to_json()["summary"]
-            return reclean_checks(clip, refined, layer, cfg, before_summary, after_summary, keyed_summary).passed
+            return reclean_checks(clip, refined, layer, cfg, before_summary, after_summary, keyed_summary).to_json()
     result = clean(blended, clean_cfg, run_dir, resume=resume, quiet=quiet, frame_weight=weight,
                    pose_weight=pose_weight, start_weight=start_weight, action_std_floor=std_floor,
                    observed_clip=observed, feedforward_base=refined if cfg.key_velocity_feedforward else None,

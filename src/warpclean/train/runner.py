@@ -18,7 +18,7 @@ import math
 import os
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
@@ -236,14 +236,15 @@ def _load_init_actor(runner, path: str, device) -> None:
 
 def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, quiet: bool = False,
                  playback_score: Callable[[dict], float] | None = None, action_std_floor=None,
-                 stop_when: Callable[[dict], bool] | None = None):
+                 stop_when: Callable[[dict], bool | Mapping] | None = None):
     """Train on `env` until the budget is spent; returns (runner, progress dict).
 
     playback_score: optional rollout -> error (lower is better) that ranks the evaluated policies instead of their
     mean relaxed error (among those that played as much of the clip).
     stop_when: optional rollout -> bool: training ends at the first evaluation whose playback meets it (the
     re-clean's checks: `warpclean reclean --until-pass`), and that evaluation's policy is the one played back
-    (`progress["goal_reached"]` is the evaluation).
+    (`progress["goal_reached"]` is the evaluation). It may return a mapping instead, its "passed" the verdict: the
+    mapping is kept with the evaluation (`goal_checks`), so a run that passes late shows which check held it.
     action_std_floor: optional [num_actions] lowest std per action dimension (0: leave), applied to a policy loaded
     from `cfg.init_policy` (`raise_action_std`)."""
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -293,7 +294,12 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
               "mean_relaxed_d": round(float(roll["max_relaxed_d"].mean()), 5)}
         if playback_score is not None:
             ev["playback_score"] = round(float(playback_score(roll)), 5)
-        reached = stop_when is not None and bool(stop_when(roll))
+        verdict = stop_when(roll) if stop_when is not None else False
+        if isinstance(verdict, Mapping):  # the measurements behind the verdict, kept with the evaluation
+            ev["goal_checks"] = dict(verdict)
+            reached = bool(verdict.get("passed"))
+        else:
+            reached = bool(verdict)
         if reached:
             ev["goal_reached"] = True
         progress.setdefault("evaluations", []).append(ev)
