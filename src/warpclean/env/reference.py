@@ -16,7 +16,8 @@ import warp as wp
 from .. import quat
 from ..clip import Clip
 from .layout import JointLayout
-from .reference_math import ReferenceArrays, reference_arrays, resample, stack_references
+from .reference_math import (ReferenceArrays, extend_past_end, reference_arrays, resample, resampled_frame_count,
+                             stack_references)
 
 
 @dataclass
@@ -53,6 +54,11 @@ class Reference:
     prop_rot: wp.array = None
     prop_vel: wp.array = None
     prop_ang_vel: wp.array = None
+    played_frames: int | None = None  # the clip's own control frames; the rest of `frames` is the tail past its end
+
+    def __post_init__(self):
+        if self.played_frames is None:
+            self.played_frames = self.frames
 
     def q_torch(self) -> torch.Tensor:
         return wp.to_torch(self.q)
@@ -136,7 +142,8 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
                     pose_weight: np.ndarray | None = None, start_weight: np.ndarray | None = None,
                     slack_speed: float = 0.0, kappa: float = 3.0, float_slack: float = 0.0,
                     ground_rest_depth: float = 0.004, observed: Clip | None = None,
-                    feedforward_base: Clip | None = None, velocity_feedforward_gain: float = 0.0) -> Reference:
+                    feedforward_base: Clip | None = None, velocity_feedforward_gain: float = 0.0,
+                    tail_s: float = 0.0) -> Reference:
     """frame_weight: optional reward multiplier per character and clip frame [M, T] (keyed frames weigh more).
     pose_weight: optional weight of each body's pose error per character, clip frame and body [M, T, B] (the joints
     an animator keyed weigh more about their keys); None: 1 everywhere.
@@ -153,10 +160,19 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     feedforward_base: optional clip (matching `clip` as `observed` does): the PD targets get the velocity of `clip`'s
     edit of it fed forward (`edit_feedforward`: a re-clean's keys, `clip` the refined clip with them, this without).
     velocity_feedforward_gain: times `clip`'s own joint velocity fed into the PD targets (`target_offsets`,
-    `ActionCfg.velocity_feedforward`); 0: none (the paper)."""
+    `ActionCfg.velocity_feedforward`); 0: none (the paper).
+    tail_s: seconds of reference past the clip's last frame, every track carried on at its last velocity
+    (`extend_past_end`; `TerminationCfg.tail_s`): episodes run on into it, RSI never starts there, and
+    `played_frames` counts the clip's own frames, which the playback records."""
     if float_slack > 0 and kappa <= 0:
         raise ValueError("float_slack needs kappa > 0: the relaxed error subtracts kappa times the slack array")
     layout = JointLayout.from_character(clip.characters[0].character)
+    played = resampled_frame_count(clip.frames, clip.fps, control_hz)
+    tail = int(np.ceil(tail_s * clip.fps - 1e-9)) if tail_s > 0 else 0
+    if tail:  # every clip that must match `clip` frame for frame carries on the same way
+        clip = extend_past_end(clip, tail)
+        observed = None if observed is None else extend_past_end(observed, tail)
+        feedforward_base = None if feedforward_base is None else extend_past_end(feedforward_base, tail)
     ctrl, host = _control_rate_arrays(clip, control_hz, layout)
     rho, inter, floating, lowest = _penetration_and_floating(ctrl, device=str(device))
     f = ctrl.frames
@@ -166,6 +182,7 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     offset = target_offsets(host.q, base_q, lag, control_hz, f, velocity_feedforward_gain)
     playable = np.ones(f, bool)
     playable[max(f - min_frames_left, 1):] = False  # an episode needs a few frames to play
+    playable[played:] = False  # and starts in the clip, not in the tail past its end
     ok = (rho.max(axis=0) <= rsi_max_penetration) & playable
     # frames only self-penetration excludes: settling moves the joints out of each other (the root stays), which
     # cannot part two characters (`TrackingEnv._resolve_start_frames`, StartCfg.resolve_penetrating)
@@ -218,6 +235,7 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
         props=props, num_props=len(props),
         prop_pos=None if pos is None else arr(pos, wp.vec3), prop_rot=None if rot is None else arr(rot, wp.quat),
         prop_vel=None if vel is None else arr(vel, wp.vec3), prop_ang_vel=None if ang is None else arr(ang, wp.vec3),
+        played_frames=min(played, f),
     )
 
 

@@ -176,6 +176,47 @@ def stack_references(refs: list[ReferenceArrays]) -> ReferenceArrays:
     return ReferenceArrays(refs[0].fps, **parts)
 
 
+def resampled_frame_count(frames: int, clip_fps: float, fps: float) -> int:
+    """Frames of a `frames`-frame clip at `clip_fps` resampled to `fps` over the same span (`resample`)."""
+    return int(np.floor((frames - 1) / clip_fps * fps + 1e-9)) + 1
+
+
+def extend_past_end(clip: Clip, frames: int) -> Clip:
+    """`clip` with `frames` more frames after its last: every track carried on at its last frame's velocity (root
+    and prop positions linearly, root, joint and prop rotations at their last angular velocity), the original
+    frames untouched. What a training plays past the clip's end, so that its last frame is not an episode's last
+    (`TerminationCfg.tail_s`)."""
+    if frames <= 0:
+        return clip
+    if clip.frames < 2:
+        raise ValueError("a clip of one frame has no velocity to carry on")
+    k = np.arange(1.0, frames + 1.0)
+
+    def positions(p: np.ndarray) -> np.ndarray:
+        return np.concatenate([p, p[-1] + k[:, None] * (p[-1] - p[-2])])
+
+    # to_rotvec takes the shorter way, so the quaternions' signs need no alignment (and the originals keep theirs)
+    def world_rotations(q: np.ndarray) -> np.ndarray:  # [T, 4]: the last world-frame turn per frame, k times
+        step = quat.to_rotvec(quat.mul(q[-1], quat.conj(q[-2])))
+        return np.concatenate([q, quat.mul(quat.from_rotvec(k[:, None] * step), q[-1])])
+
+    def local_rotations(q: np.ndarray) -> np.ndarray:  # [T, B, 4]: each joint's last turn in its own frame
+        step = quat.to_rotvec(quat.mul(quat.conj(q[-2]), q[-1]))  # [B, 3]
+        turn = quat.from_rotvec(k[:, None, None] * step[None])  # [K, B, 4]
+        return np.concatenate([q, quat.mul(np.broadcast_to(q[-1], turn.shape), turn)])
+
+    out = clip.copy()
+    for motion in out.characters:
+        motion.root_pos_w = positions(motion.root_pos_w)
+        motion.root_rot_w = world_rotations(motion.root_rot_w)
+        motion.joint_rot_b = local_rotations(motion.joint_rot_b)
+    for prop in out.props:
+        prop.pos_w = positions(prop.pos_w)
+        prop.rot_w = world_rotations(prop.rot_w)
+    out.meta = dict(clip.meta, extended_past_end=frames)
+    return out
+
+
 def resample(clip: Clip, fps: float) -> Clip:
     """The clip sampled at `fps` over the same time span: frame k at time k / fps, for k / fps <= (T - 1) / clip.fps.
 
@@ -185,8 +226,7 @@ def resample(clip: Clip, fps: float) -> Clip:
     if not fps > 0:
         raise ValueError(f"fps must be positive, got {fps}")
     t_in = clip.frames
-    span = (t_in - 1) / clip.fps
-    n = int(np.floor(span * fps + 1e-9)) + 1
+    n = resampled_frame_count(t_in, clip.fps, fps)
     u = np.arange(n) / fps * clip.fps  # position in input frames
     i0 = np.minimum(np.floor(u + 1e-9).astype(int), t_in - 1)
     i1 = np.minimum(i0 + 1, t_in - 1)

@@ -162,7 +162,8 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
                                 float_slack=cfg.env.termination.float_slack,
                                 ground_rest_depth=cfg.env.start.ground_rest_depth, observed=observed_clip,
                                 feedforward_base=feedforward_base,
-                                velocity_feedforward_gain=cfg.env.action.velocity_feedforward)
+                                velocity_feedforward_gain=cfg.env.action.velocity_feedforward,
+                                tail_s=cfg.env.termination.tail_s)
     if not quiet:
         eprint(f"reference: {reference.frames} control frames at {reference.fps:g} Hz, "
                f"{reference.start_frames.numel()} start frames for RSI, max rho {reference.rho_host.max():.3f} m")

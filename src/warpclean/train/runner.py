@@ -307,7 +307,7 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
             progress["first_full_play_s"] = round(progress["train_seconds"], 2)
             progress["first_full_play_iteration"] = progress["iterations"]
         best = progress.get("best_evaluation")
-        steps = env.reference.frames
+        steps = env.reference.played_frames  # the clip's own frames, not the tail past its end
         if reached or best is None or evaluation_score(ev, steps) >= evaluation_score(best, steps):
             # the playback of a policy is deterministic: keeping the best one keeps its result (a fine-tune on few
             # worlds can wander off a good shipped policy before it improves on it)
@@ -386,7 +386,7 @@ def rollout(env, policy, run_dir: Path | None = None, physics_rate: bool = False
     term = env.cfg.termination
     if float(env.reference.rho_host[:, 0].max()) > term.settle_above:
         env.settle_start(term.settle_control_steps)  # frame 0 interpenetrates: do not record that as the result
-    steps = env.reference.frames
+    steps = env.reference.played_frames  # the clip's frames: the tail past its end is only trained on
     m = env.num_characters
     nb = env.scene.character.body_count
     nprop = getattr(env, "num_props", 0)
