@@ -39,6 +39,8 @@ import traceback
 from datetime import datetime, timezone
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 os.environ.setdefault("WARP_CACHE_PATH", str(ROOT / ".warp_cache"))
@@ -156,6 +158,8 @@ def one_run(name: str, clean_clip: Clip, kwargs: dict, args, out_dir: Path) -> d
                                           else round(summary["first_full_play_train_s"] / 60.0, 3)),
         "clean": _summary(analyze(clean_clip, device)), "before": _summary(result.before),
         "after": _summary(result.after),
+        # where the refined clip penetrates most (run_all's 2.0 cm was its last frame alone: RESULTS, session 32)
+        "self_penetration_worst_frame_after": int(np.asarray(result.after.self_penetration_m).max(axis=1).argmax()),
         "mpjpe_refined_m": {k: round(v, 4) for k, v in err.items()},
         "mpjpe_corrupted_m": {k: round(v, 4) for k, v in err_input.items()},
         "mpjpe_rr_per_body_m": per_body,
@@ -171,6 +175,12 @@ def one_run(name: str, clean_clip: Clip, kwargs: dict, args, out_dir: Path) -> d
 def _summary(report) -> dict:
     s = report.to_json()["summary"]
     return {k: s[k] for k in SUMMARY}
+
+
+def worst_frame(row: dict) -> str:
+    """' (frame F of T)' where the refined clip penetrates itself most, when it does at all (rows since session 32)."""
+    f = row.get("self_penetration_worst_frame_after")
+    return "" if f is None or row["after"]["self_penetration_max_m"] <= 0 else f" (frame {f} of {row['frames']})"
 
 
 def fmt(v, spec=".3g") -> str:
@@ -190,7 +200,7 @@ def markdown(rows: list[dict], header: str) -> str:
             f"| {r['run']} | {r['seconds']:.1f} | {r['wall_minutes']:.2f} | {r['train_minutes']:.2f} | "
             f"{r['iterations']} | {r['cold_start_s']:.0f} | "
             f"{'yes' if r['whole_clip_played'] else 'no (frame %s)' % r['lost_at_frame']} | "
-            f"{b['self_penetration_max_m'] * 100:.1f} / {a['self_penetration_max_m'] * 100:.1f} | "
+            f"{b['self_penetration_max_m'] * 100:.1f} / {a['self_penetration_max_m'] * 100:.1f}{worst_frame(r)} | "
             f"{fmt(c['foot_skate_m_s'])} / {fmt(b['foot_skate_m_s'])} / {fmt(a['foot_skate_m_s'])} | "
             f"{a['ground_penetration_mm']:.1f} | {c['floating_mm']:.1f} / {a['floating_mm']:.1f} | "
             f"{fmt(c.get('floating_unsupported_mm'), '.1f')} / {fmt(a.get('floating_unsupported_mm'), '.1f')} | "
