@@ -55,8 +55,7 @@ def default_keys(clip, device: str = "cpu"):
 
     a, b = int(0.4 * clip.frames), int(0.6 * clip.frames)
     arms = [(None, a, "right_elbow", (70.0,)), (None, a, "right_shoulder", (0.0, 0.0, -40.0))]
-    report = analyze(clip, device=device)
-    stance = {name: report.foot_stance[:, f] for f, name in enumerate(report.foot_names)}
+    stance = analyze(clip, device=device).stance_by_foot()
     window = RecleanCfg().window_s
     for shift in sorted(range(-clip.frames // 5, clip.frames // 5 + 1), key=lambda d: (abs(d), -d)):
         frame = b + shift

@@ -23,8 +23,7 @@ def _knee_moves_a_planted_foot(clip, stance, frame: int) -> bool:
 @needs_shared(DEEPMIMIC)
 def test_knee_key_moves_off_the_stance_to_the_nearest_swing_frame():
     clip = loop_clip(load_deepmimic(DEEPMIMIC / "humanoid3d_walk.txt"), 10.0)  # the 10-s walk of the GPU bench
-    report = analyze(clip, device="cpu")
-    stance = {name: report.foot_stance[:, f] for f, name in enumerate(report.foot_names)}
+    stance = analyze(clip, device="cpu").stance_by_foot()
     layer = default_keys(clip)
     (joints,) = layer.keys.values()
     assert [int(f) for f in joints["right_elbow"].frames] == [int(0.4 * clip.frames)]  # the arm keys stay put

@@ -90,6 +90,10 @@ class ArtifactReport:
         """[T, F] bool: measured stance frames faster than the skate threshold."""
         return self.foot_skate_frames & (self.foot_speed_m_s > self.skate_speed_m_s)
 
+    def stance_by_foot(self) -> dict[tuple[str, str], np.ndarray]:
+        """(character, foot body) -> [T] bool stance of that foot (`keys.displaced_stance_feet` takes this)."""
+        return {name: self.foot_stance[:, f] for f, name in enumerate(self.foot_names)}
+
     def pop_flags(self) -> np.ndarray:
         """[T, C] bool: the frames of each character that pop (capture glitches)."""
         if self.pop_deviation_m is None:

@@ -277,8 +277,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     wp_device = "cuda:0" if clean_cfg.device.startswith("cuda") else "cpu"
     before = analyze(refined, device=wp_device)
     blended = blend_keys(refined, layer, cfg.window_s)
-    displaced = displaced_stance_feet(blended, refined, layer,
-                                      {name: before.foot_stance[:, f] for f, name in enumerate(before.foot_names)})
+    displaced = displaced_stance_feet(blended, refined, layer, before.stance_by_foot())
     if displaced:  # said even when quiet (that only drops the progress bar): the animator should know
         from .runner import eprint
         for d in displaced:
