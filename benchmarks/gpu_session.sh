@@ -24,6 +24,9 @@
 #         loop:CLIP:SECONDS   a shared DeepMimic looping clip tiled to SECONDS (benchmarks/make_loop_clip.py),
 #                         trained from scratch, run dir /tmp/runs/CLIPSECONDS (e.g. loop:walk:10 -> walk10): step 1
 #                         of a re-clean bench on a longer clip than the demo's 4 s
+#         loopfirst:CLIP:SECONDS:POLICY   the loop clip of loop:CLIP:SECONDS played by .gpu/policies/POLICY (a
+#                         policy an earlier session's GPU trained on it) with one fine-tune iteration, run dir
+#                         /tmp/runs/CLIPSECONDS: step 1 of a re-clean bench in one call, without training it again
 #         reclean:NAME:MODE[:KSW[:WARMUP[:KAS[:CHUNK]]]]   bench_reclean.py on /tmp/runs/NAME, MODE warm|scratch (run
 #                         both side by side), up to MINUTES of training in CHUNK-min chunks (default 0.5; the checks
 #                         run after each, so CHUNK is the resolution of the pass time), or with CHUNK = sS one run
@@ -105,10 +108,11 @@ for i, paths in enumerate(c for c in chunks if c):
     ;;
   jobs)
     minutes=$2; shift 2
-    python -m warpclean demo -o /tmp/demo.usda --force
-    python -m warpclean demo --kick -o /tmp/kick.usda --force
-    python -m warpclean demo --duo -o /tmp/duo.usda --force
-    if [ -n "${WARPCLEAN_DEEPMIMIC_DIR:-}" ]; then
+    # the demo clips once per machine: a later call's jobs start training half a minute sooner
+    [ -f /tmp/demo.usda ] || python -m warpclean demo -o /tmp/demo.usda --force
+    [ -f /tmp/kick.usda ] || python -m warpclean demo --kick -o /tmp/kick.usda --force
+    [ -f /tmp/duo.usda ] || python -m warpclean demo --duo -o /tmp/duo.usda --force
+    if [ -n "${WARPCLEAN_DEEPMIMIC_DIR:-}" ] && [ ! -f /tmp/kickdm.usda ]; then
       python -m warpclean import "$WARPCLEAN_DEEPMIMIC_DIR/humanoid3d_kick.txt" -o /tmp/kick_dm_raw.usda --force
       python -m warpclean kick-ball /tmp/kick_dm_raw.usda -o /tmp/kickdm.usda --force
     fi
@@ -138,6 +142,12 @@ for i, paths in enumerate(c for c in chunks if c):
           spec=${job#loop:}; src=${spec%%:*}; secs=${spec#*:}
           (cd benchmarks && python make_loop_clip.py "$src" "$secs" -o "/tmp/$src$secs.usda" --force) &&
             train_clip "$src$secs" "/tmp/$src$secs.usda" "$minutes" & ;;
+        loopfirst:*)
+          IFS=: read -r src secs policy <<< "${job#loopfirst:}"; name=$src$secs
+          ((cd benchmarks && python make_loop_clip.py "$src" "$secs" -o "/tmp/$name.usda" --force) && mkdir -p /tmp/runs/$name &&
+           python scripts/train.py --usd "/tmp/$name.usda" -o /tmp/runs/$name/refined.usda --force \
+             --run-dir /tmp/runs/$name --max-iterations 1 --init-policy ".gpu/policies/$policy" > /tmp/runs/$name.log 2>&1 || true
+           collect "$name") & ;;
         kickdmft) train_clip kickdm_ft /tmp/kickdm.usda "$minutes" "" .gpu/policies/kickdm_h200_s9.pt & ;;
         kickdmft:*) train_clip "kickdm_ft_${job#kickdmft:}" /tmp/kickdm.usda "$minutes" "${job#kickdmft:}" \
                       .gpu/policies/kickdm_h200_s9.pt & ;;
