@@ -6,7 +6,7 @@
 
 1. `clean` the clip (--first-minutes of training): the previous refinement and its run directory.
 2. Keys on it (`default_keys`): the right elbow bent to 70 deg and the right shoulder raised at 40% of the clip, the
-   left knee at 60% (or the nearest frame where it swings); blend window 0.5 s, key weight 3.
+   left knee in the middle of its swing nearest 60%; blend window 0.5 s, key weight 3.
 3. `reclean` warm-started from step 1's latest checkpoint, and the same re-clean from scratch (same config, same
    reference and reward weights, no initial policy). Each trains in chunks of --chunk-minutes (resuming its own
    run directory) and after each chunk rolls out and runs `reclean_checks`: keyed joints within 5 deg of the keys at
@@ -35,6 +35,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 os.environ.setdefault("WARP_CACHE_PATH", str(ROOT / ".warp_cache"))
 
+import numpy as np  # noqa: E402
 import warp as wp  # noqa: E402
 
 wp.config.log_level = wp.LOG_WARNING
@@ -46,26 +47,32 @@ from warpclean.train.config import CleanConfig  # noqa: E402
 from warpclean.train.reclean import RecleanCfg, reclean, warm_start_config  # noqa: E402
 
 
+def mid_swing_frame(swing, near: int, after: int):
+    """The middle frame of the swing (a run of frames with the foot off the ground, [T] bool `swing`) whose middle is
+    nearest `near`, among whole swings (not cut by the clip's ends) whose middle lies after `after`; None if none."""
+    frames = np.flatnonzero(swing)
+    if frames.size == 0:
+        return None
+    runs = np.split(frames, np.flatnonzero(np.diff(frames) > 1) + 1)
+    middles = [int(r[len(r) // 2]) for r in runs if r[0] > 0 and r[-1] < len(swing) - 1]
+    middles = [m for m in middles if m > after]
+    return min(middles, key=lambda m: (abs(m - near), m)) if middles else None
+
+
 def default_keys(clip, device: str = "cpu"):
-    """The arm keys at 40% of the clip; the left knee at the frame nearest 60% where bending it moves no planted
-    foot (an animator keys the swing leg: on a 10-s walk, 60% can fall on the left foot's stance, and that key the
-    physics can only meet by moving the whole body, `displaced_stance_feet`)."""
+    """The arm keys at 40% of the clip; the left knee in the middle of the left leg's swing nearest 60%, where an
+    animator keys a swing knee. Sessions 32-33 keyed the frame nearest 60% that moved no planted foot: on the 10-s
+    walk that was frame 188, the left foot's last stance frame (double support), and the warm re-clean on the CPU held
+    the knee 5-7 deg off its key for 23 minutes, the foot skating where it had to lift early (RESULTS, session 33).
+    A clip without a whole swing of that foot (standing, or the foot never lands) keeps the knee at 60%."""
     from warpclean.analysis.artifacts import analyze
-    from warpclean.keys import blend_keys, displaced_stance_feet
 
     a, b = int(0.4 * clip.frames), int(0.6 * clip.frames)
     arms = [(None, a, "right_elbow", (70.0,)), (None, a, "right_shoulder", (0.0, 0.0, -40.0))]
     stance = analyze(clip, device=device).stance_by_foot()
-    window = RecleanCfg().window_s
-    for shift in sorted(range(-clip.frames // 5, clip.frames // 5 + 1), key=lambda d: (abs(d), -d)):
-        frame = b + shift
-        if not (a < frame < clip.frames):
-            continue
-        knee = keys_from_values(clip, [(None, frame, "left_knee", (60.0,))])
-        if not displaced_stance_feet(blend_keys(clip, knee, window), clip, knee, stance):
-            b = frame
-            break
-    return keys_from_values(clip, arms + [(None, b, "left_knee", (60.0,))])
+    swing = ~np.asarray(stance[(clip.characters[0].name, "left_foot")], bool)
+    knee = mid_swing_frame(swing, b, a)
+    return keys_from_values(clip, arms + [(None, b if knee is None else knee, "left_knee", (60.0,))])
 
 
 def load(clip_arg: str):

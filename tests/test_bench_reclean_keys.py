@@ -1,8 +1,10 @@
-"""benchmarks/bench_reclean.py keys the left knee where it swings: the nearest frame to 60% of the clip whose knee
-key moves no planted foot (a key on the stance leg the physics can only meet by moving the whole body)."""
+"""benchmarks/bench_reclean.py keys the left knee in the middle of the left leg's swing nearest 60% of the clip,
+where an animator keys a swing knee (not on the stance leg, nor at the last stance frame before the foot lifts)."""
 
 import sys
 from pathlib import Path
+
+import numpy as np
 
 from conftest import DEEPMIMIC, needs_shared
 from warpclean.analysis.artifacts import analyze
@@ -12,24 +14,41 @@ from warpclean.loop import loop_clip
 from warpclean.train.reclean import RecleanCfg
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from bench_reclean import default_keys  # noqa: E402
+from bench_reclean import default_keys, mid_swing_frame  # noqa: E402
 
 
-def _knee_moves_a_planted_foot(clip, stance, frame: int) -> bool:
-    knee = keys_from_values(clip, [(None, frame, "left_knee", (60.0,))])
-    return bool(displaced_stance_feet(blend_keys(clip, knee, RecleanCfg().window_s), clip, knee, stance))
+def _swing(pattern: str) -> np.ndarray:
+    return np.array([c == "." for c in pattern])  # "S" stance, "." swing
+
+
+def test_mid_swing_frame_takes_the_middle_of_the_whole_swing_nearest():
+    #                 0123456789012345678901234
+    swing = _swing("..SSSS....SSSS......SSS..")
+    # swings 0-1 and 23-24 are cut by the clip's ends; whole ones: 6-9 (middle 8) and 14-19 (middle 17)
+    assert mid_swing_frame(swing, near=12, after=0) == 8  # 8 and 17 are 4 and 5 away
+    assert mid_swing_frame(swing, near=14, after=0) == 17
+    assert mid_swing_frame(swing, near=12, after=8) == 17  # only middles after `after`
+    assert mid_swing_frame(swing, near=12, after=17) is None
+    assert mid_swing_frame(_swing("SSSSSS"), near=3, after=0) is None  # never lifts
+    assert mid_swing_frame(_swing("SS...."), near=3, after=0) is None  # the one swing runs off the end
 
 
 @needs_shared(DEEPMIMIC)
-def test_knee_key_moves_off_the_stance_to_the_nearest_swing_frame():
+def test_knee_key_lands_in_the_middle_of_a_left_swing_of_the_walk():
     clip = loop_clip(load_deepmimic(DEEPMIMIC / "humanoid3d_walk.txt"), 10.0)  # the 10-s walk of the GPU bench
     stance = analyze(clip, device="cpu").stance_by_foot()
+    left = stance[(clip.characters[0].name, "left_foot")]
     layer = default_keys(clip)
     (joints,) = layer.keys.values()
     assert [int(f) for f in joints["right_elbow"].frames] == [int(0.4 * clip.frames)]  # the arm keys stay put
-    (knee_frame,) = [int(f) for f in joints["left_knee"].frames]
-    nominal = int(0.6 * clip.frames)
-    assert _knee_moves_a_planted_foot(clip, stance, nominal)  # this walk's 60% falls on the left stance
-    assert knee_frame != nominal and not _knee_moves_a_planted_foot(clip, stance, knee_frame)
-    reach = abs(knee_frame - nominal)  # nothing nearer to 60% would have done
-    assert all(_knee_moves_a_planted_foot(clip, stance, f) for f in range(nominal - reach + 1, nominal + reach))
+    (knee,) = [int(f) for f in joints["left_knee"].frames]
+    assert not left[knee]
+    first, last = knee, knee  # the swing around the key, and the key in its middle
+    while not left[first - 1]:
+        first -= 1
+    while not left[last + 1]:
+        last += 1
+    assert knee == first + (last - first + 1) // 2
+    assert abs(knee - int(0.6 * clip.frames)) < clip.fps  # the swing nearest 60%: within a second of it
+    knee_key = keys_from_values(clip, [(None, knee, "left_knee", (60.0,))])
+    assert not displaced_stance_feet(blend_keys(clip, knee_key, RecleanCfg().window_s), clip, knee_key, stance)
