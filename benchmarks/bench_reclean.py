@@ -116,7 +116,8 @@ def until_pass(refined, layer, first_run: Path, run_dir: Path, warm: bool, args,
         c = res.checks
         chunks.append({"train_s": round(res.train_seconds, 2), "wall_s": round(wall0 + time.monotonic() - t0, 2),
                        "iterations": res.iterations, "passed": c.passed, "max_key_error_deg": c.max_key_error_deg,
-                       "outside_mpjpe_m": c.outside_mpjpe_m, "worse_artifacts": c.worse_artifacts})
+                       "outside_mpjpe_m": c.outside_mpjpe_m, "outside_root_relative_m": c.outside_root_relative_m,
+                       "worse_artifacts": c.worse_artifacts})
         print(f"  {'warm' if warm else 'scratch'} {minutes:.2f} min: " + "; ".join(c.lines()), file=sys.stderr)
         if c.passed:
             passed_at = chunks[-1]

@@ -341,6 +341,15 @@ def test_checks_on_hand_made_results(first_run):
     moved.characters[0].root_pos_w[:] += (0.05, 0.0, 0.0)
     bad = reclean_checks(moved, refined, layer, cfg, {"floating_mm": 3.0}, {"floating_mm": 9.0})
     assert not bad.outside_ok and not bad.artifacts_ok and bad.keys_ok
+    # the 5-cm shift is all root: global MPJPE 5 cm, root-relative 0 (reported beside the check, not checked)
+    assert abs(bad.outside_mpjpe_m - 0.05) < 1e-6 and bad.outside_root_relative_m < 1e-6
+    assert any("root-relative 0.00 cm" in line for line in bad.lines())
+    rest = exact.copy()
+    rest.characters[0].joint_rot_b[:, 1:] = (0.0, 0.0, 0.0, 1.0)  # every joint at rest, the root where it was
+    pose = reclean_checks(rest, refined, layer, cfg, {}, {})
+    bodies = refined.characters[0].joint_rot_b.shape[1]  # the unmoved root counts in the global mean only
+    assert pose.outside_mpjpe_m > 0.01
+    np.testing.assert_allclose(pose.outside_root_relative_m, pose.outside_mpjpe_m * bodies / (bodies - 1), rtol=1e-6)
     assert worse_artifacts({"jitter_m_s2": 1.0, "root_height_min_m": 0.9}, {"jitter_m_s2": 1.5,
                                                                             "root_height_min_m": 0.1}) == {}
     # what the keys add to a motion figure is the animator's; contact figures get no such credit

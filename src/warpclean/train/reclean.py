@@ -102,6 +102,9 @@ class RecleanChecks:
     keys_ok: bool = False
     outside_ok: bool = False
     artifacts_ok: bool = False
+    # Reported, not checked: the same frames with each frame's root aligned. On the 10-s walk the warm re-clean's
+    # global figure was mostly the root's drift (RESULTS, session 33), which this one leaves out.
+    outside_root_relative_m: float | None = None
 
     @property
     def passed(self) -> bool:
@@ -118,23 +121,26 @@ class RecleanChecks:
         else:
             out.append(f"outside the blend windows ({self.outside_frames} frames): MPJPE "
                        f"{100 * self.outside_mpjpe_m:.2f} cm to the previous refinement "
-                       f"({'ok' if self.outside_ok else 'NOT within the limit'})")
+                       f"({'ok' if self.outside_ok else 'NOT within the limit'})"
+                       + ("" if self.outside_root_relative_m is None else
+                          f"; root-relative {100 * self.outside_root_relative_m:.2f} cm"))
         out.append("artifacts: not worse than the previous refinement" if self.artifacts_ok else
                    "artifacts worse: " + ", ".join(f"{k} {b:.4g} -> {a:.4g}" for k, (b, a) in
                                                    self.worse_artifacts.items()))
         return out
 
 
-def outside_window_mpjpe(clip: Clip, previous: Clip, outside: np.ndarray) -> float | None:
-    """Global MPJPE (m) of `clip` against `previous` over the frames flagged in `outside` [T], mean over characters."""
+def outside_window_mpjpe(clip: Clip, previous: Clip, outside: np.ndarray, root_relative: bool = False) -> float | None:
+    """Global (or root-relative) MPJPE (m) of `clip` against `previous` over the frames flagged in `outside` [T],
+    mean over characters."""
     from ..analysis.mpjpe import mpjpe
     from ..kinematics import body_transforms
 
     if not outside.any():
         return None
     by_name = {c.name: c for c in previous.characters}
-    errs = [mpjpe(body_transforms(m, "cpu")[0][outside], body_transforms(by_name[m.name], "cpu")[0][outside])
-            for m in clip.characters]
+    errs = [mpjpe(body_transforms(m, "cpu")[0][outside], body_transforms(by_name[m.name], "cpu")[0][outside],
+                  root_relative=root_relative) for m in clip.characters]
     return float(np.mean(errs))
 
 
@@ -172,7 +178,8 @@ def reclean_checks(refined: Clip, previous: Clip, layer: KeyLayer, cfg: RecleanC
     worse = worse_artifacts(before_summary, after_summary, keyed_summary)
     worst = max(errs.values())
     return RecleanChecks(errs, worst, int(outside.sum()), mp, worse, keys_ok=worst <= cfg.max_key_error_deg,
-                         outside_ok=mp is None or mp <= cfg.max_outside_mpjpe_m, artifacts_ok=not worse)
+                         outside_ok=mp is None or mp <= cfg.max_outside_mpjpe_m, artifacts_ok=not worse,
+                         outside_root_relative_m=outside_window_mpjpe(refined, previous, outside, root_relative=True))
 
 
 def warm_start_config(previous_run: str | Path, warm: bool = True) -> CleanConfig:
