@@ -61,9 +61,9 @@ def mid_swing_frame(swing, near: int, after: int):
 
 def default_keys(clip, device: str = "cpu"):
     """The arm keys at 40% of the clip; the left knee in the middle of the left leg's swing nearest 60%, where an
-    animator keys a swing knee. Sessions 32-33 keyed the frame nearest 60% that moved no planted foot: on the 10-s
-    walk that was frame 188, the left foot's last stance frame (double support), and the warm re-clean on the CPU held
-    the knee 5-7 deg off its key for 23 minutes, the foot skating where it had to lift early (RESULTS, session 33).
+    animator keys a swing knee. Session 32 keyed the frame nearest 60% that moved no planted foot: on the 10-s walk
+    that was frame 188, the left foot's last stance frame (double support), and the warm re-clean on the CPU held the
+    knee 4.5-7.5 deg off its key for 30 minutes, the foot skating where it had to lift early (RESULTS, session 33).
     A clip without a whole swing of that foot (standing, or the foot never lands) keeps the knee at 60%."""
     from warpclean.analysis.artifacts import analyze
 
