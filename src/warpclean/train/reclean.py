@@ -130,18 +130,19 @@ class RecleanChecks:
         return out
 
 
-def outside_window_mpjpe(clip: Clip, previous: Clip, outside: np.ndarray, root_relative: bool = False) -> float | None:
-    """Global (or root-relative) MPJPE (m) of `clip` against `previous` over the frames flagged in `outside` [T],
-    mean over characters."""
+def outside_window_mpjpe(clip: Clip, previous: Clip, outside: np.ndarray) -> tuple[float, float] | None:
+    """(global, root-relative) MPJPE (m) of `clip` against `previous` over the frames flagged in `outside` [T], mean
+    over characters; None when no frame is flagged. Both from one forward kinematics of each clip."""
     from ..analysis.mpjpe import mpjpe
     from ..kinematics import body_transforms
 
     if not outside.any():
         return None
     by_name = {c.name: c for c in previous.characters}
-    errs = [mpjpe(body_transforms(m, "cpu")[0][outside], body_transforms(by_name[m.name], "cpu")[0][outside],
-                  root_relative=root_relative) for m in clip.characters]
-    return float(np.mean(errs))
+    pairs = [(body_transforms(m, "cpu")[0][outside], body_transforms(by_name[m.name], "cpu")[0][outside])
+             for m in clip.characters]
+    return (float(np.mean([mpjpe(p, q) for p, q in pairs])),
+            float(np.mean([mpjpe(p, q, root_relative=True) for p, q in pairs])))
 
 
 def distance_to_checks(clip: Clip, previous: Clip, layer: KeyLayer, outside: np.ndarray, cfg: RecleanCfg) -> float:
@@ -150,7 +151,7 @@ def distance_to_checks(clip: Clip, previous: Clip, layer: KeyLayer, outside: np.
     smallest one: the plain mean tracking error barely sees one keyed arm over a few frames."""
     keys = max(key_errors_deg(clip, layer).values()) / cfg.max_key_error_deg
     mp = outside_window_mpjpe(clip, previous, outside)
-    return max(keys, 0.0 if mp is None else mp / cfg.max_outside_mpjpe_m)
+    return max(keys, 0.0 if mp is None else mp[0] / cfg.max_outside_mpjpe_m)
 
 
 def worse_artifacts(before: dict, after: dict, keyed: dict | None = None) -> dict[str, tuple[float, float]]:
@@ -174,12 +175,13 @@ def reclean_checks(refined: Clip, previous: Clip, layer: KeyLayer, cfg: RecleanC
     `keyed_summary` (the keyed reference's artifact summary) sets the bar of the motion figures (`worse_artifacts`)."""
     errs = key_errors_deg(refined, layer)
     outside = ~inside_windows(layer, previous, cfg.window_s)
-    mp = outside_window_mpjpe(refined, previous, outside)
+    both = outside_window_mpjpe(refined, previous, outside)
+    mp, rr = (None, None) if both is None else both
     worse = worse_artifacts(before_summary, after_summary, keyed_summary)
     worst = max(errs.values())
     return RecleanChecks(errs, worst, int(outside.sum()), mp, worse, keys_ok=worst <= cfg.max_key_error_deg,
                          outside_ok=mp is None or mp <= cfg.max_outside_mpjpe_m, artifacts_ok=not worse,
-                         outside_root_relative_m=outside_window_mpjpe(refined, previous, outside, root_relative=True))
+                         outside_root_relative_m=rr)
 
 
 def warm_start_config(previous_run: str | Path, warm: bool = True) -> CleanConfig:
