@@ -281,6 +281,35 @@ def test_the_policy_observes_the_previous_runs_reference_with_the_keys(first_run
     assert "no reference.usdc" in capsys.readouterr().err and seen == "refined with keys"
 
 
+def test_pd_base_from_the_previous_reference_plays_the_refinement_back(first_run, tmp_path):
+    """`RecleanCfg.pd_base` "previous": with keys that change nothing (each the refined clip's own rotation), the
+    previous policy, untrained, observing and PD-based on its own reference, plays its refinement back; with the
+    refined clip as the PD base (the default) it plays away from it (the walk's 4.4 cm, RESULTS session 33)."""
+    from warpclean.analysis.mpjpe import mpjpe
+    from warpclean.keys import JointKeys, KeyLayer
+    from warpclean.kinematics import body_transforms
+
+    _, refined, run_dir = first_run
+    motion = refined.characters[0]
+    elbow = motion.character.body_index("right_lower_arm")
+    layer = KeyLayer(refined.fps, refined.frames, {motion.name: {"right_elbow": JointKeys(
+        np.array([20]), motion.joint_rot_b[20:21, elbow].copy())}}, refined.name, motion.character)
+    target = body_transforms(motion, "cpu")[0]
+    errors = {}
+    for base in ("previous", "refined"):
+        cfg = warm_start_config(run_dir)
+        cfg.max_iterations = 0
+        r = reclean(refined, layer, run_dir, tmp_path / base, RecleanCfg(window_s=0.4, pd_base=base), cfg,
+                    quiet=True)
+        errors[base] = mpjpe(body_transforms(r.refined.characters[0], "cpu")[0], target)
+        summary = json.loads((tmp_path / base / "reclean.json").read_text())
+        assert summary["pd_base"] == ("previous reference with keys" if base == "previous" else "refined with keys")
+    # measured: 4.0 mm (the playback starts from the refined clip's first frame, the previous run's from its
+    # reference's) against 126 mm (the fixture's one-iteration policy)
+    assert errors["previous"] < 0.01, errors
+    assert errors["refined"] > 5 * errors["previous"], errors
+
+
 def test_a_copied_run_directory_keeps_its_reference(first_run, tmp_path):
     """A run directory copied elsewhere (another depth, away from the character asset) still gives the re-clean its
     reference: `reference.usdc` names the asset by an absolute path, unlike clips, which keep theirs relative (here

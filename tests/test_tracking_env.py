@@ -181,6 +181,43 @@ def test_observation_shows_the_observed_clip_while_resets_follow_the_reference()
         build_reference(clip, cfg.sim.control_hz, "cpu", observed=short)
 
 
+def test_pd_base_reads_another_clips_joints_while_reward_and_resets_follow_the_reference():
+    """`build_reference(pd_base=...)`: the PD target's base reads the other clip's next-frame joint coordinates (a
+    re-clean's previous reference, the base its policy was trained on); the tracked body poses, the reset pose and
+    the observation stay the reference's; a clip of another length is refused."""
+    import copy
+
+    clip = make_demo_clip()
+    base = copy.deepcopy(clip)
+    elbow = clip.characters[0].character.body_index("right_lower_arm")
+    base.characters[0].joint_rot_b[:, elbow] = quat.from_axis_angle(np.array([[0.0, 0.0, 1.0]]), np.array([0.9]))
+    cfg = TrackingEnvCfg(num_envs=1)
+    plain = build_reference(clip, cfg.sim.control_hz, "cpu")
+    ref = build_reference(clip, cfg.sim.control_hz, "cpu", pd_base=base)
+    other = build_reference(base, cfg.sim.control_hz, "cpu")
+    assert plain.pd_base_q is None
+    np.testing.assert_allclose(ref.pd_base_q.numpy(), other.q.numpy(), atol=1e-6)
+    np.testing.assert_allclose(ref.q.numpy(), plain.q.numpy())
+    np.testing.assert_allclose(ref.body_pos.numpy(), plain.body_pos.numpy())
+    np.testing.assert_allclose(ref.observed_body_pos.numpy(), plain.body_pos.numpy())
+    assert np.abs(ref.pd_base_q.numpy() - plain.q.numpy()).max() > 0.1
+    f = 30
+    targets = {}
+    for name, r in (("plain", plain), ("base", ref)):
+        env = TrackingEnv(r, cfg, device="cpu", seed=0)
+        env.reset(torch.ones(1, dtype=torch.bool), random_start=False, frame=f)
+        np.testing.assert_allclose(env.body_pos.numpy()[0], plain.host.body_pos_w[f], atol=1e-4)
+        env.step(torch.zeros(1, env.num_actions))
+        np.testing.assert_allclose(env.ref_q_next.numpy()[0], r.pd_base_q_torch().numpy()[f + 1], atol=1e-6)
+        targets[name] = env.target_q.numpy()[0].copy()
+    assert np.abs(targets["base"] - targets["plain"]).max() > 0.1
+    short = copy.deepcopy(clip)
+    c = short.characters[0]
+    c.root_pos_w, c.root_rot_w, c.joint_rot_b = c.root_pos_w[:-3], c.root_rot_w[:-3], c.joint_rot_b[:-3]
+    with pytest.raises(ValueError, match="does not match the reference"):
+        build_reference(clip, cfg.sim.control_hz, "cpu", pd_base=short)
+
+
 def test_velocity_feedforward_tracks_the_reference_joints_closer():
     """`ActionCfg.velocity_feedforward`: with the reference's joint velocity fed into the PD targets, the joints
     under a zero residual follow the moving reference closer over the first control steps (the servo alone lags

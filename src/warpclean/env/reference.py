@@ -47,6 +47,7 @@ class Reference:
     start_prob: torch.Tensor | None = None  # [len(start_frames)] RSI probability of each, None: uniform
     frame_weight: torch.Tensor | None = None  # [M*F] reward multiplier per reference frame (keyed frames), None: 1
     target_offset: wp.array = None  # [M*F, Q] added to the PD targets at each frame (`edit_feedforward`), or None
+    pd_base_q: wp.array = None  # [M*F, Q] the coordinates the PD target's base reads, when not q (`build_reference`)
     props: list = None  # the control-rate clip's props (radius, mass, material), for the scene
     asset: str | None = None  # the character asset the clip references (None: warpclean's humanoid)
     num_props: int = 0
@@ -60,8 +61,9 @@ class Reference:
         if self.played_frames is None:
             self.played_frames = self.frames
 
-    def q_torch(self) -> torch.Tensor:
-        return wp.to_torch(self.q)
+    def pd_base_q_torch(self) -> torch.Tensor:
+        """The joint coordinates the PD target's SLERP base reads: q, or another clip's (`build_reference`)."""
+        return wp.to_torch(self.q if self.pd_base_q is None else self.pd_base_q)
 
     def extent_xy(self) -> tuple[float, float]:
         """How far the reference's bodies and props reach over the clip along world X and Y, m."""
@@ -143,7 +145,7 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
                     slack_speed: float = 0.0, kappa: float = 3.0, float_slack: float = 0.0,
                     ground_rest_depth: float = 0.004, observed: Clip | None = None,
                     feedforward_base: Clip | None = None, velocity_feedforward_gain: float = 0.0,
-                    tail_s: float = 0.0) -> Reference:
+                    tail_s: float = 0.0, pd_base: Clip | None = None) -> Reference:
     """frame_weight: optional reward multiplier per character and clip frame [M, T] (keyed frames weigh more).
     pose_weight: optional weight of each body's pose error per character, clip frame and body [M, T, B] (the joints
     an animator keyed weigh more about their keys); None: 1 everywhere.
@@ -163,7 +165,10 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     `ActionCfg.velocity_feedforward`); 0: none (the paper).
     tail_s: seconds of reference past the clip's last frame, every track carried on at its last velocity
     (`extend_past_end`; `TerminationCfg.tail_s`): episodes run on into it, RSI never starts there, and
-    `played_frames` counts the clip's own frames, which the playback records."""
+    `played_frames` counts the clip's own frames, which the playback records.
+    pd_base: optional clip (matching `clip` as `observed` does) whose joint coordinates the PD target's base reads
+    (SLERP(q_t, q_base_t+1, alpha) + residual), while reward, termination and resets follow `clip`: a warm re-clean's
+    previous reference with the keys in, the base its policy was trained on (`RecleanCfg.pd_base`); None: `clip`."""
     if float_slack > 0 and kappa <= 0:
         raise ValueError("float_slack needs kappa > 0: the relaxed error subtracts kappa times the slack array")
     layout = JointLayout.from_character(clip.characters[0].character)
@@ -173,11 +178,14 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
         clip = extend_past_end(clip, tail)
         observed = None if observed is None else extend_past_end(observed, tail)
         feedforward_base = None if feedforward_base is None else extend_past_end(feedforward_base, tail)
+        pd_base = None if pd_base is None else extend_past_end(pd_base, tail)
     ctrl, host = _control_rate_arrays(clip, control_hz, layout)
     rho, inter, floating, lowest = _penetration_and_floating(ctrl, device=str(device))
     f = ctrl.frames
     shown = host if observed is None else _matching_arrays(observed, clip, control_hz, layout)
     base_q = None if feedforward_base is None else _matching_arrays(feedforward_base, clip, control_hz, layout).q
+    pd_q = None if pd_base is None else (shown.q if pd_base is observed
+                                         else _matching_arrays(pd_base, clip, control_hz, layout).q)
     lag = np.divide(layout.damping, layout.stiffness, out=np.zeros(len(layout.damping)), where=layout.stiffness > 0)
     offset = target_offsets(host.q, base_q, lag, control_hz, f, velocity_feedforward_gain)
     playable = np.ones(f, bool)
@@ -232,6 +240,7 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
             control_frame_weight(frame_weight, clip.fps, control_hz, f).reshape(-1), dtype=torch.float32,
             device=wp.device_to_torch(wp.get_device(str(dev)))),
         target_offset=None if offset is None else wp.array(offset.astype(np.float32), dtype=float, device=dev),
+        pd_base_q=None if pd_q is None else wp.array(pd_q.astype(np.float32), dtype=float, device=dev),
         props=props, num_props=len(props),
         prop_pos=None if pos is None else arr(pos, wp.vec3), prop_rot=None if rot is None else arr(rot, wp.quat),
         prop_vel=None if vel is None else arr(vel, wp.vec3), prop_ang_vel=None if ang is None else arr(ang, wp.vec3),

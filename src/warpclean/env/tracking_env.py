@@ -322,7 +322,7 @@ class TrackingEnv(VecEnv):
         # the reference coordinates one frame ahead, per agent (row ref_index * F + frame + 1, clamped)
         rows = (wp.to_torch(self.ref_index_wp).long() * ref.frames
                 + (self.frame.reshape(-1).long() + 1).clamp(max=ref.frames - 1))
-        wp.to_torch(self.ref_q_next).copy_(ref.q_torch()[rows])
+        wp.to_torch(self.ref_q_next).copy_(ref.pd_base_q_torch()[rows])
         base_mode = tk.BASE_HYBRID if self.cfg.action.pd_base == "hybrid" else tk.BASE_NEXT
         wp.launch(tk.pd_targets, dim=self.num_agents,
                   inputs=[actions_wp, self.q, self.ref_q_next, lay.joint_kind, lay.coord_start, lay.lower, lay.upper,

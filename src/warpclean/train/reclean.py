@@ -66,6 +66,13 @@ class RecleanCfg:
     Measured on the CPU demo (RESULTS session 21): the previous policy untrained reaches the keys within 8.8 / 6.7 /
     4.5 deg instead of 11.7 / 29.5 / 16.0, and the warm re-clean passed at 234 iterations against 726 without it
     (both observing the previous reference) and 992 for sessions 4-20's re-clean. False: the drive as trained."""
+    pd_base: str = "refined"
+    """What the PD target's base, SLERP(q_t, q_base_t+1, alpha) + residual, reads: "refined", the refined clip with
+    the keys in (the clip the reward and termination follow), or "previous", the previous run's reference with the
+    keys in (the clip the observation shows, `observe_previous_reference`; needs the run's reference, else
+    "refined"). The previous policy was trained with that base: outside the windows it then plays its refinement
+    back as it did, where with the refined clip as base it plays away from it before any key (the 10-s walk with
+    keys that change nothing: 4.42 cm MPJPE outside the windows at iteration 0, RESULTS session 33)."""
     warm_start: bool = True
     """Start from the previous run's latest checkpoint (False: from scratch, the benchmark's baseline)."""
     max_key_error_deg: float = 5.0
@@ -308,6 +315,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
             from .runner import eprint
             eprint(f"warpclean reclean: {previous_run}: {reason}; the policy observes the refined clip with the keys "
                    "in (a warm start then relearns the whole clip)")
+    pd_base = observed if cfg.pd_base == "previous" else None
     std_floor = keyed_action_std(layer, refined, cfg.key_action_std) if clean_cfg.init_policy else None
     passes = None
     if cfg.until_pass:
@@ -320,6 +328,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     result = clean(blended, clean_cfg, run_dir, resume=resume, quiet=quiet, frame_weight=weight,
                    pose_weight=pose_weight, start_weight=start_weight, action_std_floor=std_floor,
                    observed_clip=observed, feedforward_base=refined if cfg.key_velocity_feedforward else None,
+                   pd_base_clip=pd_base,
                    playback_score=lambda clip: distance_to_checks(clip, refined, layer, outside, cfg),
                    stop_when=passes)
     out = result.refined
@@ -332,6 +341,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     wall = time.monotonic() - t0
     summary = {"previous_run": str(previous_run), "keys": layer.source, "key_count": layer.key_count(),
                "observed": "previous reference with keys" if observed is not None else "refined with keys",
+               "pd_base": "previous reference with keys" if pd_base is not None else "refined with keys",
                "settings": asdict(cfg), "warm_start_from": clean_cfg.init_policy, "iterations": result.iterations,
                "train_seconds": result.train_seconds, "wall_seconds": wall, "checks": checks.to_json(),
                "keys_moving_the_stance": displaced, "passed_at": result.goal_reached}
