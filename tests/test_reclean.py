@@ -436,10 +436,12 @@ def test_cli_reclean(first_run, tmp_path):
     assert bad == 2 and not (tmp_path / "never").exists()
     rc = main(["reclean", str(src), "--keys", str(keys), "--from", str(run_dir), "-o", str(out), "--force",
                "--max-iterations", "1", "--device", "cpu", "--run-dir", str(tmp_path / "re2"), "--quiet",
-               "--until-pass", "--check-every", "5"])
+               "--until-pass", "--check-every", "5", "--pd-base", "previous"])
     assert rc == 0
     summary = json.loads((tmp_path / "re2" / "reclean.json").read_text())
-    assert summary["settings"]["until_pass"] is True
+    assert summary["settings"]["until_pass"] is True and summary["settings"]["pd_base"] == "previous"
+    assert summary["pd_base"] == "previous reference with keys"
+    assert settings["pd_base"] == "refined"  # the default
     assert json.loads((tmp_path / "re2" / "config.json").read_text())["eval_every_s"] == 5.0
 
 
