@@ -75,6 +75,25 @@ def default_keys(clip, device: str = "cpu"):
     return keys_from_values(clip, arms + [(None, b if knee is None else knee, "left_knee", (60.0,))])
 
 
+def null_keys(layer, clip):
+    """`layer` with every key's rotation replaced by `clip`'s own at that frame: the blend leaves the keyed frames
+    and the frames outside the windows as they were (inside a window it holds the joint near its keyed pose). A warm
+    re-clean with them measures what the re-clean's set-up alone does to the previous refinement outside the
+    windows (session 33: on the 10-s walk, 4.42 cm MPJPE there at iteration 0)."""
+    import copy
+
+    from warpclean.keys import keyable_joints
+
+    out = copy.deepcopy(layer)
+    by_name = {c.name: c for c in clip.characters}
+    for name, joints in out.keys.items():
+        motion = by_name[name]
+        body = keyable_joints(motion.character)
+        for joint, k in joints.items():
+            k.rot_b = motion.joint_rot_b[k.frames, body[joint]].copy()
+    return out
+
+
 def load(clip_arg: str):
     if clip_arg == "demo":
         from warpclean.demo import make_demo_clip
@@ -170,6 +189,8 @@ def main() -> int:
     p.add_argument("--pd-base", choices=("refined", "previous"), default=RecleanCfg.pd_base, help="what the PD "
                    "target's base follows: the refined clip with the keys in (the default) or the previous run's "
                    "reference with the keys in (RecleanCfg.pd_base)")
+    p.add_argument("--null-keys", action="store_true", help="keys holding the refined clip's own rotations at the "
+                   "bench's key frames: what the re-clean's set-up alone does to the clip outside the windows")
     p.add_argument("--key-feedforward", action=argparse.BooleanOptionalAction,
                    default=RecleanCfg.key_velocity_feedforward, help="feed the keys' velocity forward into the PD "
                    "targets (RecleanCfg.key_velocity_feedforward, on by default)")
@@ -207,6 +228,8 @@ def main() -> int:
         refined = first.refined
         first_info = {"train_s": first.train_seconds, "wall_s": time.monotonic() - t0, "iterations": first.iterations}
     layer = default_keys(refined, args.device)
+    if args.null_keys:
+        layer = null_keys(layer, refined)
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
     if not modes or set(modes) - {"warm", "scratch"}:
         p.error(f"--modes: warm and/or scratch, not {args.modes!r}")
@@ -217,10 +240,11 @@ def main() -> int:
     settings = {"chunk_minutes": None if args.check_every_s else args.chunk_minutes,
                 "check_every_s": args.check_every_s, "key_start_weight": args.key_start_weight,
                 "critic_warmup": args.critic_warmup, "key_action_std": args.key_action_std, "observe": args.observe,
-                "seed": args.seed, "key_feedforward": args.key_feedforward, "pd_base": args.pd_base}
+                "seed": args.seed, "key_feedforward": args.key_feedforward, "pd_base": args.pd_base,
+                "null_keys": args.null_keys}
     settings_then = {"chunk_minutes": None, "check_every_s": None, "key_start_weight": 1.0, "critic_warmup": 0,
                      "key_action_std": 0.0, "observe": "refined", "seed": None, "key_feedforward": False,
-                     "pd_base": "refined"}
+                     "pd_base": "refined", "null_keys": False}
     result = {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "host": platform.node(),
               "device": getattr(device, "name", str(device)), "clip": refined.name if args.first_run else args.clip,
               "num_envs": args.num_envs,

@@ -14,7 +14,7 @@ from warpclean.loop import loop_clip
 from warpclean.train.reclean import RecleanCfg
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from bench_reclean import default_keys, mid_swing_frame  # noqa: E402
+from bench_reclean import default_keys, mid_swing_frame, null_keys  # noqa: E402
 
 
 def _swing(pattern: str) -> np.ndarray:
@@ -52,3 +52,31 @@ def test_knee_key_lands_in_the_middle_of_a_left_swing_of_the_walk():
     assert abs(knee - int(0.6 * clip.frames)) < clip.fps  # the swing nearest 60%: within a second of it
     knee_key = keys_from_values(clip, [(None, knee, "left_knee", (60.0,))])
     assert not displaced_stance_feet(blend_keys(clip, knee_key, RecleanCfg().window_s), clip, knee_key, stance)
+
+
+def test_null_keys_hold_the_clips_own_rotations():
+    """`null_keys`: the same frames and joints as the bench's keys, each rotation the clip's own at its frame. The
+    blend then leaves the keyed frames and every frame outside the windows as they were; inside a window it holds
+    the joint near its keyed pose, far less than the bench's keys move it."""
+    from warpclean import quat
+    from warpclean.demo import make_demo_clip
+    from warpclean.keys import inside_windows, key_errors_deg
+
+    clip = make_demo_clip()
+    layer = default_keys(clip)
+    null = null_keys(layer, clip)
+    for name, joints in layer.keys.items():
+        assert null.keys[name].keys() == joints.keys()
+        for joint, k in joints.items():
+            np.testing.assert_array_equal(null.keys[name][joint].frames, k.frames)
+    assert max(key_errors_deg(clip, layer).values()) > 20.0  # the bench's keys do change the clip
+    assert max(key_errors_deg(clip, null).values()) < 1e-4
+    window = RecleanCfg().window_s
+
+    def moved_deg(keys):
+        a, b = clip.characters[0].joint_rot_b, blend_keys(clip, keys, window).characters[0].joint_rot_b
+        return np.degrees(quat.angle(quat.mul(quat.conj(a), b))).max(axis=1)
+
+    moved, outside = moved_deg(null), ~inside_windows(null, clip, window)
+    assert moved[outside].max() < 1e-6 and moved[null.keyed_frames()].max() < 1e-3
+    assert moved.max() < 0.5 * moved_deg(layer).max()

@@ -282,9 +282,10 @@ def test_the_policy_observes_the_previous_runs_reference_with_the_keys(first_run
 
 
 def test_pd_base_from_the_previous_reference_plays_the_refinement_back(first_run, tmp_path):
-    """`RecleanCfg.pd_base` "previous": with keys that change nothing (each the refined clip's own rotation), the
-    previous policy, untrained, observing and PD-based on its own reference, plays its refinement back; with the
-    refined clip as the PD base (the default) it plays away from it (the walk's 4.4 cm, RESULTS session 33)."""
+    """`RecleanCfg.pd_base` "previous": with a key holding the refined clip's own rotation at its frame (the blend
+    leaves the rest of the clip as it was), the previous policy, untrained, observing and PD-based on its own
+    reference, plays its refinement back; with the refined clip as the PD base (the default) it plays away from it
+    (the walk's 4.4 cm outside the windows, RESULTS session 33)."""
     from warpclean.analysis.mpjpe import mpjpe
     from warpclean.keys import JointKeys, KeyLayer
     from warpclean.kinematics import body_transforms
