@@ -108,7 +108,8 @@ def reclean_configs(first_run: Path, warm: bool, args, minutes: float, until_pas
     """(RecleanCfg, CleanConfig) of one re-clean from the bench's arguments, with a budget of `minutes`."""
     rcfg = RecleanCfg(warm_start=warm, key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,
                       observe_previous_reference=args.observe == "previous",
-                      key_velocity_feedforward=args.key_feedforward, until_pass=until_pass, pd_base=args.pd_base)
+                      key_velocity_feedforward=args.key_feedforward, until_pass=until_pass, pd_base=args.pd_base,
+                      start_velocity=args.start_velocity)
     cfg = warm_start_config(first_run, warm)
     cfg.max_minutes, cfg.max_iterations, cfg.device = minutes, None, args.device
     cfg.ppo.critic_warmup_iterations = args.critic_warmup
@@ -187,8 +188,11 @@ def main() -> int:
                    "reference shows: the previous run's reference with the keys in (RecleanCfg.observe_previous_"
                    "reference, the default) or the refined clip with the keys in (sessions 4-20)")
     p.add_argument("--pd-base", choices=("refined", "previous"), default=RecleanCfg.pd_base, help="what the PD "
-                   "target's base follows: the refined clip with the keys in (the default) or the previous run's "
-                   "reference with the keys in (RecleanCfg.pd_base)")
+                   "target's base follows: the previous run's reference with the keys in (the default) or the "
+                   "refined clip with the keys in (RecleanCfg.pd_base)")
+    p.add_argument("--start-velocity", choices=("refined", "previous"), default=RecleanCfg.start_velocity,
+                   help="the velocities resets give: the previous run's reference's with the keys in (the default) "
+                   "or the refined clip's (RecleanCfg.start_velocity)")
     p.add_argument("--null-keys", action="store_true", help="keys holding the refined clip's own rotations at the "
                    "bench's key frames: what the re-clean's set-up alone does to the clip outside the windows")
     p.add_argument("--key-feedforward", action=argparse.BooleanOptionalAction,
@@ -241,10 +245,10 @@ def main() -> int:
                 "check_every_s": args.check_every_s, "key_start_weight": args.key_start_weight,
                 "critic_warmup": args.critic_warmup, "key_action_std": args.key_action_std, "observe": args.observe,
                 "seed": args.seed, "key_feedforward": args.key_feedforward, "pd_base": args.pd_base,
-                "null_keys": args.null_keys}
+                "null_keys": args.null_keys, "start_velocity": args.start_velocity}
     settings_then = {"chunk_minutes": None, "check_every_s": None, "key_start_weight": 1.0, "critic_warmup": 0,
                      "key_action_std": 0.0, "observe": "refined", "seed": None, "key_feedforward": False,
-                     "pd_base": "refined", "null_keys": False}
+                     "pd_base": "refined", "null_keys": False, "start_velocity": "refined"}
     result = {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "host": platform.node(),
               "device": getattr(device, "name", str(device)), "clip": refined.name if args.first_run else args.clip,
               "num_envs": args.num_envs,

@@ -32,8 +32,8 @@
 #                         run after each, so CHUNK is the resolution of the pass time), or with CHUNK = sS one run
 #                         checked every S seconds and stopped at the pass (--check-every-s S); KSW: --key-start-weight (RSI
 #                         towards the keys), WARMUP: --critic-warmup iterations, KAS: --key-action-std (the keyed
-#                         joints' action std at the warm start), PDBASE: --pd-base (refined|previous), e.g.
-#                         reclean:walk10:warm:::0.6, reclean:demo_first:warm::::s5, reclean:walk10:warm::::s10:previous
+#                         joints' action std at the warm start), PDBASE: --pd-base (previous|refined), e.g.
+#                         reclean:walk10:warm:::0.6, reclean:demo_first:warm::::s5, reclean:walk10:warm::::s10:refined
 #   bash benchmarks/gpu_session.sh resume NAME TOTAL_MINUTES    continue /tmp/runs/NAME to a new total budget
 #   bash benchmarks/gpu_session.sh reclean NAME MAX_MINUTES     bench_reclean.py warm vs scratch on /tmp/runs/NAME
 #   bash benchmarks/gpu_session.sh batch CLIPS MINUTES GPUS_PER_CLIP   bench_batch.py on the one GPU (needs Ray:
@@ -136,7 +136,7 @@ for i, paths in enumerate(c for c in chunks if c):
           if [[ "$chunk" == s* ]]; then grid=(--check-every-s "${chunk#s}"); else grid=(--chunk-minutes "${chunk:-0.5}"); fi
           (python benchmarks/bench_reclean.py --first-run /tmp/runs/$name --modes "$mode" "${grid[@]}" \
              --max-minutes "$minutes" --key-start-weight "${ksw:-1}" --critic-warmup "${warmup:-0}" \
-             --key-action-std "${kas:-0}" --pd-base "${pdbase:-refined}" \
+             --key-action-std "${kas:-0}" ${pdbase:+--pd-base "$pdbase"} \
              --out "$OUT/reclean_$tag" > "$OUT/reclean_$tag.log" 2>&1 || true
            rm -rf "$OUT/reclean_$tag/reclean_runs"; tail -5 "$OUT/reclean_$tag.log") & ;;
         loop:*)

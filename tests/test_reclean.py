@@ -231,10 +231,11 @@ def test_warm_start_raises_the_keyed_joints_action_std_only(first_run, tmp_path)
 
 
 def test_the_policy_observes_the_previous_runs_reference_with_the_keys(first_run, tmp_path, capsys):
-    """The run directory keeps the clip its policy tracks (`reference.usdc`). The re-clean's PD base, reward and
-    termination follow the refined clip with the keys in; its observation shows the kept reference with the keys in,
-    which the previous policy knows: up to the first keyed window it then plays closer to the previous refinement
-    than when it observes the refined clip. A run without the file falls back to that, and says so."""
+    """The run directory keeps the clip its policy tracks (`reference.usdc`). The re-clean's reward and termination
+    follow the refined clip with the keys in; its observation shows the kept reference with the keys in, which the
+    previous policy knows: up to the first keyed window it then plays closer to the previous refinement than when it
+    observes the refined clip (both with the refined clip as PD base here, to measure the observation alone). A run
+    without the file falls back to that, and says so."""
     import shutil
 
     from warpclean.analysis.mpjpe import mpjpe
@@ -256,8 +257,8 @@ def test_the_policy_observes_the_previous_runs_reference_with_the_keys(first_run
     def played(name, observe, run=run_dir):
         cfg = warm_start_config(run)
         cfg.max_iterations = 0
-        r = reclean(refined, layer, run, tmp_path / name, RecleanCfg(window_s=0.4, observe_previous_reference=observe),
-                    cfg, quiet=False)
+        r = reclean(refined, layer, run, tmp_path / name, RecleanCfg(window_s=0.4, observe_previous_reference=observe,
+                                                                      pd_base="refined"), cfg, quiet=False)
         # the tracked reference is the refined clip with the keys in, whatever is observed
         np.testing.assert_allclose(r.blended.characters[0].joint_rot_b[outside],
                                    refined.characters[0].joint_rot_b[outside], atol=1e-6)
@@ -281,13 +282,14 @@ def test_the_policy_observes_the_previous_runs_reference_with_the_keys(first_run
     assert "no reference.usdc" in capsys.readouterr().err and seen == "refined with keys"
 
 
-def test_pd_base_from_the_previous_reference_plays_the_refinement_back(first_run, tmp_path):
-    """`RecleanCfg.pd_base` "previous": with a key holding the refined clip's own rotation at its frame (the blend
-    leaves the rest of the clip as it was), the previous policy, untrained, observing and PD-based on its own
-    reference, plays its refinement back; with the refined clip as the PD base (the default) it plays away from it
-    (the walk's 4.4 cm outside the windows, RESULTS session 33)."""
+def test_pd_base_and_start_velocity_from_the_previous_reference_play_the_refinement_back(first_run, tmp_path):
+    """`RecleanCfg.pd_base` and `start_velocity` "previous" (the defaults): with a key holding the refined clip's own
+    rotation at its frame (the blend leaves the rest of the clip as it was), the previous policy, untrained,
+    observing its own reference, PD-based on it and started with its velocities, plays its refinement back; started
+    with the refined clip's velocities it comes off a little, and with the refined clip as its PD base it plays away
+    from it (the walk's 4.4 cm outside the windows, RESULTS session 33)."""
     from warpclean.analysis.mpjpe import mpjpe
-    from warpclean.keys import JointKeys, KeyLayer
+    from warpclean.keys import JointKeys, KeyLayer, inside_windows
     from warpclean.kinematics import body_transforms
 
     _, refined, run_dir = first_run
@@ -296,19 +298,26 @@ def test_pd_base_from_the_previous_reference_plays_the_refinement_back(first_run
     layer = KeyLayer(refined.fps, refined.frames, {motion.name: {"right_elbow": JointKeys(
         np.array([20]), motion.joint_rot_b[20:21, elbow].copy())}}, refined.name, motion.character)
     target = body_transforms(motion, "cpu")[0]
-    errors = {}
-    for base in ("previous", "refined"):
+    lead = int(np.flatnonzero(inside_windows(layer, refined, 0.4))[0])  # the frames before the key's window
+    errors, lead_in = {}, {}
+    for base, start in (("previous", "previous"), ("previous", "refined"), ("refined", "refined")):
         cfg = warm_start_config(run_dir)
         cfg.max_iterations = 0
-        r = reclean(refined, layer, run_dir, tmp_path / base, RecleanCfg(window_s=0.4, pd_base=base), cfg,
-                    quiet=True)
-        errors[base] = mpjpe(body_transforms(r.refined.characters[0], "cpu")[0], target)
-        summary = json.loads((tmp_path / base / "reclean.json").read_text())
+        name = f"{base}_{start}"
+        r = reclean(refined, layer, run_dir, tmp_path / name, RecleanCfg(window_s=0.4, pd_base=base,
+                                                                          start_velocity=start), cfg, quiet=True)
+        played = body_transforms(r.refined.characters[0], "cpu")[0]
+        errors[name], lead_in[name] = mpjpe(played, target), mpjpe(played[:lead], target[:lead])
+        summary = json.loads((tmp_path / name / "reclean.json").read_text())
         assert summary["pd_base"] == ("previous reference with keys" if base == "previous" else "refined with keys")
-    # measured: 4.0 mm (the playback starts from the refined clip's first frame, the previous run's from its
-    # reference's) against 126 mm (the fixture's one-iteration policy)
-    assert errors["previous"] < 0.01, errors
-    assert errors["refined"] > 5 * errors["previous"], errors
+        assert summary["start_velocity"] == ("previous reference with keys" if start == "previous"
+                                             else "refined with keys")
+    # measured, whole clip: 1.1, 4.0 and 126 mm; before the window 0.013, 0.85 and 4.9 mm (the fixture's policy)
+    assert lead_in["previous_previous"] < 1e-4 < lead_in["previous_refined"], lead_in
+    assert errors["previous_previous"] < 0.5 * errors["previous_refined"], errors
+    assert errors["previous_refined"] < 0.01 and errors["refined_refined"] > 5 * errors["previous_refined"], errors
+    with pytest.raises(ValueError, match="pd_base"):
+        RecleanCfg(pd_base="next")
 
 
 def test_a_copied_run_directory_keeps_its_reference(first_run, tmp_path):
@@ -437,12 +446,12 @@ def test_cli_reclean(first_run, tmp_path):
     assert bad == 2 and not (tmp_path / "never").exists()
     rc = main(["reclean", str(src), "--keys", str(keys), "--from", str(run_dir), "-o", str(out), "--force",
                "--max-iterations", "1", "--device", "cpu", "--run-dir", str(tmp_path / "re2"), "--quiet",
-               "--until-pass", "--check-every", "5", "--pd-base", "previous"])
+               "--until-pass", "--check-every", "5", "--pd-base", "refined"])
     assert rc == 0
     summary = json.loads((tmp_path / "re2" / "reclean.json").read_text())
-    assert summary["settings"]["until_pass"] is True and summary["settings"]["pd_base"] == "previous"
-    assert summary["pd_base"] == "previous reference with keys"
-    assert settings["pd_base"] == "refined"  # the default
+    assert summary["settings"]["until_pass"] is True and summary["settings"]["pd_base"] == "refined"
+    assert summary["pd_base"] == "refined with keys"
+    assert settings["pd_base"] == "previous"  # the default
     assert json.loads((tmp_path / "re2" / "config.json").read_text())["eval_every_s"] == 5.0
 
 

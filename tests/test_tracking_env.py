@@ -218,6 +218,36 @@ def test_pd_base_reads_another_clips_joints_while_reward_and_resets_follow_the_r
         build_reference(clip, cfg.sim.control_hz, "cpu", pd_base=short)
 
 
+def test_start_velocity_reads_another_clips_velocities_while_the_pose_stays_the_references():
+    """`build_reference(start_velocity=...)`: resets give the other clip's root velocities and joint rates (a
+    re-clean's previous reference, where the previous run's playback started) with the reference's own pose; the
+    tracked and observed arrays stay the reference's."""
+    import copy
+
+    clip = make_demo_clip()
+    other = copy.deepcopy(clip)
+    c = other.characters[0]
+    c.root_pos_w = c.root_pos_w + np.arange(clip.frames)[:, None] * np.array([0.02, 0.0, 0.0])  # 0.6 m/s faster
+    elbow = c.character.body_index("right_lower_arm")
+    c.joint_rot_b[:, elbow] = quat.from_axis_angle(np.broadcast_to([0.0, 0.0, 1.0], (clip.frames, 3)),
+                                                   np.linspace(0.0, 2.0, clip.frames))
+    cfg = TrackingEnvCfg(num_envs=1)
+    plain = build_reference(clip, cfg.sim.control_hz, "cpu")
+    ref = build_reference(clip, cfg.sim.control_hz, "cpu", start_velocity=other)
+    theirs = build_reference(other, cfg.sim.control_hz, "cpu")
+    for name in ("root_lin_vel", "root_ang_vel", "qd"):
+        np.testing.assert_allclose(getattr(ref, name).numpy(), getattr(theirs, name).numpy(), atol=1e-6)
+    assert np.abs(ref.root_lin_vel.numpy() - plain.root_lin_vel.numpy())[:, 0].min() > 0.5
+    for name in ("q", "root_pos", "root_rot", "body_pos", "observed_body_pos", "start_root_pos"):
+        np.testing.assert_allclose(getattr(ref, name).numpy(), getattr(plain, name).numpy())
+    f = 30
+    env = TrackingEnv(ref, cfg, device="cpu", seed=0)
+    env.reset(torch.ones(1, dtype=torch.bool), random_start=False, frame=f)
+    np.testing.assert_allclose(env.body_pos.numpy()[0], plain.host.body_pos_w[f], atol=1e-4)
+    np.testing.assert_allclose(env.reset_qd_wp.numpy()[0, 6:], theirs.host.qd[f], atol=1e-5)
+    np.testing.assert_allclose(env.reset_qd_wp.numpy()[0, :3], theirs.root_lin_vel.numpy()[f], atol=1e-5)
+
+
 def test_velocity_feedforward_tracks_the_reference_joints_closer():
     """`ActionCfg.velocity_feedforward`: with the reference's joint velocity fed into the PD targets, the joints
     under a zero residual follow the moving reference closer over the first control steps (the servo alone lags

@@ -35,9 +35,13 @@ def register(sub) -> None:
     p.add_argument("--observe-refined", action="store_true",
                    help="show the policy the refined clip with the keys in, not the previous run's reference with "
                         "the keys in (the previous policy knows that one; sessions 4-20's re-clean)")
-    p.add_argument("--pd-base", choices=("refined", "previous"), default="refined",
-                   help="what the PD target's base follows: the refined clip with the keys in (default), or the "
-                        "previous run's reference with the keys in, the base the previous policy was trained on")
+    p.add_argument("--pd-base", choices=("previous", "refined"), default="previous",
+                   help="what the PD target's base follows: the previous run's reference with the keys in, the base "
+                        "the previous policy was trained on (default), or the refined clip with the keys in "
+                        "(sessions 21-33)")
+    p.add_argument("--start-velocity", choices=("previous", "refined"), default="previous",
+                   help="the velocities resets give the character: the previous run's reference's with the keys in, "
+                        "so that the playback starts as the previous run's did (default), or the refined clip's")
     p.add_argument("--no-key-feedforward", action="store_true",
                    help="do not feed the keys' velocity forward into the PD targets (the drive as it was trained)")
     budget = p.add_mutually_exclusive_group()
@@ -72,7 +76,7 @@ def run(args) -> int:
                      key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,
                      warm_start=not args.from_scratch, observe_previous_reference=not args.observe_refined,
                      key_velocity_feedforward=not args.no_key_feedforward, until_pass=args.until_pass,
-                     pd_base=args.pd_base)
+                     pd_base=args.pd_base, start_velocity=args.start_velocity)
     clean_cfg = warm_start_config(previous, cfg.warm_start)
     gpu = _cuda_available()
     if args.device:

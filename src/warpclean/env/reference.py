@@ -30,7 +30,7 @@ class Reference:
     root_pos: wp.array
     start_root_pos: wp.array  # [M*F] where resets put the root: root_pos raised out of the ground (`start_lift`)
     root_rot: wp.array
-    root_lin_vel: wp.array
+    root_lin_vel: wp.array  # [M*F] the root's velocities and the joint rates resets give (`start_velocity`)
     root_ang_vel: wp.array
     q: wp.array
     qd: wp.array
@@ -145,7 +145,8 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
                     slack_speed: float = 0.0, kappa: float = 3.0, float_slack: float = 0.0,
                     ground_rest_depth: float = 0.004, observed: Clip | None = None,
                     feedforward_base: Clip | None = None, velocity_feedforward_gain: float = 0.0,
-                    tail_s: float = 0.0, pd_base: Clip | None = None) -> Reference:
+                    tail_s: float = 0.0, pd_base: Clip | None = None,
+                    start_velocity: Clip | None = None) -> Reference:
     """frame_weight: optional reward multiplier per character and clip frame [M, T] (keyed frames weigh more).
     pose_weight: optional weight of each body's pose error per character, clip frame and body [M, T, B] (the joints
     an animator keyed weigh more about their keys); None: 1 everywhere.
@@ -168,7 +169,10 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     `played_frames` counts the clip's own frames, which the playback records.
     pd_base: optional clip (matching `clip` as `observed` does) whose joint coordinates the PD target's base reads
     (SLERP(q_t, q_base_t+1, alpha) + residual), while reward, termination and resets follow `clip`: a warm re-clean's
-    previous reference with the keys in, the base its policy was trained on (`RecleanCfg.pd_base`); None: `clip`."""
+    previous reference with the keys in, the base its policy was trained on (`RecleanCfg.pd_base`); None: `clip`.
+    start_velocity: optional clip (matching `clip` as `observed` does) whose root velocities and joint rates resets
+    give, the pose still `clip`'s: a warm re-clean's previous reference with the keys in, so that its playback starts
+    as the previous run's did (`RecleanCfg.start_velocity`); None: `clip`."""
     if float_slack > 0 and kappa <= 0:
         raise ValueError("float_slack needs kappa > 0: the relaxed error subtracts kappa times the slack array")
     layout = JointLayout.from_character(clip.characters[0].character)
@@ -179,13 +183,18 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
         observed = None if observed is None else extend_past_end(observed, tail)
         feedforward_base = None if feedforward_base is None else extend_past_end(feedforward_base, tail)
         pd_base = None if pd_base is None else extend_past_end(pd_base, tail)
+        start_velocity = None if start_velocity is None else extend_past_end(start_velocity, tail)
     ctrl, host = _control_rate_arrays(clip, control_hz, layout)
     rho, inter, floating, lowest = _penetration_and_floating(ctrl, device=str(device))
     f = ctrl.frames
     shown = host if observed is None else _matching_arrays(observed, clip, control_hz, layout)
     base_q = None if feedforward_base is None else _matching_arrays(feedforward_base, clip, control_hz, layout).q
-    pd_q = None if pd_base is None else (shown.q if pd_base is observed
-                                         else _matching_arrays(pd_base, clip, control_hz, layout).q)
+
+    def matching(other: Clip) -> ReferenceArrays:  # the observed clip's arrays are not made twice
+        return shown if other is observed else _matching_arrays(other, clip, control_hz, layout)
+
+    pd_q = None if pd_base is None else matching(pd_base).q
+    moving = host if start_velocity is None else matching(start_velocity)
     lag = np.divide(layout.damping, layout.stiffness, out=np.zeros(len(layout.damping)), where=layout.stiffness > 0)
     offset = target_offsets(host.q, base_q, lag, control_hz, f, velocity_feedforward_gain)
     playable = np.ones(f, bool)
@@ -221,9 +230,9 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
         frames=f, fps=control_hz, num_characters=len(ctrl.characters), host=host, rho_host=rho, asset=clip.asset,
         root_pos=arr(host.root_pos_w, wp.vec3), root_rot=arr(host.root_rot_w, wp.quat),
         start_root_pos=arr(host.root_pos_w + lift_z, wp.vec3),
-        root_lin_vel=arr(host.root_lin_vel_w, wp.vec3), root_ang_vel=arr(host.root_ang_vel_w, wp.vec3),
+        root_lin_vel=arr(moving.root_lin_vel_w, wp.vec3), root_ang_vel=arr(moving.root_ang_vel_w, wp.vec3),
         q=wp.array(host.q.astype(np.float32), dtype=float, device=dev),
-        qd=wp.array(host.qd.astype(np.float32), dtype=float, device=dev),
+        qd=wp.array(moving.qd.astype(np.float32), dtype=float, device=dev),
         body_pos=body_pos, body_rot=arr(host.body_rot_w, wp.quat),
         body_lin_vel=body_lin_vel, body_ang_vel=arr(host.body_ang_vel_w, wp.vec3),
         # without an observed clip the observation reads the same device arrays, not a copy of them

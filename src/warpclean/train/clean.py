@@ -117,7 +117,8 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
           frame_weight: np.ndarray | None = None, pose_weight: np.ndarray | None = None,
           start_weight: np.ndarray | None = None, playback_score=None,
           action_std_floor: np.ndarray | None = None, observed_clip: Clip | None = None,
-          feedforward_base: Clip | None = None, pd_base_clip: Clip | None = None, stop_when=None) -> CleanResult:
+          feedforward_base: Clip | None = None, pd_base_clip: Clip | None = None,
+          start_velocity_clip: Clip | None = None, stop_when=None) -> CleanResult:
     """Clean `clip` under physics; returns the refined clip (input fps and frame count) and both analyses.
 
     frame_weight: optional reward multiplier per character and frame [M, T] (keyed frames, `warpclean reclean`).
@@ -134,6 +135,8 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     forward into the PD targets (`reference.edit_feedforward`; `reclean`: the refined clip without the keys).
     pd_base_clip: optional clip (same frames and characters) whose joint rotations the PD target's base reads instead
     of `clip`'s (`reclean` with `RecleanCfg.pd_base` "previous": the previous run's reference with the keys in).
+    start_velocity_clip: optional clip (same frames and characters) whose root velocities and joint rates resets
+    give, the pose still `clip`'s (`reclean` with `RecleanCfg.start_velocity` "previous").
     stop_when: optional (refined clip of an evaluation's playback) -> bool, or a mapping with "passed" (kept with the
     evaluation): training ends at the first evaluation that meets it, and its policy is played back (`reclean
     --until-pass`).
@@ -165,7 +168,8 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
                                 ground_rest_depth=cfg.env.start.ground_rest_depth, observed=observed_clip,
                                 feedforward_base=feedforward_base,
                                 velocity_feedforward_gain=cfg.env.action.velocity_feedforward,
-                                tail_s=cfg.env.termination.tail_s, pd_base=pd_base_clip)
+                                tail_s=cfg.env.termination.tail_s, pd_base=pd_base_clip,
+                                start_velocity=start_velocity_clip)
     if not quiet:
         eprint(f"reference: {reference.frames} control frames at {reference.fps:g} Hz, "
                f"{reference.start_frames.numel()} start frames for RSI, max rho {reference.rho_host.max():.3f} m")

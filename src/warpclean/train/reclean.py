@@ -1,8 +1,8 @@
 """Keyframe-guided re-cleanup: blend an animator's keys into a refined clip and clean it again, warm-started.
 
-refined clip + key layer -> blended reference (`keys.blend_keys`; the PD base, reward and termination follow it,
-while the observation shows the previous run's reference with the same keys in, the clip the previous policy
-knows: `RecleanCfg.observe_previous_reference`), per-frame reward weights (keyed frames weigh
+refined clip + key layer -> blended reference (`keys.blend_keys`; the reward and termination follow it, while the
+observation and the PD base follow the previous run's reference with the same keys in, the clip the previous policy
+knows: `RecleanCfg.observe_previous_reference`, `RecleanCfg.pd_base`), per-frame reward weights (keyed frames weigh
 `key_weight`, falling to 1 over the blend window), per-joint pose-error weights (the keyed joints weigh
 `key_joint_weight` about their keys) and, optionally, RSI start weights (episodes start `key_start_weight` times
 more often in the lead-up to a key) -> `clean` with the previous run's config, starting from its latest checkpoint
@@ -54,11 +54,11 @@ class RecleanCfg:
     session 11): no clear gain (0.6 passed at 594 and 714 s in two runs, 0 at 714 s, 1.0 at 832 s), so 0 (off)."""
     observe_previous_reference: bool = True
     """Show the policy, as the observation's future reference frames, the previous run's reference (the clip it
-    learnt to track, its `reference.usdc`) with the keys blended in, while the PD base, reward and termination
-    follow the refined clip with the keys in. The previous policy plays its own reference back exactly but, shown
-    the refined clip, loses the whole demo (73 cm MPJPE at iteration 0, RESULTS session 20): the warm start then
-    relearns everything, not only the keyed windows. False, or a run without its reference: observe the refined
-    clip with the keys in (sessions 4-20)."""
+    learnt to track, its `reference.usdc`) with the keys blended in, while the reward and termination follow the
+    refined clip with the keys in (the PD base: `pd_base`). The previous policy plays its own reference back
+    exactly but, shown the refined clip, loses the whole demo (73 cm MPJPE at iteration 0, RESULTS session 20): the
+    warm start then relearns everything, not only the keyed windows. False, or a run without its reference: observe
+    the refined clip with the keys in (sessions 4-20)."""
     key_velocity_feedforward: bool = True
     """Feed the keys' velocity forward into the PD targets (`reference.edit_feedforward`): the drive servos the
     edit's velocity instead of damping it, so the keyed joints can turn as fast as the keys ask. The bench's keys
@@ -66,13 +66,26 @@ class RecleanCfg:
     Measured on the CPU demo (RESULTS session 21): the previous policy untrained reaches the keys within 8.8 / 6.7 /
     4.5 deg instead of 11.7 / 29.5 / 16.0, and the warm re-clean passed at 234 iterations against 726 without it
     (both observing the previous reference) and 992 for sessions 4-20's re-clean. False: the drive as trained."""
-    pd_base: str = "refined"
-    """What the PD target's base, SLERP(q_t, q_base_t+1, alpha) + residual, reads: "refined", the refined clip with
-    the keys in (the clip the reward and termination follow), or "previous", the previous run's reference with the
-    keys in (the clip the observation shows, `observe_previous_reference`; needs the run's reference, else
-    "refined"). The previous policy was trained with that base: outside the windows it then plays its refinement
-    back as it did, where with the refined clip as base it plays away from it before any key (the 10-s walk with
-    keys that change nothing: 4.42 cm MPJPE outside the windows at iteration 0, RESULTS session 33)."""
+    pd_base: str = "previous"
+    """What the PD target's base, SLERP(q_t, q_base_t+1, alpha) + residual, reads: "previous", the previous run's
+    reference with the keys in (the clip the observation shows, `observe_previous_reference`; a run without its
+    reference falls back to "refined"), or "refined", the refined clip with the keys in (the clip the reward and
+    termination follow; sessions 21-33). The previous policy was trained with its reference as the base: outside the
+    windows it then plays its refinement back as it did. With the refined clip as the base it plays away from it
+    before any key: keys that hold the clip's own rotations leave the demo 8.25 cm off outside the windows at
+    iteration 0 (0.16 cm with "previous"), the 10-s walk 4.42 cm (RESULTS sessions 33-34). Measured with the bench's
+    keys (session 34): the demo's warm re-clean passes at 123-169 train s on three CPU seeds against 169-231 s, and
+    at 101.9 against 111.2 s on an H100; on the 10-s walk, after 144 train s on the H100, 2.05 against 3.11 cm
+    outside the windows (neither passed). Session 20 measured this base worse (12.8 against 3.9 cm at iteration 0),
+    before the observation showed the previous reference and the keys' velocity was fed forward."""
+    start_velocity: str = "previous"
+    """What velocities resets (RSI and the playback's start) give the character, the pose always the refined clip's
+    with the keys in: "previous", the previous run's reference with the keys in (needs the run's reference, else
+    "refined"), or "refined", the refined clip's (sessions 4-33). The previous run started its playback at its
+    reference's frame 0; the refined clip has that frame's pose but not its velocities (the 10-s walk: 0.17 m/s apart
+    on average over the bodies), and the previous policy, started with the refined clip's, walks 1.65 cm away from
+    its own refinement before the first key (0.001 cm started with its reference's; keys holding the clip's own
+    rotations, PD base "previous", iteration 0, RESULTS session 34)."""
     warm_start: bool = True
     """Start from the previous run's latest checkpoint (False: from scratch, the benchmark's baseline)."""
     max_key_error_deg: float = 5.0
@@ -84,6 +97,11 @@ class RecleanCfg:
     at the first that passes, playing that policy back: the re-clean takes as long as the fix needs, the budget
     only caps it. (A clip at another fps than the control's is checked on control-step samples during training and
     on physics-step samples at the end, so the final checks can differ slightly.)"""
+
+    def __post_init__(self):
+        for name in ("pd_base", "start_velocity"):
+            if getattr(self, name) not in ("previous", "refined"):
+                raise ValueError(f"RecleanCfg.{name} must be 'previous' or 'refined', not {getattr(self, name)!r}")
 
 
 # Artifact summary figures that are better when lower, and how much worse than before still counts as "not worse":
@@ -316,6 +334,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
             eprint(f"warpclean reclean: {previous_run}: {reason}; the policy observes the refined clip with the keys "
                    "in (a warm start then relearns the whole clip)")
     pd_base = observed if cfg.pd_base == "previous" else None
+    start_velocity = observed if cfg.start_velocity == "previous" else None
     std_floor = keyed_action_std(layer, refined, cfg.key_action_std) if clean_cfg.init_policy else None
     passes = None
     if cfg.until_pass:
@@ -328,7 +347,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     result = clean(blended, clean_cfg, run_dir, resume=resume, quiet=quiet, frame_weight=weight,
                    pose_weight=pose_weight, start_weight=start_weight, action_std_floor=std_floor,
                    observed_clip=observed, feedforward_base=refined if cfg.key_velocity_feedforward else None,
-                   pd_base_clip=pd_base,
+                   pd_base_clip=pd_base, start_velocity_clip=start_velocity,
                    playback_score=lambda clip: distance_to_checks(clip, refined, layer, outside, cfg),
                    stop_when=passes)
     out = result.refined
@@ -342,6 +361,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     summary = {"previous_run": str(previous_run), "keys": layer.source, "key_count": layer.key_count(),
                "observed": "previous reference with keys" if observed is not None else "refined with keys",
                "pd_base": "previous reference with keys" if pd_base is not None else "refined with keys",
+               "start_velocity": "previous reference with keys" if start_velocity is not None else "refined with keys",
                "settings": asdict(cfg), "warm_start_from": clean_cfg.init_policy, "iterations": result.iterations,
                "train_seconds": result.train_seconds, "wall_seconds": wall, "checks": checks.to_json(),
                "keys_moving_the_stance": displaced, "passed_at": result.goal_reached}
