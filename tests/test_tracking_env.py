@@ -150,6 +150,16 @@ def test_scene_loads_the_asset_the_clip_references(tmp_path):
     assert float(env.scene.model.body_mass.numpy()[head]) == pytest.approx(8.0, rel=1e-5)
 
 
+def _cut_short(clip, frames: int = 3):
+    """A copy of the one-character `clip` without its last `frames` frames: a clip that does not match it."""
+    import copy
+
+    short = copy.deepcopy(clip)
+    c = short.characters[0]
+    c.root_pos_w, c.root_rot_w, c.joint_rot_b = c.root_pos_w[:-frames], c.root_rot_w[:-frames], c.joint_rot_b[:-frames]
+    return short
+
+
 def test_observation_shows_the_observed_clip_while_resets_follow_the_reference():
     """`build_reference(observed=...)`: the observation's future frames come from the observed clip (a re-clean
     shows the previous policy its own reference), the reset pose from the tracked clip; a clip of another length
@@ -174,11 +184,8 @@ def test_observation_shows_the_observed_clip_while_resets_follow_the_reference()
     expected = quat.rotate(quat.conj(root_q)[None], seen.body_pos_w[f + 1] - root_p).reshape(-1)
     start = 1 + 6 + 6 + 6 * 14 + 28
     np.testing.assert_allclose(env.obs.numpy()[0, start:start + 45], expected, atol=1e-4)
-    short = copy.deepcopy(clip)
-    c = short.characters[0]
-    c.root_pos_w, c.root_rot_w, c.joint_rot_b = c.root_pos_w[:-3], c.root_rot_w[:-3], c.joint_rot_b[:-3]
     with pytest.raises(ValueError, match="does not match the reference"):
-        build_reference(clip, cfg.sim.control_hz, "cpu", observed=short)
+        build_reference(clip, cfg.sim.control_hz, "cpu", observed=_cut_short(clip))
 
 
 def test_pd_base_reads_another_clips_joints_while_reward_and_resets_follow_the_reference():
@@ -211,11 +218,8 @@ def test_pd_base_reads_another_clips_joints_while_reward_and_resets_follow_the_r
         np.testing.assert_allclose(env.ref_q_next.numpy()[0], r.pd_base_q_torch().numpy()[f + 1], atol=1e-6)
         targets[name] = env.target_q.numpy()[0].copy()
     assert np.abs(targets["base"] - targets["plain"]).max() > 0.1
-    short = copy.deepcopy(clip)
-    c = short.characters[0]
-    c.root_pos_w, c.root_rot_w, c.joint_rot_b = c.root_pos_w[:-3], c.root_rot_w[:-3], c.joint_rot_b[:-3]
     with pytest.raises(ValueError, match="does not match the reference"):
-        build_reference(clip, cfg.sim.control_hz, "cpu", pd_base=short)
+        build_reference(clip, cfg.sim.control_hz, "cpu", pd_base=_cut_short(clip))
 
 
 def test_start_velocity_reads_another_clips_velocities_while_the_pose_stays_the_references():
