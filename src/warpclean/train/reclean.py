@@ -332,7 +332,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
         elif not quiet:
             from .runner import eprint
             eprint(f"warpclean reclean: {previous_run}: {reason}; the policy observes the refined clip with the keys "
-                   "in (a warm start then relearns the whole clip)")
+                   "in, and its PD base and start velocities follow it (a warm start then relearns the whole clip)")
     pd_base = observed if cfg.pd_base == "previous" else None
     start_velocity = observed if cfg.start_velocity == "previous" else None
     std_floor = keyed_action_std(layer, refined, cfg.key_action_std) if clean_cfg.init_policy else None
