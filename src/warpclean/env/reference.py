@@ -179,20 +179,24 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     played = resampled_frame_count(clip.frames, clip.fps, control_hz)
     tail = int(np.ceil(tail_s * clip.fps - 1e-9)) if tail_s > 0 else 0
     if tail:  # every clip that must match `clip` frame for frame carries on the same way
-        clip = extend_past_end(clip, tail)
-        observed = None if observed is None else extend_past_end(observed, tail)
-        feedforward_base = None if feedforward_base is None else extend_past_end(feedforward_base, tail)
-        pd_base = None if pd_base is None else extend_past_end(pd_base, tail)
-        start_velocity = None if start_velocity is None else extend_past_end(start_velocity, tail)
+        extended = {}  # one extension per clip: a re-clean passes its observed clip as pd_base and start_velocity
+
+        def carry_on(c: Clip | None) -> Clip | None:
+            if c is not None and id(c) not in extended:
+                extended[id(c)] = extend_past_end(c, tail)
+            return None if c is None else extended[id(c)]
+
+        clip, observed, feedforward_base, pd_base, start_velocity = map(
+            carry_on, (clip, observed, feedforward_base, pd_base, start_velocity))
     ctrl, host = _control_rate_arrays(clip, control_hz, layout)
     rho, inter, floating, lowest = _penetration_and_floating(ctrl, device=str(device))
     f = ctrl.frames
     shown = host if observed is None else _matching_arrays(observed, clip, control_hz, layout)
-    base_q = None if feedforward_base is None else _matching_arrays(feedforward_base, clip, control_hz, layout).q
 
     def matching(other: Clip) -> ReferenceArrays:  # the observed clip's arrays are not made twice
         return shown if other is observed else _matching_arrays(other, clip, control_hz, layout)
 
+    base_q = None if feedforward_base is None else matching(feedforward_base).q
     pd_q = None if pd_base is None else matching(pd_base).q
     moving = host if start_velocity is None else matching(start_velocity)
     lag = np.divide(layout.damping, layout.stiffness, out=np.zeros(len(layout.damping)), where=layout.stiffness > 0)

@@ -358,10 +358,12 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     checks = reclean_checks(out, refined, layer, cfg, before.to_json()["summary"], after.to_json()["summary"],
                             keyed)
     wall = time.monotonic() - t0
+
+    def source(c: Clip | None) -> str:  # what the observation, the PD base and the starts followed
+        return "previous reference with keys" if c is not None else "refined with keys"
+
     summary = {"previous_run": str(previous_run), "keys": layer.source, "key_count": layer.key_count(),
-               "observed": "previous reference with keys" if observed is not None else "refined with keys",
-               "pd_base": "previous reference with keys" if pd_base is not None else "refined with keys",
-               "start_velocity": "previous reference with keys" if start_velocity is not None else "refined with keys",
+               "observed": source(observed), "pd_base": source(pd_base), "start_velocity": source(start_velocity),
                "settings": asdict(cfg), "warm_start_from": clean_cfg.init_policy, "iterations": result.iterations,
                "train_seconds": result.train_seconds, "wall_seconds": wall, "checks": checks.to_json(),
                "keys_moving_the_stance": displaced, "passed_at": result.goal_reached}
