@@ -506,3 +506,40 @@ def test_reclean_until_pass_stops_where_the_checks_pass(first_run, tmp_path, mon
     # the playback written is the best-ranked evaluation's, and so are its checks
     assert progress["best_evaluation"] in evaluations
     assert r.checks.max_key_error_deg == pytest.approx(progress["best_evaluation"]["goal_checks"]["max_key_error_deg"])
+
+
+def test_key_correction_brings_the_keyed_joint_closer_and_plays_back_what_was_evaluated(first_run, tmp_path,
+                                                                                         monkeypatch):
+    """`RecleanCfg.key_correction_gain`: each evaluation after the first plays with the corrections learnt from the
+    playbacks before it, so the keyed joint comes much closer to its key than the same run without the correction
+    (learning rate 0: the policy changes little between them). The run plays back its best evaluation with that
+    evaluation's corrections (its checks are the evaluation's); the run directory keeps the latest, for a resume."""
+    from warpclean.train.key_correction import KEY_CORRECTION_FILE
+
+    _, refined, run_dir = first_run
+    monkeypatch.setattr("warpclean.train.reclean.worse_artifacts", lambda before, after, keyed=None: {})
+    layer = keys_from_values(refined, [(None, 20, "right_elbow", (60.0,))])
+    cfg = warm_start_config(run_dir)
+    cfg.max_iterations, cfg.eval_every_s = 3, 1e-9
+    cfg.ppo.learning_rate = cfg.ppo.finetune_learning_rate = 0.0
+    cfg.ppo.schedule = "fixed"
+    cfg.env.termination.threshold = 2.0  # the fixture's policy ends its playback 0.54 m off: the playbacks hold
+    strict = RecleanCfg(window_s=0.4, until_pass=True, max_key_error_deg=1e-9, max_outside_mpjpe_m=100.0)
+    errors, results = {}, {}
+    for gain in (0.0, 1.0):
+        r = reclean(refined, layer, run_dir, tmp_path / f"g{gain}", dataclasses.replace(
+            strict, key_correction_gain=gain), cfg, quiet=True)
+        progress = json.loads((tmp_path / f"g{gain}" / "progress.json").read_text())
+        errors[gain] = [ev["goal_checks"]["max_key_error_deg"] for ev in progress["evaluations"]]
+        results[gain] = r, progress
+    # measured: 2.36 at the start, then 1.86 / 2.56 / 2.74 deg without and 0.38 / 0.84 / 0.47 with
+    assert len(errors[1.0]) == 4 and errors[1.0][0] == errors[0.0][0]  # the starting policy's, then 3 iterations
+    assert max(errors[1.0][1:]) < 0.5 * min(errors[0.0][1:]), errors
+    r, progress = results[1.0]
+    best = progress["best_evaluation"]
+    assert r.checks.max_key_error_deg == pytest.approx(best["goal_checks"]["max_key_error_deg"], rel=1e-6)
+    summary = json.loads((tmp_path / "g1.0" / "reclean.json").read_text())
+    saved = json.loads((tmp_path / "g1.0" / KEY_CORRECTION_FILE).read_text())
+    # one learning step after each playback before the one played back; the saved state has them all
+    assert summary["key_correction"]["updates"] == progress["evaluations"].index(best) and saved["updates"] == 4
+    assert json.loads((tmp_path / "g0.0" / "reclean.json").read_text())["key_correction"] is None

@@ -42,6 +42,10 @@ def register(sub) -> None:
     p.add_argument("--start-velocity", choices=("previous", "refined"), default="previous",
                    help="the velocities resets give the character: the previous run's reference's with the keys in, "
                         "so that the playback starts as the previous run's did (default), or the refined clip's")
+    p.add_argument("--key-correction-gain", type=float, default=1.0, metavar="G",
+                   help="after each check's playback that held the clip, add G times each keyed joint's remaining "
+                        "error at its key to its PD target over the key's window (default 1; 0: off, the policy "
+                        "alone closes the gap)")
     p.add_argument("--no-key-feedforward", action="store_true",
                    help="do not feed the keys' velocity forward into the PD targets (the drive as it was trained)")
     budget = p.add_mutually_exclusive_group()
@@ -71,12 +75,15 @@ def run(args) -> int:
     clip = load_clip(args.clip)
     layer = load_keys(args.keys)
     check_keys(layer, clip)  # before the run directory: bad keys are the likelier mistake
+    if not 0 <= args.key_correction_gain <= 2:  # above 2 the correction overshoots by more than the error it fixes
+        raise InputError(None, "--key-correction-gain must be between 0 and 2")
     previous = Path(args.previous_run)
     cfg = RecleanCfg(window_s=args.window, key_weight=args.key_weight, key_joint_weight=args.key_joint_weight,
                      key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,
                      warm_start=not args.from_scratch, observe_previous_reference=not args.observe_refined,
                      key_velocity_feedforward=not args.no_key_feedforward, until_pass=args.until_pass,
-                     pd_base=args.pd_base, start_velocity=args.start_velocity)
+                     pd_base=args.pd_base, start_velocity=args.start_velocity,
+                     key_correction_gain=args.key_correction_gain)
     clean_cfg = warm_start_config(previous, cfg.warm_start)
     gpu = _cuda_available()
     if args.device:

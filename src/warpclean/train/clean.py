@@ -35,6 +35,7 @@ class CleanResult:
     preview: bool  # True when the budget was too small to call the result a cleanup
     props_vs_input: list = field(default_factory=list)  # analysis.props.compare_props rows
     goal_reached: dict | None = None  # with `stop_when`: the evaluation that met it (train seconds, iteration)
+    key_correction: dict | None = None  # with `key_correction`: the corrections the final playback had (deg)
 
 
 def check_trainable(clip: Clip) -> None:
@@ -118,7 +119,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
           start_weight: np.ndarray | None = None, playback_score=None,
           action_std_floor: np.ndarray | None = None, observed_clip: Clip | None = None,
           feedforward_base: Clip | None = None, pd_base_clip: Clip | None = None,
-          start_velocity_clip: Clip | None = None, stop_when=None) -> CleanResult:
+          start_velocity_clip: Clip | None = None, stop_when=None, key_correction=None) -> CleanResult:
     """Clean `clip` under physics; returns the refined clip (input fps and frame count) and both analyses.
 
     frame_weight: optional reward multiplier per character and frame [M, T] (keyed frames, `warpclean reclean`).
@@ -140,6 +141,9 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     stop_when: optional (refined clip of an evaluation's playback) -> bool, or a mapping with "passed" (kept with the
     evaluation): training ends at the first evaluation that meets it, and its policy is played back (`reclean
     --until-pass`).
+    key_correction: optional `KeyCorrection` (`reclean`): every evaluation's playback that held the whole clip and
+    did not meet `stop_when` corrects the keyed joints' PD targets by their remaining error at the keys
+    (`key_correction` module); the final playback has the corrections the evaluation it plays back had.
     """
     import warp as wp
 
@@ -173,6 +177,11 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     if not quiet:
         eprint(f"reference: {reference.frames} control frames at {reference.fps:g} Hz, "
                f"{reference.start_frames.numel()} start frames for RSI, max rho {reference.rho_host.max():.3f} m")
+    keys_on_device = None
+    if key_correction is not None:  # before the env: its step may capture the offset array in a CUDA graph
+        from .key_correction import KeyCorrectionOnDevice
+
+        keys_on_device = KeyCorrectionOnDevice(key_correction, reference, run_dir, resume)
     env = TrackingEnv(reference, cfg.env, device=wp_device, seed=cfg.seed)
     cold_start_s = time.monotonic() - t0
     if not quiet:
@@ -184,13 +193,23 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
             return playback_score(refined_clip_from_rollout(clip, roll, reference.fps))
     else:
         score = tracking_and_prop_error(target, reference.fps) if clip.props else None
+    threshold = cfg.env.termination.threshold
     stop = None
-    if stop_when is not None:
+    if stop_when is not None or keys_on_device is not None:
         def stop(roll):
-            return stop_when(refined_clip_from_rollout(clip, roll, reference.fps))
+            played = refined_clip_from_rollout(clip, roll, reference.fps)
+            verdict = False if stop_when is None else stop_when(played)
+            passed = verdict.get("passed") if isinstance(verdict, dict) else verdict
+            if keys_on_device is not None:  # learns from a playback that held the clip, unless it is the result
+                held = first_lost_frame(roll, threshold, 1.0, 1.0) is None
+                keys_on_device.after_playback(played if held and not passed else None)
+            return verdict
     runner, progress = train_policy(env, cfg, run_dir, resume=resume, quiet=quiet, playback_score=score,
                                     action_std_floor=action_std_floor, stop_when=stop)
     policy = runner.get_inference_policy(device=env.device)
+    corrections = None
+    if keys_on_device is not None:  # the best evaluated policy is played back, with the corrections it had
+        corrections = keys_on_device.play_as(progress.get("evaluations", []), progress.get("best_evaluation"))
     if profile:
         from .profile import profile_env_step, profile_table
 
@@ -203,7 +222,6 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
                         train_seconds=round(progress["train_seconds"], 2))
     after = analyze(refined, device=wp_device)
     props = compare_props(after.props, before.props, refined.props, clip.props) if clip.props else []
-    threshold = cfg.env.termination.threshold
     lost = first_lost_frame(roll, threshold, reference.fps, clip.fps)
     summary = {"clip": clip.source or clip.name, "iterations": progress["iterations"],
                "train_seconds": progress["train_seconds"], "env_steps": progress["env_steps"],
@@ -213,11 +231,11 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
                "evaluations": progress.get("evaluations", []),
                "max_relaxed_error_m": float(np.max(roll["max_relaxed_d"])), "preview": preview,
                "before": before.to_json()["summary"], "after": after.to_json()["summary"],
-               "props_vs_input": props, "separation": separation,
+               "props_vs_input": props, "separation": separation, "key_correction": corrections,
                "config": config_to_dict(cfg)}
     write_text_atomic(run_dir / "result.json", json.dumps(summary, indent=1))
     return CleanResult(refined, run_dir, before, after, progress["iterations"], progress["train_seconds"], lost,
-                       summary["max_relaxed_error_m"], preview, props, progress.get("goal_reached"))
+                       summary["max_relaxed_error_m"], preview, props, progress.get("goal_reached"), corrections)
 
 
 def tracking_and_prop_error(clip: Clip, control_hz: float):

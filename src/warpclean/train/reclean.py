@@ -86,6 +86,14 @@ class RecleanCfg:
     on average over the bodies), and the previous policy, started with the refined clip's, walks 1.65 cm away from
     its own refinement before the first key (0.001 cm started with its reference's; keys holding the clip's own
     rotations, PD base "previous", iteration 0, RESULTS session 34)."""
+    key_correction_gain: float = 1.0
+    """Gain of the keyed joints' PD target correction (`key_correction`): after each evaluation's playback that
+    held the whole clip and did not pass, each keyed joint's remaining error at its key, in its coordinates, is
+    added times this to the PD target over the key's blend window (iterative learning control; 0: off, the
+    policy alone closes the gap, sessions 4-34). Needs evaluations during training (`CleanConfig.eval_every_s`)."""
+    key_correction_max_deg: float = 30.0
+    """Bound of each coordinate's correction, deg: a key the body cannot reach (through the torso, past a joint
+    limit) must not wind the correction up without end."""
     warm_start: bool = True
     """Start from the previous run's latest checkpoint (False: from scratch, the benchmark's baseline)."""
     max_key_error_deg: float = 5.0
@@ -102,6 +110,9 @@ class RecleanCfg:
         for name in ("pd_base", "start_velocity"):
             if getattr(self, name) not in ("previous", "refined"):
                 raise ValueError(f"RecleanCfg.{name} must be 'previous' or 'refined', not {getattr(self, name)!r}")
+        for name in ("key_correction_gain", "key_correction_max_deg"):
+            if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise ValueError(f"RecleanCfg.{name} must be a number >= 0, not {getattr(self, name)!r}")
 
 
 # Artifact summary figures that are better when lower, and how much worse than before still counts as "not worse":
@@ -336,6 +347,12 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     pd_base = observed if cfg.pd_base == "previous" else None
     start_velocity = observed if cfg.start_velocity == "previous" else None
     std_floor = keyed_action_std(layer, refined, cfg.key_action_std) if clean_cfg.init_policy else None
+    correction = None
+    if cfg.key_correction_gain > 0:
+        from .key_correction import KeyCorrection
+
+        correction = KeyCorrection(layer, blended, cfg.window_s, cfg.key_correction_gain,
+                                   np.radians(cfg.key_correction_max_deg))
     passes = None
     if cfg.until_pass:
         before_summary = before.to_json()["summary"]
@@ -349,7 +366,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
                    observed_clip=observed, feedforward_base=refined if cfg.key_velocity_feedforward else None,
                    pd_base_clip=pd_base, start_velocity_clip=start_velocity,
                    playback_score=lambda clip: distance_to_checks(clip, refined, layer, outside, cfg),
-                   stop_when=passes)
+                   stop_when=passes, key_correction=correction)
     out = result.refined
     out.name = refined.name
     out.meta = dict(out.meta, refined_by="warpclean reclean", keys=blended.meta.get("keys"))
@@ -366,7 +383,8 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
                "observed": source(observed), "pd_base": source(pd_base), "start_velocity": source(start_velocity),
                "settings": asdict(cfg), "warm_start_from": clean_cfg.init_policy, "iterations": result.iterations,
                "train_seconds": result.train_seconds, "wall_seconds": wall, "checks": checks.to_json(),
-               "keys_moving_the_stance": displaced, "passed_at": result.goal_reached}
+               "keys_moving_the_stance": displaced, "passed_at": result.goal_reached,
+               "key_correction": result.key_correction}
     write_text_atomic(run_dir / "reclean.json", json.dumps(summary, indent=1))
     return RecleanResult(out, blended, run_dir, checks, before, after, result.iterations, result.train_seconds, wall,
                          result.goal_reached)
