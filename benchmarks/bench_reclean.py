@@ -162,7 +162,8 @@ def until_pass_single(refined, layer, first_run: Path, run_dir: Path, warm: bool
             "passed_iteration": at and at["iteration"], "train_s": round(res.train_seconds, 2),
             "wall_s": round(res.wall_seconds, 2), "iterations": res.iterations, "checks": res.checks.to_json(),
             "evaluations": [{k: e.get(k) for k in ("train_seconds", "iteration", "playback_score", "goal_reached",
-                                                   "goal_checks")} for e in evaluations]}
+                                                   "lost_at_step", "max_relaxed_d", "goal_checks")}
+                            for e in evaluations]}
 
 
 def main() -> int:
