@@ -1,5 +1,7 @@
 """The keyed joints' PD target correction of a re-clean (`train.key_correction`), against float64 NumPy."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -115,13 +117,61 @@ def test_offsets_spread_each_key_over_its_window(keyed):
     assert not off[:, ~keyed_cols].any() and not off[int((30 / clip.fps + WINDOW_S / 2) * hz) + 1:].any()
 
 
-def test_corrections_save_and_load(keyed, tmp_path):
+def test_corrections_round_trip_through_json(keyed):
     layer, clip = keyed
     corr = KeyCorrection(layer, clip, WINDOW_S, gain=1.0, max_rad=np.pi)
     corr.update(played_off_the_keys(layer, clip, np.random.default_rng(9)))
-    corr.save(tmp_path / "kc.json")
     back = KeyCorrection(layer, clip, WINDOW_S, gain=1.0, max_rad=np.pi)
-    back.load(tmp_path / "kc.json")
+    back.restore(back.from_json(json.loads(json.dumps(corr.to_json()))))
     assert back.updates == 1
     for key, c in corr.corrections.items():
         np.testing.assert_allclose(back.corrections[key], c, atol=2e-6)  # saved in degrees to 4 decimals
+
+
+def test_on_device_each_evaluation_keeps_its_corrections_and_a_resume_goes_back_to_its_checkpoint(keyed, tmp_path):
+    """`KeyCorrectionOnDevice`: the offset array holds what it held plus the corrections; each evaluation's
+    corrections are kept, the played-back evaluation gets its own back, and a run resumed from a checkpoint taken
+    after evaluation 1 goes on from the corrections evaluation 1 had, not from those of evaluations made after it."""
+    from types import SimpleNamespace
+
+    import warp as wp
+
+    from warpclean.train.key_correction import KeyCorrectionOnDevice
+
+    layer, clip = keyed
+    hz, frames = 30.0, clip.frames
+    lay = JointLayout.from_character(layer.character)
+    base = np.random.default_rng(1).normal(size=(frames, lay.num_coords)) * 0.01
+
+    def reference():
+        return SimpleNamespace(num_characters=1, frames=frames, fps=hz, q=wp.zeros(1, device="cpu"),
+                               target_offset=wp.array(base.astype(np.float32), dtype=float, device="cpu"))
+
+    def correction():
+        return KeyCorrection(layer, clip, WINDOW_S, gain=1.0, max_rad=np.pi)
+
+    played = played_off_the_keys(layer, clip, np.random.default_rng(11))
+    ref, corr = reference(), correction()
+    on = KeyCorrectionOnDevice(corr, ref, tmp_path, resume=False)
+    np.testing.assert_allclose(ref.target_offset.numpy(), base, atol=1e-7)
+    on.after_playback(0, played)
+    after_one = corr.snapshot()
+    np.testing.assert_allclose(ref.target_offset.numpy(), base + corr.offsets(hz, frames), atol=1e-6)
+    on.after_playback(1, played)
+    on.after_playback(2, None)  # a playback that lost the clip (or passed) teaches nothing
+    assert corr.updates == 2 and [h[1] for h in on.history] == [0, 1, 2]
+    evaluations = [{"iteration": i} for i in range(3)]
+    played_json = on.play_as(evaluations, evaluations[1])
+    assert played_json["updates"] == 1 and corr.updates == 2  # the latest stay for a resume
+    restored = correction()
+    restored.restore(after_one)
+    np.testing.assert_allclose(ref.target_offset.numpy(), base + restored.offsets(hz, frames), atol=1e-6)
+    # resumed from a checkpoint with one evaluation: its second evaluation is index 1 again
+    ref2, corr2 = reference(), correction()
+    on2 = KeyCorrectionOnDevice(corr2, ref2, tmp_path, resume=True)
+    assert corr2.updates == 2 and len(on2.history) == 3
+    on2.after_playback(1, None)
+    assert corr2.updates == 1 and len(on2.history) == 2
+    for key, c in after_one[0].items():
+        np.testing.assert_allclose(corr2.corrections[key], c, atol=2e-6)
+    np.testing.assert_allclose(ref2.target_offset.numpy(), base + restored.offsets(hz, frames), atol=1e-5)

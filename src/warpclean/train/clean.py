@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -199,10 +200,10 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
         def stop(roll):
             played = refined_clip_from_rollout(clip, roll, reference.fps)
             verdict = False if stop_when is None else stop_when(played)
-            passed = verdict.get("passed") if isinstance(verdict, dict) else verdict
+            passed = verdict.get("passed") if isinstance(verdict, Mapping) else verdict
             if keys_on_device is not None:  # learns from a playback that held the clip, unless it is the result
                 held = first_lost_frame(roll, threshold, 1.0, 1.0) is None
-                keys_on_device.after_playback(played if held and not passed else None)
+                keys_on_device.after_playback(roll["evaluation"], played if held and not passed else None)
             return verdict
     runner, progress = train_policy(env, cfg, run_dir, resume=resume, quiet=quiet, playback_score=score,
                                     action_std_floor=action_std_floor, stop_when=stop)

@@ -104,28 +104,32 @@ class KeyCorrection:
                 out[m, :, s:s + n] += w[:, None] * ck[None, :]
         return out.reshape(m_count * frames, -1)
 
-    def to_json(self) -> dict:
-        """What the corrections are, in degrees per key, for reclean.json and a resumed run."""
+    def snapshot(self) -> tuple[dict, int]:
+        return {k: v.copy() for k, v in self.corrections.items()}, self.updates
+
+    def restore(self, snap: tuple[dict, int]) -> None:
+        self.corrections, self.updates = {k: v.copy() for k, v in snap[0].items()}, snap[1]
+
+    def to_json(self, snap: tuple[dict, int] | None = None) -> dict:
+        """The corrections (or those of `snap`), in degrees per key: for reclean.json and a resumed run."""
+        corrections, updates = snap or (self.corrections, self.updates)
         index = {m: c.name for m, c in enumerate(self.keyed.characters)}
-        return {"updates": self.updates, "gain": self.gain,
+        return {"updates": updates, "gain": self.gain,
                 "keys": [{"character": index[m], "joint": joint,
                           "frames": self.layer.keys[index[m]][joint].frames.tolist(),
                           "correction_deg": np.degrees(c).round(4).tolist()}
-                         for (m, joint), c in self.corrections.items()]}
+                         for (m, joint), c in corrections.items()]}
 
-    def save(self, path: Path) -> None:
-        write_text_atomic(path, json.dumps(self.to_json(), indent=1))
-
-    def load(self, path: Path) -> None:
-        """Take the corrections a run saved (a resumed re-clean goes on from them)."""
-        saved = json.loads(Path(path).read_text())
+    def from_json(self, saved: dict) -> tuple[dict, int]:
+        """The snapshot `to_json` wrote (keys this layer does not have are left out, missing ones are 0)."""
         index = {c.name: m for m, c in enumerate(self.keyed.characters)}
+        corrections = {k: np.zeros_like(v) for k, v in self.corrections.items()}
         for entry in saved["keys"]:
-            key = (index[entry["character"]], entry["joint"])
-            if key in self.corrections:
-                self.corrections[key] = np.radians(np.asarray(entry["correction_deg"], np.float64)).reshape(
-                    self.corrections[key].shape)
-        self.updates = int(saved["updates"])
+            key = (index.get(entry["character"]), entry["joint"])
+            if key in corrections:
+                corrections[key] = np.radians(np.asarray(entry["correction_deg"], np.float64)).reshape(
+                    corrections[key].shape)
+        return corrections, int(saved["updates"])
 
 
 KEY_CORRECTION_FILE = "key_correction.json"  # in the run directory: the corrections as they stand
@@ -133,12 +137,14 @@ KEY_CORRECTION_FILE = "key_correction.json"  # in the run directory: the correct
 
 class KeyCorrectionOnDevice:
     """A `KeyCorrection` written into a reference's PD target offset, on top of what the offset already held (the
-    keys' velocity fed forward). Made before the env (a CUDA graph captures the offset array, not its values); a
-    resumed run goes on from the corrections its run directory holds.
+    keys' velocity fed forward). Made before the env (a CUDA graph captures the offset array, not its values).
 
-    Every evaluation's playback passes through `after_playback`, which keeps the corrections it was played with:
-    the run plays back its best evaluated policy at the end, and `play_as` puts that evaluation's corrections back
-    so that the final playback is the one that was evaluated."""
+    Every evaluation's playback passes through `after_playback` with its index in the run's evaluations, which
+    keeps the corrections it was played with (`history`, saved with the latest ones in KEY_CORRECTION_FILE). The run
+    plays back its best evaluated policy at the end, and `play_as` puts that evaluation's corrections back, so the
+    final playback is the one that was evaluated. A resumed run takes the saved file; its first evaluation has the
+    index of the checkpoint's, and the corrections go back to what that evaluation had (evaluations after the
+    checkpoint were made again)."""
 
     def __init__(self, correction: KeyCorrection, reference, run_dir: Path, resume: bool):
         import warp as wp
@@ -150,37 +156,44 @@ class KeyCorrectionOnDevice:
                                                device=reference.q.device)
         self.base = reference.target_offset.numpy().astype(np.float64)
         self.path = Path(run_dir) / KEY_CORRECTION_FILE
+        self.history: list[tuple[dict, int]] = []  # the corrections each evaluation of the run was played with
         if resume and self.path.is_file():
-            correction.load(self.path)
-        self.played_with: list[tuple[dict, int]] = []  # (corrections, updates) of this process's evaluations
+            saved = json.loads(self.path.read_text())
+            correction.restore(correction.from_json(saved))
+            self.history = [correction.from_json(h) for h in saved.get("history", [])]
         self.apply()
 
     def apply(self) -> None:
         offsets = self.base + self.correction.offsets(self.reference.fps, self.reference.frames)
         self.reference.target_offset.assign(offsets.astype(np.float32))
 
-    def after_playback(self, played: Clip | None) -> None:
-        """Keep the corrections this playback had; then, given the playback (one that held the whole clip and is
-        not to be played back as the result), take a learning step from it and save."""
+    def save(self) -> None:
         c = self.correction
-        self.played_with.append(({k: v.copy() for k, v in c.corrections.items()}, c.updates))
+        write_text_atomic(self.path, json.dumps(dict(c.to_json(), history=[c.to_json(h) for h in self.history]),
+                                                indent=1))
+
+    def after_playback(self, index: int, played: Clip | None) -> None:
+        """Keep the corrections evaluation `index` was played with; then, given its playback (one that held the
+        whole clip and is not to be played back as the result), take a learning step from it. Saves either way."""
+        if index < len(self.history):  # a resumed run makes the evaluations after its checkpoint again
+            self.correction.restore(self.history[index])
+            self.apply()
+            del self.history[index:]
+        self.history.append(self.correction.snapshot())
         if played is not None:
             self.correction.update(played)
             self.apply()
-            self.correction.save(self.path)
+        self.save()
 
     def play_as(self, evaluations: list, chosen: dict | None) -> dict:
-        """Put back the corrections `chosen` (one of `evaluations`, the run's in order; those of this process
-        are the last len(played_with)) was played with, and return them as `KeyCorrection.to_json` does. A
-        choice from before a resume keeps the corrections as they stand."""
-        offset = len(evaluations) - len(self.played_with)
+        """Put back the corrections `chosen` (one of the run's `evaluations`) was played with and return them as
+        `KeyCorrection.to_json` writes them; the latest stay saved for a resume."""
         index = next((i for i, e in enumerate(evaluations) if e is chosen or e == chosen), None)
-        if index is not None and index >= offset:
-            c = self.correction
-            latest = c.corrections, c.updates
-            c.corrections, c.updates = self.played_with[index - offset]
-            played = c.to_json()
-            self.apply()
-            c.corrections, c.updates = latest  # what a resumed run goes on from (saved)
-            return played
-        return self.correction.to_json()
+        if index is None or index >= len(self.history):
+            return self.correction.to_json()
+        latest = self.correction.snapshot()
+        self.correction.restore(self.history[index])
+        self.apply()
+        played = self.correction.to_json()
+        self.correction.restore(latest)
+        return played

@@ -241,7 +241,8 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
 
     playback_score: optional rollout -> error (lower is better) that ranks the evaluated policies instead of their
     mean relaxed error (among those that played as much of the clip).
-    stop_when: optional rollout -> bool: training ends at the first evaluation whose playback meets it (the
+    stop_when: optional rollout (with "evaluation", its index in `progress["evaluations"]`, a resumed run's
+    earlier ones included) -> bool: training ends at the first evaluation whose playback meets it (the
     re-clean's checks: `warpclean reclean --until-pass`), and that evaluation's policy is the one played back
     (`progress["goal_reached"]` is the evaluation). It may return a mapping instead, its "passed" the verdict: the
     mapping is kept with the evaluation (`goal_checks`), so a run that passes late shows which check held it.
@@ -286,6 +287,7 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
         """Deterministic playback from frame 0; all worlds restart at RSI frames afterwards."""
         policy = runner.get_inference_policy(device=env.device)
         roll = rollout(env, policy)
+        roll["evaluation"] = len(progress.get("evaluations", []))  # its place in the run's evaluations
         if hasattr(runner.alg, "train_mode"):
             runner.alg.train_mode()
         lost = first_lost_frame(roll, threshold, 1.0, 1.0)  # in control steps
