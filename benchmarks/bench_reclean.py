@@ -109,7 +109,8 @@ def reclean_configs(first_run: Path, warm: bool, args, minutes: float, until_pas
     rcfg = RecleanCfg(warm_start=warm, key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,
                       observe_previous_reference=args.observe == "previous",
                       key_velocity_feedforward=args.key_feedforward, until_pass=until_pass, pd_base=args.pd_base,
-                      start_velocity=args.start_velocity, key_correction_gain=args.key_correction_gain)
+                      start_velocity=args.start_velocity, key_correction_gain=args.key_correction_gain,
+                      replay_before_keys=args.replay_before_keys)
     cfg = warm_start_config(first_run, warm)
     cfg.max_minutes, cfg.max_iterations, cfg.device = minutes, None, args.device
     cfg.ppo.critic_warmup_iterations = args.critic_warmup
@@ -197,6 +198,9 @@ def main() -> int:
     p.add_argument("--key-correction-gain", type=float, default=RecleanCfg.key_correction_gain,
                    help="gain of the keyed joints' PD target correction after each playback that held the clip "
                    "(RecleanCfg.key_correction_gain; 0: off)")
+    p.add_argument("--replay-before-keys", action=argparse.BooleanOptionalAction,
+                   default=RecleanCfg.replay_before_keys, help="go on from the previous playback's state before the "
+                   "first key's window (RecleanCfg.replay_before_keys, on by default)")
     p.add_argument("--null-keys", action="store_true", help="keys holding the refined clip's own rotations at the "
                    "bench's key frames: what the re-clean's set-up alone does to the clip outside the windows")
     p.add_argument("--key-feedforward", action=argparse.BooleanOptionalAction,
@@ -250,11 +254,11 @@ def main() -> int:
                 "critic_warmup": args.critic_warmup, "key_action_std": args.key_action_std, "observe": args.observe,
                 "seed": args.seed, "key_feedforward": args.key_feedforward, "pd_base": args.pd_base,
                 "null_keys": args.null_keys, "start_velocity": args.start_velocity,
-                "key_correction_gain": args.key_correction_gain}
+                "key_correction_gain": args.key_correction_gain, "replay_before_keys": args.replay_before_keys}
     settings_then = {"chunk_minutes": None, "check_every_s": None, "key_start_weight": 1.0, "critic_warmup": 0,
                      "key_action_std": 0.0, "observe": "refined", "seed": None, "key_feedforward": False,
                      "pd_base": "refined", "null_keys": False, "start_velocity": "refined",
-                     "key_correction_gain": 0.0}
+                     "key_correction_gain": 0.0, "replay_before_keys": False}
     result = {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "host": platform.node(),
               "device": getattr(device, "name", str(device)), "clip": refined.name if args.first_run else args.clip,
               "num_envs": args.num_envs,

@@ -543,3 +543,38 @@ def test_key_correction_brings_the_keyed_joint_closer_and_plays_back_what_was_ev
     # one learning step after each playback before the one played back; the saved state has them all
     assert summary["key_correction"]["updates"] == progress["evaluations"].index(best) and saved["updates"] == 4
     assert json.loads((tmp_path / "g0.0" / "reclean.json").read_text())["key_correction"] is None
+
+
+def test_replay_before_keys_keeps_the_previous_playback_before_the_first_window(first_run, tmp_path):
+    """`RecleanCfg.replay_before_keys` (the default): the re-clean's playback goes on from the previous playback's
+    state at the frame before the first key's window, so the frames before it are the previous refinement exactly
+    and training starts no episode there; a run without that state plays from frame 0 and says so."""
+    import shutil
+
+    from warpclean.kinematics import body_transforms
+    from warpclean.train.reclean import no_starts_before, previous_playback_start
+
+    _, refined, run_dir = first_run
+    layer = keys_from_values(refined, [(None, 30, "right_elbow", (60.0,))])  # window 0.4 s: opens at frame 24
+    cfg = warm_start_config(run_dir)
+    cfg.max_iterations = 2
+    r = reclean(refined, layer, run_dir, tmp_path / "replay", RecleanCfg(window_s=0.4), cfg, quiet=True)
+    summary = json.loads((tmp_path / "replay" / "reclean.json").read_text())
+    assert summary["replayed_until_frame"] == 23
+    before = body_transforms(refined.characters[0], "cpu")[0]
+    played = body_transforms(r.refined.characters[0], "cpu")[0]
+    np.testing.assert_allclose(played[:24], before[:24], atol=1e-6)
+    assert np.abs(played[30] - before[30]).max() > 0.01  # the key moved the elbow from there on
+    starts = no_starts_before(23 / 30, refined, None)
+    assert starts[:23].sum() == 0 and starts[23:].all()
+    # a run from before the simulation state was kept
+    old = tmp_path / "old_run"
+    shutil.copytree(run_dir, old)
+    with np.load(old / "rollout.npz") as z:
+        kept = {k: z[k] for k in z.files if not k.startswith("world_")}
+    np.savez(old / "rollout.npz", **kept)
+    start, why = previous_playback_start(old, refined, layer, 0.4, 30.0)
+    assert start is None and "no simulation state" in why
+    start, why = previous_playback_start(run_dir, refined, keys_from_values(refined, [(None, 3, "right_elbow",
+                                                                                        (60.0,))]), 0.4, 30.0)
+    assert start is None and "opens at the clip's start" in why

@@ -273,3 +273,29 @@ def test_velocity_feedforward_tracks_the_reference_joints_closer():
         errors[gain] = float(np.mean(err))
     # measured: 0.34 deg without, 0.02 deg with (mean over the coordinates and steps)
     assert errors[1.0] < 0.5 * errors[0.0], errors
+
+
+def test_a_recorded_world_state_puts_every_world_back_where_world_0_was(env):
+    """`world_state` / `put_world_state` (a re-clean's playback going on from its previous playback): every world
+    gets world 0's bodies at the recorded step, at the frame given, and the simulation goes on from there as it
+    went on from the recorded state (both backends: MuJoCo C's worlds sit apart in one scene)."""
+    n, m, nb = env.num_worlds, env.num_characters, env.scene.character.body_count
+    env.reset(torch.ones(n, dtype=torch.bool), random_start=False, frame=10)
+    actions = torch.zeros(n, env.num_actions)
+    for _ in range(3):
+        env.step(actions)
+    q, qd = env.world_state()
+    recorded = env.body_pos.numpy()[:m].copy()
+    for _ in range(2):
+        env.step(actions)
+    went_on = env.body_pos.numpy()[:m].copy()
+    env.reset(torch.ones(n, dtype=torch.bool), random_start=False, frame=40)
+    assert np.abs(env.body_pos.numpy()[:m] - recorded).max() > 0.05  # elsewhere now
+    env.put_world_state(13, q, qd)
+    assert (env.frame.numpy() == 13).all() and float(env.max_relaxed_d.max()) == 0.0
+    for w in range(n):
+        np.testing.assert_allclose(env.body_pos.numpy().reshape(n, m, nb, 3)[w], recorded, atol=1e-5)
+    for _ in range(2):
+        env.step(actions)
+    np.testing.assert_allclose(env.body_pos.numpy().reshape(n, m, nb, 3)[0], went_on, atol=2e-3)
+    assert (env.frame.numpy() == 15).all()

@@ -46,6 +46,9 @@ def register(sub) -> None:
                    help="after each check's playback that held the clip, add G times each keyed joint's remaining "
                         "error at its key to its PD target over the key's window (default 1; 0: off, the policy "
                         "alone closes the gap)")
+    p.add_argument("--from-frame-0", action="store_true",
+                   help="play every playback from frame 0, not on from the previous run's playback at the frame "
+                        "before the first key's window (keys cannot change what comes before them)")
     p.add_argument("--no-key-feedforward", action="store_true",
                    help="do not feed the keys' velocity forward into the PD targets (the drive as it was trained)")
     budget = p.add_mutually_exclusive_group()
@@ -83,7 +86,7 @@ def run(args) -> int:
                      warm_start=not args.from_scratch, observe_previous_reference=not args.observe_refined,
                      key_velocity_feedforward=not args.no_key_feedforward, until_pass=args.until_pass,
                      pd_base=args.pd_base, start_velocity=args.start_velocity,
-                     key_correction_gain=args.key_correction_gain)
+                     key_correction_gain=args.key_correction_gain, replay_before_keys=not args.from_frame_0)
     clean_cfg = warm_start_config(previous, cfg.warm_start)
     gpu = _cuda_available()
     if args.device:

@@ -226,6 +226,46 @@ class TrackingEnv(VecEnv):
         wp.to_torch(self.has_prev_action_wp).view(self.num_worlds, self.num_characters)[worlds] = 0
         self.reset_world.zero_()
 
+    def _free_root_coords(self) -> list[int]:
+        """Where each free joint (every character's root, every prop) starts in a world's joint coordinates: their
+        first three are positions, which sit `world_offset` apart from world to world."""
+        s = self.scene
+        roots = [int(c) for c in s.root_coord.numpy()]
+        props = [int(c) for c in s.prop_coord.numpy()] if self.num_props and s.prop_coord is not None else []
+        return roots + props
+
+    def world_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """World 0's simulation state: Newton's joint coordinates [coords per world] and velocities [dofs per
+        world], its free roots' positions without the world's offset (what `put_world_state` takes back)."""
+        s = self.scene
+        q = s.state_0.joint_q[:s.coords_per_world].numpy().astype(np.float64)  # world 0 only leaves the device
+        qd = s.state_0.joint_qd[:s.dofs_per_world].numpy().astype(np.float64)
+        offset = s.world_offset.numpy()[0]
+        for c in self._free_root_coords():
+            q[c:c + 3] -= offset
+        return q, qd
+
+    def put_world_state(self, frame: int, q: np.ndarray, qd: np.ndarray) -> None:
+        """Every world at a recorded state (`world_state` of this scene's layout) and at reference frame `frame`,
+        as a reset puts them at a reference state: a re-clean's playback goes on from its previous playback's state
+        at the frame before the first key's window (`rollout`'s `start`)."""
+        s, n = self.scene, self.num_worlds
+        q_t = torch.as_tensor(np.asarray(q, np.float32), device=self.device).expand(n, -1).clone()
+        qd_t = torch.as_tensor(np.asarray(qd, np.float32), device=self.device).expand(n, -1).clone()
+        offsets = wp.to_torch(s.world_offset)
+        for c in self._free_root_coords():
+            q_t[:, c:c + 3] += offsets
+        for state in (s.state_0, s.state_1):
+            wp.to_torch(state.joint_q).view(n, -1).copy_(q_t)
+            wp.to_torch(state.joint_qd).view(n, -1).copy_(qd_t)
+        newton.eval_fk(s.model, s.state_0.joint_q, s.state_0.joint_qd, s.state_0)
+        self.frame.fill_(int(frame))
+        self.episode_length_buf.zero_()
+        self.max_relaxed_d.zero_()
+        wp.to_torch(self.has_prev_action_wp).zero_()
+        self._gather()
+        self._observe()
+
     def _resolve_start_frames(self, frames: torch.Tensor) -> None:
         """Make RSI start episodes at `frames` too, frames whose reference penetrates itself: each is settled once
         (`settle_start`, all worlds at a time) and resets there write the settled joint coordinates (`start_q`).

@@ -120,7 +120,8 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
           start_weight: np.ndarray | None = None, playback_score=None,
           action_std_floor: np.ndarray | None = None, observed_clip: Clip | None = None,
           feedforward_base: Clip | None = None, pd_base_clip: Clip | None = None,
-          start_velocity_clip: Clip | None = None, stop_when=None, key_correction=None) -> CleanResult:
+          start_velocity_clip: Clip | None = None, stop_when=None, key_correction=None,
+          playback_start=None) -> CleanResult:
     """Clean `clip` under physics; returns the refined clip (input fps and frame count) and both analyses.
 
     frame_weight: optional reward multiplier per character and frame [M, T] (keyed frames, `warpclean reclean`).
@@ -145,6 +146,9 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     key_correction: optional `KeyCorrection` (`reclean`): every evaluation's playback that held the whole clip and
     did not meet `stop_when` corrects the keyed joints' PD targets by their remaining error at the keys
     (`key_correction` module); the final playback has the corrections the evaluation it plays back had.
+    playback_start: optional `runner.PlaybackStart`: every playback (evaluations and the final one) goes on from an
+    earlier playback's state at its frame, keeping that playback's record before it (`reclean`: the previous run's,
+    from the frame before the first key's window).
     """
     import warp as wp
 
@@ -206,7 +210,8 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
                 keys_on_device.after_playback(roll["evaluation"], played if held and not passed else None)
             return verdict
     runner, progress = train_policy(env, cfg, run_dir, resume=resume, quiet=quiet, playback_score=score,
-                                    action_std_floor=action_std_floor, stop_when=stop)
+                                    action_std_floor=action_std_floor, stop_when=stop,
+                                    playback_start=playback_start)
     policy = runner.get_inference_policy(device=env.device)
     corrections = None
     if keys_on_device is not None:  # the best evaluated policy is played back, with the corrections it had
@@ -216,7 +221,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
 
         eprint(profile_table(profile_env_step(env, policy, run_dir)))
     # a clip at another rate than the control's is sampled from the physics steps: every frame a simulated state
-    roll = rollout(env, policy, run_dir, physics_rate=abs(clip.fps - reference.fps) > 1e-9)
+    roll = rollout(env, policy, run_dir, physics_rate=abs(clip.fps - reference.fps) > 1e-9, start=playback_start)
     refined = refined_clip_from_rollout(clip, roll, reference.fps)
     refined.name = f"{clip.name}_refined"
     refined.meta = dict(refined.meta, preview=preview, iterations=progress["iterations"],

@@ -86,6 +86,12 @@ class RecleanCfg:
     on average over the bodies), and the previous policy, started with the refined clip's, walks 1.65 cm away from
     its own refinement before the first key (0.001 cm started with its reference's; keys holding the clip's own
     rotations, PD base "previous", iteration 0, RESULTS session 34)."""
+    replay_before_keys: bool = True
+    """Play the frames before the first key's blend window as the previous run played them: every playback goes on
+    from the previous playback's simulation state at the frame before that window (its `rollout.npz`), and
+    training starts no episode before it. Keys cannot change what comes before them; the warm start, trained on,
+    does (the demo's CPU re-clean drifted 1.1-2.0 cm from its refinement over frames 15-35, before any key, RESULTS
+    session 35). False, or a run without the state: every playback from frame 0 (sessions 4-35)."""
     key_correction_gain: float = 1.0
     """Gain of the keyed joints' PD target correction (`key_correction`): after each evaluation's playback that
     held the whole clip and did not pass, each keyed joint's remaining error at its key, in its coordinates, is
@@ -288,6 +294,51 @@ def check_run_matches(previous_run: Path, clip: Clip) -> None:
                                            f"{len(clip.characters)}")
 
 
+def first_window_start_s(layer: KeyLayer, window_s: float) -> float:
+    """When the first key's blend window opens, s (the blend weight is 0 before it)."""
+    return min(float(k.frames.min()) / layer.fps for joints in layer.keys.values() for k in joints.values()) \
+        - 0.5 * window_s
+
+
+def previous_playback_start(previous_run: Path, refined: Clip, layer: KeyLayer, window_s: float,
+                            control_hz: float):
+    """(`runner.PlaybackStart` at the control step before the first key's window, from the previous run's playback,
+    or None, with the reason when there is none): the previous run's `rollout.npz` must hold its simulation state
+    and be `refined`'s playback (same steps, the same bodies before the window)."""
+    from ..env.reference_math import resampled_frame_count
+    from ..kinematics import body_transforms
+    from .runner import PlaybackStart, playback_prefix
+
+    path = previous_run / "rollout.npz"
+    if not path.is_file():
+        return None, "it has no rollout.npz"
+    with np.load(path) as z:
+        roll = {k: z[k] for k in z.files}
+    if "world_q" not in roll:
+        return None, "its rollout.npz has no simulation state (a run from before it was kept)"
+    frame = int(np.floor(first_window_start_s(layer, window_s) * control_hz + 1e-9)) - 1
+    if frame < 1:
+        return None, "the first key's window opens at the clip's start"
+    if len(roll["body_pos_w"]) != resampled_frame_count(refined.frames, refined.fps, control_hz) or \
+            roll["body_pos_w"].shape[1] != len(refined.characters):
+        return None, "its playback does not match the refined clip's frames and characters"
+    if abs(refined.fps - control_hz) < 1e-9:  # frame for frame: the playback before the window is the refined clip
+        drift = max(float(np.abs(body_transforms(m, "cpu")[0][:frame + 1] - roll["body_pos_w"][:frame + 1, i])
+                          .max()) for i, m in enumerate(refined.characters))
+        if drift > 0.005:
+            return None, f"its playback is {100 * drift:.1f} cm from the refined clip before the first key"
+    elif "physics_body_pos_w" not in roll:
+        return None, "its playback has no physics-rate record for a clip at another rate than the control's"
+    return PlaybackStart(frame, roll["world_q"][frame], roll["world_qd"][frame], playback_prefix(roll, frame)), ""
+
+
+def no_starts_before(frame_s: float, clip: Clip, weight: np.ndarray | None) -> np.ndarray:
+    """RSI weights [T] (`weight`, or 1) with the clip frames before `frame_s` seconds at 0."""
+    out = np.ones(clip.frames) if weight is None else np.array(weight, np.float64)
+    out[np.arange(clip.frames) / clip.fps < frame_s - 1e-9] = 0.0
+    return out
+
+
 @dataclass
 class RecleanResult:
     refined: Clip
@@ -348,6 +399,15 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
             from .runner import eprint
             eprint(f"warpclean reclean: {previous_run}: {reason}; the policy observes the refined clip with the keys "
                    "in, and its PD base and start velocities follow it (a warm start then relearns the whole clip)")
+    start = None
+    if cfg.replay_before_keys:
+        start, why = previous_playback_start(previous_run, refined, layer, cfg.window_s,
+                                             clean_cfg.env.sim.control_hz)
+        if start is None and not quiet:
+            from .runner import eprint
+            eprint(f"warpclean reclean: {previous_run}: {why}; every playback starts at frame 0")
+        if start is not None:
+            start_weight = no_starts_before(start.frame / clean_cfg.env.sim.control_hz, refined, start_weight)
     pd_base = observed if cfg.pd_base == "previous" else None
     start_velocity = observed if cfg.start_velocity == "previous" else None
     std_floor = keyed_action_std(layer, refined, cfg.key_action_std) if clean_cfg.init_policy else None
@@ -370,7 +430,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
                    observed_clip=observed, feedforward_base=refined if cfg.key_velocity_feedforward else None,
                    pd_base_clip=pd_base, start_velocity_clip=start_velocity,
                    playback_score=lambda clip: distance_to_checks(clip, refined, layer, outside, cfg),
-                   stop_when=passes, key_correction=correction)
+                   stop_when=passes, key_correction=correction, playback_start=start)
     out = result.refined
     out.name = refined.name
     out.meta = dict(out.meta, refined_by="warpclean reclean", keys=blended.meta.get("keys"))
@@ -388,7 +448,9 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
                "settings": asdict(cfg), "warm_start_from": clean_cfg.init_policy, "iterations": result.iterations,
                "train_seconds": result.train_seconds, "wall_seconds": wall, "checks": checks.to_json(),
                "keys_moving_the_stance": displaced, "passed_at": result.goal_reached,
-               "key_correction": result.key_correction}
+               "key_correction": result.key_correction,
+               "replayed_until_frame": None if start is None else round(
+                   start.frame * refined.fps / clean_cfg.env.sim.control_hz, 3)}
     write_text_atomic(run_dir / "reclean.json", json.dumps(summary, indent=1))
     return RecleanResult(out, blended, run_dir, checks, before, after, result.iterations, result.train_seconds, wall,
                          result.goal_reached)

@@ -19,6 +19,7 @@ import os
 import sys
 import time
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -236,7 +237,8 @@ def _load_init_actor(runner, path: str, device) -> None:
 
 def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, quiet: bool = False,
                  playback_score: Callable[[dict], float] | None = None, action_std_floor=None,
-                 stop_when: Callable[[dict], bool | Mapping] | None = None):
+                 stop_when: Callable[[dict], bool | Mapping] | None = None,
+                 playback_start: PlaybackStart | None = None):
     """Train on `env` until the budget is spent; returns (runner, progress dict).
 
     playback_score: optional rollout -> error (lower is better) that ranks the evaluated policies instead of their
@@ -247,7 +249,8 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
     (`progress["goal_reached"]` is the evaluation). It may return a mapping instead, its "passed" the verdict: the
     mapping is kept with the evaluation (`goal_checks`), so a run that passes late shows which check held it.
     action_std_floor: optional [num_actions] lowest std per action dimension (0: leave), applied to a policy loaded
-    from `cfg.init_policy` (`raise_action_std`)."""
+    from `cfg.init_policy` (`raise_action_std`).
+    playback_start: optional `PlaybackStart` the evaluations' playbacks go on from (`rollout`)."""
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "logs").mkdir(exist_ok=True)
     torch.manual_seed(cfg.seed)
@@ -286,7 +289,7 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
     def evaluate() -> None:
         """Deterministic playback from frame 0; all worlds restart at RSI frames afterwards."""
         policy = runner.get_inference_policy(device=env.device)
-        roll = rollout(env, policy)
+        roll = rollout(env, policy, start=playback_start)
         roll["evaluation"] = len(progress.get("evaluations", []))  # its place in the run's evaluations
         if hasattr(runner.alg, "train_mode"):
             runner.alg.train_mode()
@@ -374,19 +377,53 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
     return runner, progress
 
 
-def rollout(env, policy, run_dir: Path | None = None, physics_rate: bool = False) -> dict:
+@dataclass
+class PlaybackStart:
+    """Where a playback starts instead of frame 0: an earlier playback's simulation state at control step `frame`
+    (`TrackingEnv.world_state`), and what that playback recorded up to it (`before`: rollout's arrays, cut with
+    `playback_prefix`), which the new playback's record keeps for those steps."""
+
+    frame: int
+    world_q: np.ndarray
+    world_qd: np.ndarray
+    before: dict
+
+
+def playback_prefix(roll: dict, frame: int) -> dict:
+    """rollout's arrays of `roll` over control steps 0..frame (physics samples 0..frame * substeps)."""
+    out = {}
+    per_step = None
+    if "physics_body_pos_w" in roll:
+        per_step = (len(roll["physics_body_pos_w"]) - 1) // max(len(roll["body_pos_w"]) - 1, 1)
+    for key, value in roll.items():
+        if key == "physics_hz":
+            out[key] = value
+        elif key.startswith("physics_"):
+            out[key] = np.asarray(value)[:frame * per_step + 1]
+        else:
+            out[key] = np.asarray(value)[:frame + 1]
+    return out
+
+
+def rollout(env, policy, run_dir: Path | None = None, physics_rate: bool = False,
+            start: PlaybackStart | None = None) -> dict:
     """Play the policy deterministically from frame 0 over the whole clip, never resetting; world 0 is recorded.
 
-    Returns body positions/rotations per control step [K, M, B, ...] and the max relaxed error per step. With
-    `physics_rate`, also the bodies (and props) after every physics step, `physics_*` [(K - 1) * S + 1, ...] at
-    `physics_hz`: what a clip at another rate than the control's is sampled from, so that each of its frames is a
-    simulated state rather than an interpolation between control steps.
+    Returns body positions/rotations per control step [K, M, B, ...], the max relaxed error per step and world 0's
+    simulation state per step (`world_q`, `world_qd`: where a later playback may go on from). With `physics_rate`,
+    also the bodies (and props) after every physics step, `physics_*` [(K - 1) * S + 1, ...] at `physics_hz`: what
+    a clip at another rate than the control's is sampled from, so that each of its frames is a simulated state
+    rather than an interpolation between control steps. With `start`, the playback goes on from its state at its
+    frame, and the steps up to it are the record it brings (their relaxed error 0: a re-clean's reference there is
+    that playback).
     """
     n = env.num_worlds
     env.rollout_mode = True
     env.reset(torch.ones(n, dtype=torch.bool, device=env.device), random_start=False, frame=0)
     term = env.cfg.termination
-    if float(env.reference.rho_host[:, 0].max()) > term.settle_above:
+    if start is not None:
+        env.put_world_state(start.frame, start.world_q, start.world_qd)
+    elif float(env.reference.rho_host[:, 0].max()) > term.settle_above:
         env.settle_start(term.settle_control_steps)  # frame 0 interpenetrates: do not record that as the result
     steps = env.reference.played_frames  # the clip's frames: the tail past its end is only trained on
     m = env.num_characters
@@ -398,6 +435,8 @@ def rollout(env, policy, run_dir: Path | None = None, physics_rate: bool = False
     pos, rot = np.zeros((samples, m, nb, 3), np.float32), np.zeros((samples, m, nb, 4), np.float32)
     prop_pos, prop_rot = np.zeros((samples, nprop, 3), np.float32), np.zeros((samples, nprop, 4), np.float32)
     err = np.zeros((steps, m))
+    at_first = env.world_state()
+    world_q, world_qd = (np.zeros((steps,) + w.shape) for w in at_first)
     sample = 0
 
     def record_bodies():
@@ -409,11 +448,23 @@ def rollout(env, policy, run_dir: Path | None = None, physics_rate: bool = False
             prop_rot[sample] = env.prop_rot.numpy()[0]
         sample += 1
 
-    record_bodies()
-    err[0] = env.max_relaxed_d.cpu().numpy()[0]
+    first = 0 if start is None else start.frame
+    if start is None:
+        record_bodies()
+        err[0] = env.max_relaxed_d.cpu().numpy()[0]
+    else:  # the steps before come from the playback it goes on from
+        b = start.before
+        kept = first * per_step + 1
+        src = "physics_" if physics_rate else ""
+        pos[:kept], rot[:kept] = b[src + "body_pos_w"], b[src + "body_rot_w"]
+        if nprop:
+            prop_pos[:kept], prop_rot[:kept] = b[src + "prop_pos_w"], b[src + "prop_rot_w"]
+        world_q[:first], world_qd[:first] = b["world_q"][:first], b["world_qd"][:first]
+        sample = kept
+    world_q[first], world_qd[first] = at_first
     obs = env.get_observations()
     with torch.inference_mode():
-        for k in range(1, steps):
+        for k in range(first + 1, steps):
             actions = policy(obs.to(env.device))
             if physics_rate:
                 obs, _, _, _ = env.step(actions, after_substep=record_bodies)
@@ -421,11 +472,12 @@ def rollout(env, policy, run_dir: Path | None = None, physics_rate: bool = False
                 obs, _, _, _ = env.step(actions)
                 record_bodies()
             err[k] = env.max_relaxed_d.cpu().numpy()[0]
+            world_q[k], world_qd[k] = env.world_state()
     env.rollout_mode = False
     every = slice(None, None, per_step)  # the control steps' samples
     out = {"body_pos_w": pos[every].astype(np.float64), "body_rot_w": rot[every].astype(np.float64),
            "max_relaxed_d": err, "prop_pos_w": prop_pos[every].astype(np.float64),
-           "prop_rot_w": prop_rot[every].astype(np.float64)}
+           "prop_rot_w": prop_rot[every].astype(np.float64), "world_q": world_q, "world_qd": world_qd}
     if physics_rate:
         out.update(physics_body_pos_w=pos, physics_body_rot_w=rot, physics_prop_pos_w=prop_pos,
                    physics_prop_rot_w=prop_rot, physics_hz=np.float64(env.reference.fps * per_step))
