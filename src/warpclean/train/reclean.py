@@ -102,7 +102,8 @@ class RecleanCfg:
     Measured on the H100 (RESULTS session 35), the demo's warm re-clean with the bench's keys passes at 53 / 45 /
     57 train s on three seeds against 75 / 63 / 63 s without (keys 0.17 against 4.5-4.8 deg at the pass), the 10-s
     walk's at 226 against 238 s; on the CPU (32 worlds, two seeds) later, 217 / 276 against 169 / 123 s: the keys
-    are met within 45 s there too, and the rest of the clip, which the fully reached keys move more, holds it."""
+    are met within 45 s there too, and the rest of the clip, which the fully reached keys move more, holds it; with
+    `replay_before_keys` as well, 77.9 / 108.9 s."""
     key_correction_max_deg: float = 30.0
     """Bound of each coordinate's correction, deg: a key the body cannot reach (through the torso, past a joint
     limit) must not wind the correction up without end."""
