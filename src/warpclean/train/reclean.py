@@ -92,8 +92,10 @@ class RecleanCfg:
     training starts no episode before it. Keys cannot change what comes before them; the warm start, trained on,
     does (the demo's CPU re-clean drifted 1.1-2.0 cm from its refinement over frames 15-35, before any key, RESULTS
     session 35). Measured on the CPU demo (session 35, with the key correction): passed at 77.9 / 108.9 train s on
-    two seeds against 276.4 / 216.7 s from frame 0. False, or a run without the state: every playback from frame 0
-    (sessions 4-35)."""
+    two seeds against 276.4 / 216.7 s from frame 0. RSI then takes weights (0 before that frame), so it does not
+    also start at frames whose reference penetrates itself (`StartCfg.resolve_penetrating` settles those for
+    uniform starts only; a refined clip seldom has any). False, or a run without the state: every playback from
+    frame 0 (sessions 4-35)."""
     key_correction_gain: float = 1.0
     """Gain of the keyed joints' PD target correction (`key_correction`): after each evaluation's playback that
     held the whole clip and did not pass, each keyed joint's remaining error at its key, in its coordinates, is
