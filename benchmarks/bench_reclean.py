@@ -161,9 +161,10 @@ def until_pass_single(refined, layer, first_run: Path, run_dir: Path, warm: bool
           file=sys.stderr)
     return {"passed_train_s": at and at["train_seconds"], "passed_wall_s": at and round(res.wall_seconds, 2),
             "passed_iteration": at and at["iteration"], "train_s": round(res.train_seconds, 2),
-            "wall_s": round(res.wall_seconds, 2), "iterations": res.iterations, "checks": res.checks.to_json(),
+            "wall_s": round(res.wall_seconds, 2), "wall_phases_s": res.wall_phases_s, "iterations": res.iterations,
+            "checks": res.checks.to_json(),
             "evaluations": [{k: e.get(k) for k in ("train_seconds", "iteration", "playback_score", "goal_reached",
-                                                   "lost_at_step", "max_relaxed_d", "goal_checks")}
+                                                   "lost_at_step", "max_relaxed_d", "eval_s", "goal_checks")}
                             for e in evaluations]}
 
 

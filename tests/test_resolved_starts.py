@@ -65,3 +65,16 @@ def test_resets_at_resolved_frames_start_out_of_the_body(arms_in_torso):
         np.testing.assert_allclose(e.body_pos.numpy()[:, 0], ref.host.root_pos_w[frames.numpy()], atol=1e-5)
     assert (depth["plain"] > 0.02).all()  # the reference's own pose: arms in the torso
     assert (depth["resolved"] < 0.005).all()
+
+
+def test_the_playback_env_starts_from_the_settled_poses(arms_in_torso):
+    """The one-world playback env takes the training env's settled start poses as they are (not settling again):
+    a reset there at a resolved frame writes the same joint coordinates."""
+    env = TrackingEnv(arms_in_torso, TrackingEnvCfg(num_envs=2), device="cpu", seed=0)
+    player = env.playback_env()
+    assert player.start_q is env.start_q
+    np.testing.assert_array_equal(np.sort(player.start_frames.numpy()), np.sort(env.start_frames.numpy()))
+    frame = int(arms_in_torso.resolvable_frames.numpy()[0])
+    for e in (env, player):
+        e.reset(torch.ones(e.num_worlds, dtype=torch.bool), random_start=False, frame=frame)
+    np.testing.assert_array_equal(player.q.numpy()[0], env.q.numpy()[0])

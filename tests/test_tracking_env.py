@@ -299,3 +299,36 @@ def test_a_recorded_world_state_puts_every_world_back_where_world_0_was(env):
         env.step(actions)
     np.testing.assert_allclose(env.body_pos.numpy().reshape(n, m, nb, 3)[0], went_on, atol=2e-3)
     assert (env.frame.numpy() == 15).all()
+
+
+def test_the_playback_env_plays_as_world_0_of_the_training_env(env):
+    """`playback_env`: a one-world copy, made once, on which a policy's deterministic playback is what world 0 of
+    the training env plays (both backends; to the bit on MuJoCo C), and playing on it leaves the training worlds'
+    episodes where they were."""
+    from warpclean.train.runner import rollout
+
+    gen = torch.Generator().manual_seed(3)
+    w = 0.2 * torch.randn(env.get_observations()["policy"].shape[1], env.num_actions, generator=gen)
+
+    def policy(obs):  # deterministic, and different per state: a playback that drifts shows
+        return torch.tanh(obs["policy"] @ w)
+
+    player = env.playback_env()
+    assert player.num_worlds == 1 and player is env.playback_env() and player.playback_env() is player
+    assert player.reference is env.reference and player.start_q is env.start_q
+    env.reset(torch.ones(env.num_worlds, dtype=torch.bool), random_start=False, frame=5)
+    env.step(torch.zeros(env.num_worlds, env.num_actions))
+    frames, pos = env.frame.clone(), env.body_pos.numpy().copy()
+    alone = rollout(player, policy)
+    assert (env.frame == frames).all() and np.array_equal(env.body_pos.numpy(), pos)  # untouched
+    together = rollout(env, policy)
+    assert alone["body_pos_w"].shape == together["body_pos_w"].shape
+    if env.scene.cfg.mujoco_cpu_on("cpu"):  # one scene of three copies or of one: the same sums
+        for key in ("body_pos_w", "body_rot_w", "max_relaxed_d", "world_q", "world_qd"):
+            np.testing.assert_array_equal(alone[key], together[key])
+    else:  # mujoco-warp orders the contacts of 3 worlds otherwise: 2e-7 m apart at first, which this policy's
+        # fall (from about step 40) grows to 1 mm by the clip's end; the shipped policy's playback stays within 1e-6
+        steps = slice(0, 30)
+        np.testing.assert_allclose(alone["body_pos_w"][steps], together["body_pos_w"][steps], atol=1e-5)
+        np.testing.assert_allclose(alone["world_q"][steps], together["world_q"][steps], atol=1e-4)
+        assert np.abs(alone["body_pos_w"] - together["body_pos_w"]).max() < 0.01

@@ -36,7 +36,9 @@ except ImportError:  # pragma: no cover
 
 class TrackingEnv(VecEnv):
     def __init__(self, reference: Reference, cfg: TrackingEnvCfg, device: str = "cpu", seed: int = 0,
-                 scene: Scene | None = None):
+                 scene: Scene | None = None, start_poses: tuple | None = None):
+        """start_poses: optional (start_q, start_frames) of another env of the same reference, whose penetrating
+        frames it has settled (`playback_env`): taken as they are instead of settling them again."""
         self.cfg = cfg
         self.reference = reference
         self.wp_device = wp.get_device(device)
@@ -108,8 +110,11 @@ class TrackingEnv(VecEnv):
         self.start_q = reference.q  # the joint coordinates resets put a character at: the reference's, or resolved
         self.rollout_mode = False  # True: no resets and no termination-driven dones (the deterministic rollout)
 
+        self._playback: TrackingEnv | None = None
         self.scene.capture()
-        if cfg.start.resolve_penetrating and reference.resolvable_frames.numel() and self.start_prob is None:
+        if start_poses is not None:
+            self.start_q, self.start_frames = start_poses
+        elif cfg.start.resolve_penetrating and reference.resolvable_frames.numel() and self.start_prob is None:
             self._resolve_start_frames(reference.resolvable_frames.to(self.device))
         self.adaptive_start = (AdaptiveStart(cfg.start, reference.frames, reference.fps, self.start_frames,
                                              self.start_prob, self.device) if cfg.start.adaptive else None)
@@ -225,6 +230,21 @@ class TrackingEnv(VecEnv):
         # a new episode's first action is not compared with the last one of the episode before
         wp.to_torch(self.has_prev_action_wp).view(self.num_worlds, self.num_characters)[worlds] = 0
         self.reset_world.zero_()
+
+    def playback_env(self) -> TrackingEnv:
+        """A one-world copy of this env (made at the first call) for the deterministic playbacks (`rollout`): the
+        same reference, config and start poses, the settled ones included, in a scene of its own. World 0 of N
+        steps as the only world of one does (to the bit on MuJoCo C, within 1e-6 m on mujoco-warp: RESULTS,
+        session 36), so a playback costs the steps of one world, not of all the training worlds, and leaves their
+        episodes as they were. An env of one world is its own."""
+        if self.num_worlds == 1:
+            return self
+        if self._playback is None:
+            self._playback = TrackingEnv(self.reference, dataclasses.replace(self.cfg, num_envs=1), device=self.device,
+                                         start_poses=(self.start_q, self.start_frames))
+            # the settled poses' torch memory, which the Warp view `start_q` does not own
+            self._playback._start_q_torch = getattr(self, "_start_q_torch", None)
+        return self._playback
 
     def _free_root_coords(self) -> list[int]:
         """Where each free joint (every character's root, every prop) starts in a world's joint coordinates: their

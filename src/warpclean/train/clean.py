@@ -37,6 +37,7 @@ class CleanResult:
     props_vs_input: list = field(default_factory=list)  # analysis.props.compare_props rows
     goal_reached: dict | None = None  # with `stop_when`: the evaluation that met it (train seconds, iteration)
     key_correction: dict | None = None  # with `key_correction`: the corrections the final playback had (deg)
+    wall_phases_s: dict = field(default_factory=dict)  # where the wall time went (`clean`'s summary)
 
 
 def check_trainable(clip: Clip) -> None:
@@ -212,6 +213,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     runner, progress = train_policy(env, cfg, run_dir, resume=resume, quiet=quiet, playback_score=score,
                                     action_std_floor=action_std_floor, stop_when=stop,
                                     playback_start=playback_start)
+    t_final = time.monotonic()
     policy = runner.get_inference_policy(device=env.device)
     corrections = None
     if keys_on_device is not None:  # the best evaluated policy is played back, with the corrections it had
@@ -221,7 +223,8 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
 
         eprint(profile_table(profile_env_step(env, policy, run_dir)))
     # a clip at another rate than the control's is sampled from the physics steps: every frame a simulated state
-    roll = rollout(env, policy, run_dir, physics_rate=abs(clip.fps - reference.fps) > 1e-9, start=playback_start)
+    roll = rollout(env.playback_env(), policy, run_dir, physics_rate=abs(clip.fps - reference.fps) > 1e-9,
+                   start=playback_start)
     refined = refined_clip_from_rollout(clip, roll, reference.fps)
     refined.name = f"{clip.name}_refined"
     refined.meta = dict(refined.meta, preview=preview, iterations=progress["iterations"],
@@ -229,9 +232,13 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     after = analyze(refined, device=wp_device)
     props = compare_props(after.props, before.props, refined.props, clip.props) if clip.props else []
     lost = first_lost_frame(roll, threshold, reference.fps, clip.fps)
+    # training and evaluations are the run's (a resumed run's earlier calls included), set-up and final this call's
+    phases = {"setup": round(cold_start_s, 3), "training": round(progress["train_seconds"], 3),
+              "evaluations": progress.get("evaluation_wall_s", 0.0), "final": round(time.monotonic() - t_final, 3)}
     summary = {"clip": clip.source or clip.name, "iterations": progress["iterations"],
                "train_seconds": progress["train_seconds"], "env_steps": progress["env_steps"],
-               "cold_start_s": cold_start_s, "wall_seconds": time.monotonic() - t0, "lost_at_frame": lost,
+               "cold_start_s": cold_start_s, "wall_seconds": time.monotonic() - t0, "wall_phases_s": phases,
+               "lost_at_frame": lost,
                "first_full_play_train_s": progress.get("first_full_play_s"),
                "goal_reached": progress.get("goal_reached"),
                "evaluations": progress.get("evaluations", []),
@@ -241,7 +248,8 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
                "config": config_to_dict(cfg)}
     write_text_atomic(run_dir / "result.json", json.dumps(summary, indent=1))
     return CleanResult(refined, run_dir, before, after, progress["iterations"], progress["train_seconds"], lost,
-                       summary["max_relaxed_error_m"], preview, props, progress.get("goal_reached"), corrections)
+                       summary["max_relaxed_error_m"], preview, props, progress.get("goal_reached"), corrections,
+                       phases)
 
 
 def tracking_and_prop_error(clip: Clip, control_hz: float):

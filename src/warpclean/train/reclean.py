@@ -356,6 +356,7 @@ class RecleanResult:
     train_seconds: float
     wall_seconds: float
     passed_at: dict | None = None  # with `until_pass`: the evaluation that passed (train seconds, iteration)
+    wall_phases_s: dict = field(default_factory=dict)  # clean's phases and the re-clean's own set-up and checks
 
 
 def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: str | Path,
@@ -430,12 +431,14 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
         def passes(clip: Clip) -> dict:  # the checks, kept with each evaluation: which one held a late pass
             after_summary = analyze(clip, device=wp_device).to_json()["summary"]
             return reclean_checks(clip, refined, layer, cfg, before_summary, after_summary, keyed_summary).to_json()
+    t_clean = time.monotonic()
     result = clean(blended, clean_cfg, run_dir, resume=resume, quiet=quiet, frame_weight=weight,
                    pose_weight=pose_weight, start_weight=start_weight, action_std_floor=std_floor,
                    observed_clip=observed, feedforward_base=refined if cfg.key_velocity_feedforward else None,
                    pd_base_clip=pd_base, start_velocity_clip=start_velocity,
                    playback_score=lambda clip: distance_to_checks(clip, refined, layer, outside, cfg),
                    stop_when=passes, key_correction=correction, playback_start=start)
+    t_checks = time.monotonic()
     out = result.refined
     out.name = refined.name
     out.meta = dict(out.meta, refined_by="warpclean reclean", keys=blended.meta.get("keys"))
@@ -444,6 +447,8 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     checks = reclean_checks(out, refined, layer, cfg, before.to_json()["summary"], after.to_json()["summary"],
                             keyed)
     wall = time.monotonic() - t0
+    phases = {"reclean_setup": round(t_clean - t0, 3), **result.wall_phases_s,
+              "reclean_checks": round(time.monotonic() - t_checks, 3)}
 
     def source(c: Clip | None) -> str:  # what the observation, the PD base and the starts followed
         return "previous reference with keys" if c is not None else "refined with keys"
@@ -451,11 +456,12 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     summary = {"previous_run": str(previous_run), "keys": layer.source, "key_count": layer.key_count(),
                "observed": source(observed), "pd_base": source(pd_base), "start_velocity": source(start_velocity),
                "settings": asdict(cfg), "warm_start_from": clean_cfg.init_policy, "iterations": result.iterations,
-               "train_seconds": result.train_seconds, "wall_seconds": wall, "checks": checks.to_json(),
+               "train_seconds": result.train_seconds, "wall_seconds": wall, "wall_phases_s": phases,
+               "checks": checks.to_json(),
                "keys_moving_the_stance": displaced, "passed_at": result.goal_reached,
                "key_correction": result.key_correction,
                "replayed_until_frame": None if start is None else round(
                    start.frame * refined.fps / clean_cfg.env.sim.control_hz, 3)}
     write_text_atomic(run_dir / "reclean.json", json.dumps(summary, indent=1))
     return RecleanResult(out, blended, run_dir, checks, before, after, result.iterations, result.train_seconds, wall,
-                         result.goal_reached)
+                         result.goal_reached, phases)

@@ -287,9 +287,19 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
     threshold = cfg.env.termination.threshold
 
     def evaluate() -> None:
-        """Deterministic playback from frame 0; all worlds restart at RSI frames afterwards."""
+        """Deterministic playback from frame 0 (or `playback_start`) on the env's one-world copy."""
+        t_eval = time.monotonic()
+        try:
+            _evaluate()
+        finally:  # the playbacks' and checks' share of a run's wall time (what a re-clean's wall ratio pays for)
+            progress["evaluation_wall_s"] = round(progress.get("evaluation_wall_s", 0.0)
+                                                  + time.monotonic() - t_eval, 3)
+
+    def _evaluate() -> None:
+        t_start = time.monotonic()
         policy = runner.get_inference_policy(device=env.device)
-        roll = rollout(env, policy, start=playback_start)
+        player = env.playback_env()
+        roll = rollout(player, policy, start=playback_start)
         roll["evaluation"] = len(progress.get("evaluations", []))  # its place in the run's evaluations
         if hasattr(runner.alg, "train_mode"):
             runner.alg.train_mode()
@@ -305,6 +315,7 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
             reached = bool(verdict.get("passed"))
         else:
             reached = bool(verdict)
+        ev["eval_s"] = round(time.monotonic() - t_start, 3)  # its playback and checks, wall seconds
         if reached:
             ev["goal_reached"] = True
         progress.setdefault("evaluations", []).append(ev)
@@ -319,7 +330,8 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
             with atomic_path(run_dir / "best_actor.pt") as tmp:
                 torch.save(_actor_module(runner).state_dict(), tmp)
             progress["best_evaluation"] = ev
-        env.reset(torch.ones(env.num_envs, dtype=torch.bool, device=env.device), random_start=True)
+        if player is env:  # a one-world training env played back itself: its episode starts again at RSI
+            env.reset(torch.ones(env.num_envs, dtype=torch.bool, device=env.device), random_start=True)
         if reached:
             progress["goal_reached"] = ev
             raise _GoalReached
