@@ -110,7 +110,7 @@ def reclean_configs(first_run: Path, warm: bool, args, minutes: float, until_pas
                       observe_previous_reference=args.observe == "previous",
                       key_velocity_feedforward=args.key_feedforward, until_pass=until_pass, pd_base=args.pd_base,
                       start_velocity=args.start_velocity, key_correction_gain=args.key_correction_gain,
-                      replay_before_keys=args.replay_before_keys)
+                      replay_before_keys=args.replay_before_keys, position_k=args.position_k)
     cfg = warm_start_config(first_run, warm)
     cfg.max_minutes, cfg.max_iterations, cfg.device = minutes, None, args.device
     cfg.ppo.critic_warmup_iterations = args.critic_warmup
@@ -202,6 +202,9 @@ def main() -> int:
     p.add_argument("--replay-before-keys", action=argparse.BooleanOptionalAction,
                    default=RecleanCfg.replay_before_keys, help="go on from the previous playback's state before the "
                    "first key's window (RecleanCfg.replay_before_keys, on by default)")
+    p.add_argument("--position-k", type=float, default=RecleanCfg.position_k,
+                   help="the re-clean's sharpness of the relaxed position term (RecleanCfg.position_k; default: "
+                   "the previous run's k_pos)")
     p.add_argument("--null-keys", action="store_true", help="keys holding the refined clip's own rotations at the "
                    "bench's key frames: what the re-clean's set-up alone does to the clip outside the windows")
     p.add_argument("--key-feedforward", action=argparse.BooleanOptionalAction,

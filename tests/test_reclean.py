@@ -141,6 +141,13 @@ def test_warm_start_loads_the_previous_policy_and_continues(first_run, tmp_path)
                                                                 if e["lost_at_step"] == progress["best_evaluation"]
                                                                 ["lost_at_step"])
     assert summary["warm_start_from"] == str(run_dir / "checkpoints" / "latest.pt")
+    # where the wall time went: every phase there; the evaluations' share holds their playbacks and checks (and
+    # the saving of the best actor)
+    phases = summary["wall_phases_s"]
+    assert set(phases) == {"reclean_setup", "setup", "training", "evaluations", "final", "reclean_checks"}
+    assert all(v >= 0 for v in phases.values()) and sum(phases.values()) <= summary["wall_seconds"] + 1e-6
+    played = sum(e["eval_s"] for e in progress["evaluations"])
+    assert 0 < played <= phases["evaluations"] + 0.002
     assert set(summary["checks"]["key_error_deg"]) == {"Performer/right_elbow", "Performer/left_knee"}
     assert all(d["frame"] in (20, 25) for d in summary["keys_moving_the_stance"])  # only keyed frames are flagged
     # the blended reference holds the keys at the keyed frames
@@ -432,8 +439,9 @@ def test_cli_reclean(first_run, tmp_path):
     out = tmp_path / "refined2.usda"
     bad = main(["reclean", str(src), "--keys", str(keys), "--from", str(tmp_path), "-o", str(out)])
     assert bad == 2 and not out.exists()  # not a run directory
-    for flag in ("--key-weight", "--key-joint-weight", "--key-start-weight"):
-        bad = main(["reclean", str(src), "--keys", str(keys), "--from", str(run_dir), "-o", str(out), flag, "0.5",
+    for flag, value in (("--key-weight", "0.5"), ("--key-joint-weight", "0.5"), ("--key-start-weight", "0.5"),
+                        ("--position-k", "0"), ("--position-k", "20000")):
+        bad = main(["reclean", str(src), "--keys", str(keys), "--from", str(run_dir), "-o", str(out), flag, value,
                     "--run-dir", str(tmp_path / "never")])
         assert bad == 2 and not out.exists() and not (tmp_path / "never").exists(), flag
     rc = main(["reclean", str(src), "--keys", str(keys), "--from", str(run_dir), "-o", str(out), "--max-iterations",
@@ -582,3 +590,19 @@ def test_replay_before_keys_keeps_the_previous_playback_before_the_first_window(
     start, why = previous_playback_start(run_dir, refined, keys_from_values(refined, [(None, 3, "right_elbow",
                                                                                         (60.0,))]), 0.4, 30.0)
     assert start is None and "opens at the clip's start" in why
+
+
+def test_position_k_sharpens_the_reclean_reward_only(first_run, tmp_path):
+    """RecleanCfg.position_k: the re-clean trains with that k_pos (its run's config says so), the config given
+    stays as it was, and a k that is not a positive number is refused."""
+    clip, refined, run_dir = first_run
+    layer = keys_from_values(refined, [(None, 20, "right_elbow", (60.0,))])
+    cfg0 = warm_start_config(run_dir)
+    cfg0.max_iterations = 0
+    k_before = cfg0.env.reward.k_pos
+    reclean(refined, layer, run_dir, tmp_path / "k", RecleanCfg(window_s=0.4, position_k=100.0), cfg0, quiet=True)
+    assert json.loads((tmp_path / "k" / "config.json").read_text())["env"]["reward"]["k_pos"] == 100.0
+    assert cfg0.env.reward.k_pos == k_before == 10.0
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="position_k"):
+            RecleanCfg(position_k=bad)

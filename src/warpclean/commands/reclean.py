@@ -46,6 +46,9 @@ def register(sub) -> None:
                    help="after each check's playback that held the clip, add G times each keyed joint's remaining "
                         "error at its key to its PD target over the key's window (default 1; 0: off, the policy "
                         "alone closes the gap)")
+    p.add_argument("--position-k", type=float, metavar="K",
+                   help="sharpness of the reward's position term in the re-clean, exp(-K mean d^2) (default: "
+                        "RecleanCfg.position_k; the previous run's k_pos where that is unset)")
     p.add_argument("--from-frame-0", action="store_true",
                    help="play every playback from frame 0, not on from the previous run's playback at the frame "
                         "before the first key's window (keys cannot change what comes before them)")
@@ -80,13 +83,16 @@ def run(args) -> int:
     check_keys(layer, clip)  # before the run directory: bad keys are the likelier mistake
     if not 0 <= args.key_correction_gain <= 2:  # above 2 the correction overshoots by more than the error it fixes
         raise InputError(None, "--key-correction-gain must be between 0 and 2")
+    if args.position_k is not None and not 0 < args.position_k <= 10000:  # past that a 1-cm miss pays nothing
+        raise InputError(None, "--position-k must be above 0 and at most 10000")
     previous = Path(args.previous_run)
     cfg = RecleanCfg(window_s=args.window, key_weight=args.key_weight, key_joint_weight=args.key_joint_weight,
                      key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,
                      warm_start=not args.from_scratch, observe_previous_reference=not args.observe_refined,
                      key_velocity_feedforward=not args.no_key_feedforward, until_pass=args.until_pass,
                      pd_base=args.pd_base, start_velocity=args.start_velocity,
-                     key_correction_gain=args.key_correction_gain, replay_before_keys=not args.from_frame_0)
+                     key_correction_gain=args.key_correction_gain, replay_before_keys=not args.from_frame_0,
+                     **({} if args.position_k is None else {"position_k": args.position_k}))
     clean_cfg = warm_start_config(previous, cfg.warm_start)
     gpu = _cuda_available()
     if args.device:

@@ -15,6 +15,7 @@ moves, against the keyed reference's where the keys raise it: `KEYED_MOTION_FIGU
 
 from __future__ import annotations
 
+import copy
 import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -109,6 +110,14 @@ class RecleanCfg:
     key_correction_max_deg: float = 30.0
     """Bound of each coordinate's correction, deg: a key the body cannot reach (through the torso, past a joint
     limit) must not wind the correction up without end."""
+    position_k: float | None = None
+    """The re-clean's sharpness of the reward's relaxed position term (`RewardCfg.k_pos`, exp(-k mean d^2); None:
+    the previous run's, 10). At 10 a body 2 cm off costs 0.4% of the term and 5 cm 2.5%, where the outside check
+    asks for 2 cm: a warm start that has met its keys drifts from the refinement at a few cm with next to no
+    gradient to bring it back (RESULTS sessions 35-36). Measured on the CPU demo's warm re-clean (session 36, four
+    seeds, checks every 15 s): at 100 it passed at the same check as at 10 on two seeds and one and two checks
+    sooner on the others (mean 96 against 107 train s), at 300 on two seeds 107 / 76 s: no clear gain, so off
+    until a GPU run says more."""
     warm_start: bool = True
     """Start from the previous run's latest checkpoint (False: from scratch, the benchmark's baseline)."""
     max_key_error_deg: float = 5.0
@@ -128,6 +137,8 @@ class RecleanCfg:
         for name in ("key_correction_gain", "key_correction_max_deg"):
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
                 raise ValueError(f"RecleanCfg.{name} must be a number >= 0, not {getattr(self, name)!r}")
+        if self.position_k is not None and not (np.isfinite(self.position_k) and self.position_k > 0):
+            raise ValueError(f"RecleanCfg.position_k must be a number > 0 or None, not {self.position_k!r}")
 
 
 # Artifact summary figures that are better when lower, and how much worse than before still counts as "not worse":
@@ -379,6 +390,9 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     check_keys(layer, refined)
     check_run_matches(previous_run, refined)
     clean_cfg = clean_cfg or warm_start_config(previous_run, cfg.warm_start)
+    if cfg.position_k is not None:  # on a copy: the caller's config stays as it gave it
+        clean_cfg = copy.deepcopy(clean_cfg)
+        clean_cfg.env.reward.k_pos = cfg.position_k
     t0 = time.monotonic()
     wp_device = "cuda:0" if clean_cfg.device.startswith("cuda") else "cpu"
     before = analyze(refined, device=wp_device)
