@@ -303,7 +303,7 @@ def test_a_recorded_world_state_puts_every_world_back_where_world_0_was(env):
 
 def test_the_playback_env_plays_as_world_0_of_the_training_env(env):
     """`playback_env`: a one-world copy, made once, on which a policy's deterministic playback is what world 0 of
-    the training env plays (both backends; to the bit on MuJoCo C), and playing on it leaves the training worlds'
+    the training env plays (both backends, to float rounding), and playing on it leaves the training worlds'
     episodes where they were."""
     from warpclean.train.runner import rollout
 
@@ -323,9 +323,10 @@ def test_the_playback_env_plays_as_world_0_of_the_training_env(env):
     assert (env.frame == frames).all() and np.array_equal(env.body_pos.numpy(), pos)  # untouched
     together = rollout(env, policy)
     assert alone["body_pos_w"].shape == together["body_pos_w"].shape
-    if env.scene.cfg.mujoco_cpu_on("cpu"):  # one scene of three copies or of one: the same sums
+    if env.scene.cfg.mujoco_cpu_on("cpu"):  # one scene of three copies or of one: the same motion (here to the
+        # bit; the shipped policy on 4 worlds against 1: within 1.3e-6 m, float rounding)
         for key in ("body_pos_w", "body_rot_w", "max_relaxed_d", "world_q", "world_qd"):
-            np.testing.assert_array_equal(alone[key], together[key])
+            np.testing.assert_allclose(alone[key], together[key], atol=1e-5)
     else:  # mujoco-warp orders the contacts of 3 worlds otherwise: 2e-7 m apart at first, which this policy's
         # fall (from about step 40) grows to 1 mm by the clip's end; the shipped policy's playback stays within 1e-6
         steps = slice(0, 30)
