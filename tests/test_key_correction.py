@@ -175,14 +175,3 @@ def test_on_device_each_evaluation_keeps_its_corrections_and_a_resume_goes_back_
     for key, c in after_one[0].items():
         np.testing.assert_allclose(corr2.corrections[key], c, atol=2e-6)
     np.testing.assert_allclose(ref2.target_offset.numpy(), base + restored.offsets(hz, frames), atol=1e-5)
-
-
-def test_a_playback_holds_the_keys_once_it_is_past_the_last_window(keyed):
-    """Learning steps come from playbacks that played every key and its window: lost after the last key's window
-    ends (frame 30 at 30 fps plus half the 0.4-s window: 1.2 s) or not at all."""
-    layer, clip = keyed
-    c = KeyCorrection(layer, clip, WINDOW_S, 1.0, np.radians(30.0))
-    last = max(f for joints in layer.keys.values() for k in joints.values() for f in k.frames)
-    assert c.keys_end_s() == pytest.approx(last / clip.fps + 0.5 * WINDOW_S) == pytest.approx(1.2)
-    assert c.holds_the_keys(None, 30.0) and c.holds_the_keys(37, 30.0) and c.holds_the_keys(73, 60.0)
-    assert not c.holds_the_keys(36, 30.0) and not c.holds_the_keys(10, 30.0) and not c.holds_the_keys(72, 60.0)

@@ -144,7 +144,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     stop_when: optional (refined clip of an evaluation's playback) -> bool, or a mapping with "passed" (kept with the
     evaluation): training ends at the first evaluation that meets it, and its policy is played back (`reclean
     --until-pass`).
-    key_correction: optional `KeyCorrection` (`reclean`): every evaluation's playback that held the keys and
+    key_correction: optional `KeyCorrection` (`reclean`): every evaluation's playback that held the whole clip and
     did not meet `stop_when` corrects the keyed joints' PD targets by their remaining error at the keys
     (`key_correction` module); the final playback has the corrections the evaluation it plays back had.
     playback_start: optional `runner.PlaybackStart`: every playback (evaluations and the final one) goes on from an
@@ -206,9 +206,8 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
             played = refined_clip_from_rollout(clip, roll, reference.fps)
             verdict = False if stop_when is None else stop_when(played)
             passed = verdict.get("passed") if isinstance(verdict, Mapping) else verdict
-            if keys_on_device is not None:  # learns from a playback that held the keys, unless it is the result
-                held = keys_on_device.correction.holds_the_keys(first_lost_frame(roll, threshold, 1.0, 1.0),
-                                                                reference.fps)
+            if keys_on_device is not None:  # learns from a playback that held the clip, unless it is the result
+                held = first_lost_frame(roll, threshold, 1.0, 1.0) is None
                 keys_on_device.after_playback(roll["evaluation"], played if held and not passed else None)
             return verdict
     runner, progress = train_policy(env, cfg, run_dir, resume=resume, quiet=quiet, playback_score=score,

@@ -9,11 +9,8 @@ key's correction, and the PD targets get the corrections through the reference's
 the key's blend window by a raised cosine. Only the actuation changes: where the joint goes is still the
 simulation's doing, and the playback that is checked is the simulated one.
 
-A correction learnt from a playback that lost the clip before a key would correct a fall, not a key: only
-playbacks that held the clip through the end of the last key's window update it (`holds_the_keys`); one lost
-later still played every key (the previous policy, shown the keys, often falls after them: the demo's CPU re-cleans
-lost its last 7 frames at their first evaluation, session 36). A scratch re-clean starts correcting once it plays
-the keys.
+A correction learnt from a playback that lost the clip would correct a fall, not a key: only playbacks that held
+the whole clip update it (a scratch re-clean starts correcting once it plays the clip).
 """
 
 from __future__ import annotations
@@ -81,20 +78,9 @@ class KeyCorrection:
             out[(m, joint)] = err
         return out
 
-    def keys_end_s(self) -> float:
-        """Where the last key's blend window ends, s: a playback held until then has played every key."""
-        ends = [f / self.keyed.fps + 0.5 * self.window_s
-                for joints in self.layer.keys.values() for k in joints.values() for f in k.frames]
-        return max(ends, default=0.0)
-
-    def holds_the_keys(self, lost_at_step: int | None, control_hz: float) -> bool:
-        """Whether a playback first lost at control step `lost_at_step` (None: held the whole clip) played every
-        key and its window: what a learning step may be taken from."""
-        return lost_at_step is None or lost_at_step / control_hz > self.keys_end_s()
-
     def update(self, played: Clip) -> None:
-        """One learning step from a playback that held the keys (`holds_the_keys`): corrections += gain * error,
-        each coordinate's correction kept within +-max_rad (a key the body cannot reach, say through the torso,
+        """One learning step from a playback that held the whole clip: corrections += gain * error, each
+        coordinate's correction kept within +-max_rad (a key the body cannot reach, say through the torso,
         must not wind it up without bound)."""
         for key, err in self.key_coord_errors(played).items():
             self.corrections[key] = np.clip(self.corrections[key] + self.gain * err, -self.max_rad, self.max_rad)
@@ -188,7 +174,7 @@ class KeyCorrectionOnDevice:
 
     def after_playback(self, index: int, played: Clip | None) -> None:
         """Keep the corrections evaluation `index` was played with; then, given its playback (one that held the
-        keys and is not to be played back as the result), take a learning step from it. Saves either way."""
+        whole clip and is not to be played back as the result), take a learning step from it. Saves either way."""
         if index < len(self.history):  # a resumed run makes the evaluations after its checkpoint again
             self.correction.restore(self.history[index])
             self.apply()

@@ -98,15 +98,15 @@ class RecleanCfg:
     uniform starts only; a refined clip seldom has any). False, or a run without the state: every playback from
     frame 0 (sessions 4-35)."""
     key_correction_gain: float = 1.0
-    """Gain of the keyed joints' PD target correction (`key_correction`): after each evaluation's playback that held the
-    keys (through the last key's window) and did not pass, each keyed joint's remaining error at its key, in its
-    coordinates, is added times this to the PD target over the key's blend window (iterative learning control; 0:
-    off, the policy alone closes the gap, sessions 4-34). Needs evaluations during training
-    (`CleanConfig.eval_every_s`). Measured on the H100 (RESULTS session 35), the demo's warm re-clean with the
-    bench's keys passes at 53 / 45 / 57 train s on three seeds against 75 / 63 / 63 s without (keys 0.17 against
-    4.5-4.8 deg at the pass), the 10-s walk's at 226 against 238 s; on the CPU (32 worlds, two seeds) later, 217 /
-    276 against 169 / 123 s: the keys are met within 45 s there too, and the rest of the clip, which the fully
-    reached keys move more, holds it; with `replay_before_keys` as well, 77.9 / 108.9 s."""
+    """Gain of the keyed joints' PD target correction (`key_correction`): after each evaluation's playback that
+    held the whole clip and did not pass, each keyed joint's remaining error at its key, in its coordinates, is
+    added times this to the PD target over the key's blend window (iterative learning control; 0: off, the
+    policy alone closes the gap, sessions 4-34). Needs evaluations during training (`CleanConfig.eval_every_s`).
+    Measured on the H100 (RESULTS session 35), the demo's warm re-clean with the bench's keys passes at 53 / 45 /
+    57 train s on three seeds against 75 / 63 / 63 s without (keys 0.17 against 4.5-4.8 deg at the pass), the 10-s
+    walk's at 226 against 238 s; on the CPU (32 worlds, two seeds) later, 217 / 276 against 169 / 123 s: the keys
+    are met within 45 s there too, and the rest of the clip, which the fully reached keys move more, holds it; with
+    `replay_before_keys` as well, 77.9 / 108.9 s."""
     key_correction_max_deg: float = 30.0
     """Bound of each coordinate's correction, deg: a key the body cannot reach (through the torso, past a joint
     limit) must not wind the correction up without end."""
