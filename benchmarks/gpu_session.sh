@@ -17,6 +17,8 @@
 #                         optionally with benchmarks/configs/ppo_CONFIG.toml (e.g. multi:duo:mappo:slack_ramp)
 #         demofirst       the demo clip played by the shipped policy (one fine-tune iteration), run dir
 #                         /tmp/runs/demo_first: step 1 of a re-clean bench without training one
+#         playback:N      benchmarks/bench_playback.py at N worlds on mujoco-warp: a check's playback on the N
+#                         training worlds against the one-world copy (run it with the card to itself)
 #         kickft[:CONFIG] the kick demo fine-tuned from .gpu/policies/kick_h100_s6.pt (session 6's H100 policy)
 #         kickdmft[:CONFIG]   the DeepMimic kick fine-tuned from .gpu/policies/kickdm_h200_s9.pt (session 9's)
 #         ft:NAME:CLIP:SRC[:CONFIG]   /tmp/CLIP.usda (demo, kick, kickdm, walk10...) fine-tuned from the policy that
@@ -128,6 +130,10 @@ for i, paths in enumerate(c for c in chunks if c):
            python scripts/train.py --usd /tmp/demo.usda -o /tmp/runs/demo_first/refined.usda --force \
              --run-dir /tmp/runs/demo_first --max-iterations 1 > /tmp/runs/demo_first.log 2>&1 || true
            collect demo_first) & ;;
+        playback:*)
+          (python benchmarks/bench_playback.py --device cuda:0 --num-envs "${job#playback:}" --backend mujoco_warp \
+             --out "$OUT/playback_${job#playback:}" > "$OUT/playback_${job#playback:}.log" 2>&1 || true
+           tail -2 "$OUT/playback_${job#playback:}.log") & ;;
         kickft) train_clip kick_ft /tmp/kick.usda "$minutes" "" .gpu/policies/kick_h100_s6.pt & ;;
         kickft:*) train_clip "kick_ft_${job#kickft:}" /tmp/kick.usda "$minutes" "${job#kickft:}" \
                     .gpu/policies/kick_h100_s6.pt & ;;
