@@ -104,6 +104,22 @@ def load(clip_arg: str):
     return load_clip(clip_arg)
 
 
+def reward_overrides(items: list[str] | None) -> list[tuple[str, float]]:
+    """--reward NAME=VALUE items as (RewardCfg field, value); SystemExit naming a field RewardCfg lacks."""
+    from dataclasses import fields
+
+    from warpclean.env.config import RewardCfg
+
+    names = {f.name for f in fields(RewardCfg)}
+    out = []
+    for item in items or []:
+        name, _, value = item.partition("=")
+        if name not in names or not value:
+            raise SystemExit(f"bench_reclean.py: --reward {item!r}: give NAME=VALUE with NAME one of {sorted(names)}")
+        out.append((name, float(value)))
+    return out
+
+
 def reclean_configs(first_run: Path, warm: bool, args, minutes: float, until_pass: bool = False):
     """(RecleanCfg, CleanConfig) of one re-clean from the bench's arguments, with a budget of `minutes`."""
     rcfg = RecleanCfg(warm_start=warm, key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,
@@ -112,6 +128,8 @@ def reclean_configs(first_run: Path, warm: bool, args, minutes: float, until_pas
                       start_velocity=args.start_velocity, key_correction_gain=args.key_correction_gain,
                       replay_before_keys=args.replay_before_keys, position_k=args.position_k)
     cfg = warm_start_config(first_run, warm)
+    for name, value in reward_overrides(args.reward):  # the re-clean's reward, the previous run's otherwise
+        setattr(cfg.env.reward, name, value)
     cfg.max_minutes, cfg.max_iterations, cfg.device = minutes, None, args.device
     cfg.ppo.critic_warmup_iterations = args.critic_warmup
     if args.seed is not None:
@@ -205,6 +223,8 @@ def main() -> int:
     p.add_argument("--position-k", type=float, default=RecleanCfg.position_k,
                    help="the re-clean's sharpness of the relaxed position term (RecleanCfg.position_k; default: "
                    "the previous run's k_pos)")
+    p.add_argument("--reward", action="append", metavar="NAME=VALUE", help="a RewardCfg field set for the re-cleans "
+                   "(warm and scratch alike), e.g. w_foot_slip=0.45; repeatable")
     p.add_argument("--null-keys", action="store_true", help="keys holding the refined clip's own rotations at the "
                    "bench's key frames: what the re-clean's set-up alone does to the clip outside the windows")
     p.add_argument("--key-feedforward", action=argparse.BooleanOptionalAction,
@@ -258,11 +278,12 @@ def main() -> int:
                 "critic_warmup": args.critic_warmup, "key_action_std": args.key_action_std, "observe": args.observe,
                 "seed": args.seed, "key_feedforward": args.key_feedforward, "pd_base": args.pd_base,
                 "null_keys": args.null_keys, "start_velocity": args.start_velocity,
-                "key_correction_gain": args.key_correction_gain, "replay_before_keys": args.replay_before_keys}
+                "key_correction_gain": args.key_correction_gain, "replay_before_keys": args.replay_before_keys,
+                "position_k": args.position_k, "reward": dict(reward_overrides(args.reward))}
     settings_then = {"chunk_minutes": None, "check_every_s": None, "key_start_weight": 1.0, "critic_warmup": 0,
                      "key_action_std": 0.0, "observe": "refined", "seed": None, "key_feedforward": False,
                      "pd_base": "refined", "null_keys": False, "start_velocity": "refined",
-                     "key_correction_gain": 0.0, "replay_before_keys": False}
+                     "key_correction_gain": 0.0, "replay_before_keys": False, "position_k": None, "reward": {}}
     result = {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "host": platform.node(),
               "device": getattr(device, "name", str(device)), "clip": refined.name if args.first_run else args.clip,
               "num_envs": args.num_envs,

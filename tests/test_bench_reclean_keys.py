@@ -14,7 +14,7 @@ from warpclean.loop import loop_clip
 from warpclean.train.reclean import RecleanCfg
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from bench_reclean import default_keys, mid_swing_frame, null_keys  # noqa: E402
+from bench_reclean import default_keys, mid_swing_frame, null_keys, reward_overrides  # noqa: E402
 
 
 def _swing(pattern: str) -> np.ndarray:
@@ -80,3 +80,14 @@ def test_null_keys_hold_the_clips_own_rotations():
     moved, outside = moved_deg(null), ~inside_windows(null, clip, window)
     assert moved[outside].max() < 1e-6 and moved[null.keyed_frames()].max() < 1e-3
     assert moved.max() < 0.5 * moved_deg(layer).max()
+
+
+def test_reward_overrides_name_reward_fields_only():
+    """--reward NAME=VALUE sets RewardCfg fields of the re-cleans; a name RewardCfg lacks, or no value, is refused."""
+    import pytest
+
+    assert reward_overrides(None) == [] and reward_overrides(["w_foot_slip=0.45", "k_pos=100"]) == [
+        ("w_foot_slip", 0.45), ("k_pos", 100.0)]
+    for bad in ("w_no_such=1", "w_foot_slip", "w_foot_slip="):
+        with pytest.raises(SystemExit, match="--reward"):
+            reward_overrides([bad])
