@@ -312,8 +312,7 @@ def check_run_matches(previous_run: Path, clip: Clip) -> None:
 
 def first_window_start_s(layer: KeyLayer, window_s: float) -> float:
     """When the first key's blend window opens, s (the blend weight is 0 before it)."""
-    return min(float(k.frames.min()) / layer.fps for joints in layer.keys.values() for k in joints.values()) \
-        - 0.5 * window_s
+    return float(layer.keyed_frames()[0]) / layer.fps - 0.5 * window_s
 
 
 def previous_playback_start(previous_run: Path, refined: Clip, layer: KeyLayer, window_s: float,
