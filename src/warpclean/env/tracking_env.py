@@ -36,9 +36,9 @@ except ImportError:  # pragma: no cover
 
 class TrackingEnv(VecEnv):
     def __init__(self, reference: Reference, cfg: TrackingEnvCfg, device: str = "cpu", seed: int = 0,
-                 scene: Scene | None = None, start_poses: tuple | None = None):
-        """start_poses: optional (start_q, start_frames) of another env of the same reference, whose penetrating
-        frames it has settled (`playback_env`): taken as they are instead of settling them again."""
+                 scene: Scene | None = None, starts_of: TrackingEnv | None = None):
+        """starts_of: optional other env of the same reference whose start poses (its penetrating frames settled)
+        this one takes as they are instead of settling them again (`playback_env`)."""
         self.cfg = cfg
         self.reference = reference
         self.wp_device = wp.get_device(device)
@@ -112,8 +112,10 @@ class TrackingEnv(VecEnv):
 
         self._playback: TrackingEnv | None = None
         self.scene.capture()
-        if start_poses is not None:
-            self.start_q, self.start_frames = start_poses
+        if starts_of is not None:
+            self.start_q, self.start_frames = starts_of.start_q, starts_of.start_frames
+            # the settled poses' torch memory, which the Warp view `start_q` does not own
+            self._start_q_torch = getattr(starts_of, "_start_q_torch", None)
         elif cfg.start.resolve_penetrating and reference.resolvable_frames.numel() and self.start_prob is None:
             self._resolve_start_frames(reference.resolvable_frames.to(self.device))
         self.adaptive_start = (AdaptiveStart(cfg.start, reference.frames, reference.fps, self.start_frames,
@@ -241,9 +243,7 @@ class TrackingEnv(VecEnv):
             return self
         if self._playback is None:
             self._playback = TrackingEnv(self.reference, dataclasses.replace(self.cfg, num_envs=1), device=self.device,
-                                         start_poses=(self.start_q, self.start_frames))
-            # the settled poses' torch memory, which the Warp view `start_q` does not own
-            self._playback._start_q_torch = getattr(self, "_start_q_torch", None)
+                                         starts_of=self)
         return self._playback
 
     def _free_root_coords(self) -> list[int]:
