@@ -144,8 +144,10 @@ def test_warm_start_loads_the_previous_policy_and_continues(first_run, tmp_path)
     # where the wall time went: every phase there; the evaluations' share holds their playbacks and checks (and
     # the saving of the best actor)
     phases = summary["wall_phases_s"]
-    assert set(phases) == {"reclean_setup", "setup", "training", "evaluations", "final", "reclean_checks"}
+    assert set(phases) == {"reclean_setup", "imports", "setup", "runner_setup", "training", "evaluations", "final",
+                           "other", "reclean_checks"}
     assert all(v >= 0 for v in phases.values()) and sum(phases.values()) <= summary["wall_seconds"] + 1e-6
+    assert summary["wall_seconds"] - sum(phases.values()) < 0.2  # the phases account for the wall
     played = sum(e["eval_s"] for e in progress["evaluations"])
     assert 0 < played <= phases["evaluations"] + 0.002
     assert set(summary["checks"]["key_error_deg"]) == {"Performer/right_elbow", "Performer/left_knee"}

@@ -151,12 +151,15 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     earlier playback's state at its frame, keeping that playback's record before it (`reclean`: the previous run's,
     from the frame before the first key's window).
     """
+    t_imports = time.monotonic()  # the first clean of a process imports Newton, mujoco-warp and the env here
     import warp as wp
 
     from ..analysis.artifacts import analyze
     from ..analysis.props import compare_props
     from ..env.reference import build_reference
     from ..env.tracking_env import TrackingEnv
+
+    imports_s = time.monotonic() - t_imports
 
     cfg = config or CleanConfig()
     check_trainable(clip)
@@ -233,11 +236,14 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     props = compare_props(after.props, before.props, refined.props, clip.props) if clip.props else []
     lost = first_lost_frame(roll, threshold, reference.fps, clip.fps)
     # training and evaluations are the run's (a resumed run's earlier calls included), set-up and final this call's
-    phases = {"setup": round(cold_start_s, 3), "training": round(progress["train_seconds"], 3),
-              "evaluations": progress.get("evaluation_wall_s", 0.0), "final": round(time.monotonic() - t_final, 3)}
+    # other: train_policy's logging, checkpoints and best-actor saves (this call's)
+    phases = {"imports": round(imports_s, 3), "setup": round(cold_start_s, 3),
+              "runner_setup": progress.get("runner_setup_s", 0.0), "training": round(progress["train_seconds"], 3),
+              "evaluations": progress.get("evaluation_wall_s", 0.0), "final": round(time.monotonic() - t_final, 3),
+              "other": progress.get("call_overhead_s", 0.0)}
     summary = {"clip": clip.source or clip.name, "iterations": progress["iterations"],
                "train_seconds": progress["train_seconds"], "env_steps": progress["env_steps"],
-               "cold_start_s": cold_start_s, "wall_seconds": time.monotonic() - t0, "wall_phases_s": phases,
+               "cold_start_s": cold_start_s, "wall_seconds": time.monotonic() - t_imports, "wall_phases_s": phases,
                "lost_at_frame": lost,
                "first_full_play_train_s": progress.get("first_full_play_s"),
                "goal_reached": progress.get("goal_reached"),

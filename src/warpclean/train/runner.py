@@ -251,6 +251,7 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
     action_std_floor: optional [num_actions] lowest std per action dimension (0: leave), applied to a policy loaded
     from `cfg.init_policy` (`raise_action_std`).
     playback_start: optional `PlaybackStart` the evaluations' playbacks go on from (`rollout`)."""
+    t_call = time.monotonic()
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "logs").mkdir(exist_ok=True)
     torch.manual_seed(cfg.seed)
@@ -277,6 +278,9 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
         if action_std_floor is not None:
             raise_action_std(_actors(runner), action_std_floor)
     write_text_atomic(run_dir / "config.json", json.dumps(config_to_dict(cfg), indent=1))
+    # this call's share of the wall beside training and evaluations (`clean`'s wall_phases_s)
+    progress["runner_setup_s"] = round(time.monotonic() - t_call, 3)
+    call_train0, call_eval0 = progress["train_seconds"], progress.get("evaluation_wall_s", 0.0)
 
     budget_s = None if cfg.max_minutes is None else max(cfg.max_minutes * 60.0 - progress["train_seconds"], 0.0)
     bar = ProgressBar(total_iterations=cfg.max_iterations, total_seconds=None if cfg.max_minutes is None
@@ -386,6 +390,9 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
         # play back the best evaluated policy (the latest unless an earlier one played more of the clip)
         _actor_module(runner).load_state_dict(torch.load(run_dir / "best_actor.pt", map_location=env.device))
     log_file.close()
+    progress["call_overhead_s"] = round(max(
+        time.monotonic() - t_call - progress["runner_setup_s"] - (progress["train_seconds"] - call_train0)
+        - (progress.get("evaluation_wall_s", 0.0) - call_eval0), 0.0), 3)
     return runner, progress
 
 
