@@ -16,6 +16,9 @@
    With --check-every-s S instead: one run per mode (`reclean --until-pass`), its playback checked every S seconds
    of training and stopped at the first pass, so the pass time is placed to S without a chunk's restart, and the
    wall time is the re-clean's own, start to written result.
+   Both modes in one process: the second finds Newton imported and Warp's kernels loaded (`wall_phases_s`'s
+   `imports`), so its wall is the shorter by that; for the wall ratio run one mode per process, one after the other
+   (`--modes warm`, then `--modes scratch`), as benchmarks/RESULTS.md's session 37 did.
 JSON in --out (reclean_<device>.json). `--continue` extends that JSON to a larger --max-minutes: each mode resumes its
 run directory from the budget its recorded chunks reached, and keeps them.
 """

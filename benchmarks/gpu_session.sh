@@ -29,8 +29,8 @@
 #         loopfirst:CLIP:SECONDS:POLICY   the loop clip of loop:CLIP:SECONDS played by .gpu/policies/POLICY (a
 #                         policy an earlier session's GPU trained on it) with one fine-tune iteration, run dir
 #                         /tmp/runs/CLIPSECONDS: step 1 of a re-clean bench in one call, without training it again
-#         reclean:NAME:MODE[:KSW[:WARMUP[:KAS[:CHUNK[:PDBASE[:KCG[:REPLAY[:POSK[:SEED]]]]]]]]]   bench_reclean.py on /tmp/runs/NAME, MODE warm|scratch (run
-#                         both side by side), up to MINUTES of training in CHUNK-min chunks (default 0.5; the checks
+#         reclean:NAME:MODE[:KSW[:WARMUP[:KAS[:CHUNK[:PDBASE[:KCG[:REPLAY[:POSK[:SEED]]]]]]]]]   bench_reclean.py on /tmp/runs/NAME, MODE warm|scratch (for a
+#                         wall figure one `jobs` call per mode, in turn: side by side they share the card), up to MINUTES of training in CHUNK-min chunks (default 0.5; the checks
 #                         run after each, so CHUNK is the resolution of the pass time), or with CHUNK = sS one run
 #                         checked every S seconds and stopped at the pass (--check-every-s S); KSW: --key-start-weight (RSI
 #                         towards the keys), WARMUP: --critic-warmup iterations, KAS: --key-action-std (the keyed
