@@ -3,6 +3,8 @@
 #   bash benchmarks/gpu_session.sh check        import from a plain checkout and from an offline pip install
 #   bash benchmarks/gpu_session.sh bench        env throughput (bench_env, 1 and 2 characters) and analysis kernels
 #   bash benchmarks/gpu_session.sh bench-multi  env throughput, 2048 worlds x 2 characters and 4096 x 1 only
+#   bash benchmarks/gpu_session.sh seq JOB@MINUTES [JOB@MINUTES...]    jobs one after the other, each with the card to
+#       itself (what a wall-time figure needs), e.g. seq loop:walk:10@5.5 reclean:walk10:warm::::s10:::::2@2
 #   bash benchmarks/gpu_session.sh jobs MINUTES JOB [JOB...]    jobs side by side on the one GPU, each reporting
 #       its own wall time; a JOB is
 #         demo[:CONFIG]   the demo clip (`warpclean demo`), trained with benchmarks/configs/ppo_CONFIG.toml or the
@@ -110,6 +112,14 @@ for i, paths in enumerate(c for c in chunks if c):
     python benchmarks/bench_env.py --num-envs 4096 --steps 100 --policy --out "$OUT/bench_env_4096_policy.json"
     python benchmarks/bench_env.py --num-envs 2048 --characters 2 --steps 100 --out "$OUT/bench_env_2048x2.json"
     python benchmarks/bench_analysis.py --device cuda:0 --out "$OUT/analysis_cuda.json" || true
+    ;;
+  seq)
+    shift
+    for spec in "$@"; do
+      [[ "$spec" == *@* ]] || { echo "seq: $spec has no @MINUTES"; exit 2; }
+      echo "== $(date -u +%H:%M:%S) $spec"
+      bash "$0" jobs "${spec##*@}" "${spec%@*}"
+    done
     ;;
   jobs)
     minutes=$2; shift 2
