@@ -210,7 +210,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
             verdict = False if stop_when is None else stop_when(played)
             passed = verdict.get("passed") if isinstance(verdict, Mapping) else verdict
             if keys_on_device is not None:  # learns from a playback that held the clip, unless it is the result
-                held = first_lost_frame(roll, threshold, 1.0, 1.0) is None
+                held = roll["lost_at_step"] is None  # train_policy's evaluation found it
                 keys_on_device.after_playback(roll["evaluation"], played if held and not passed else None)
             return verdict
     runner, progress = train_policy(env, cfg, run_dir, resume=resume, quiet=quiet, playback_score=score,

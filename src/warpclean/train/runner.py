@@ -308,6 +308,7 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
         if hasattr(runner.alg, "train_mode"):
             runner.alg.train_mode()
         lost = first_lost_frame(roll, threshold, 1.0, 1.0)  # in control steps
+        roll["lost_at_step"] = lost  # for `stop_when`, which would scan for it again
         ev = {"train_seconds": round(progress["train_seconds"], 2), "iteration": progress["iterations"],
               "lost_at_step": lost, "max_relaxed_d": round(float(roll["max_relaxed_d"].max()), 4),
               "mean_relaxed_d": round(float(roll["max_relaxed_d"].mean()), 5)}
@@ -393,6 +394,8 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
     progress["call_overhead_s"] = round(max(
         time.monotonic() - t_call - progress["runner_setup_s"] - (progress["train_seconds"] - call_train0)
         - (progress.get("evaluation_wall_s", 0.0) - call_eval0), 0.0), 3)
+    # again, now with this call's overhead (the checkpoint above holds the one before; a resume reads neither)
+    write_text_atomic(run_dir / "progress.json", json.dumps(progress, indent=1))
     return runner, progress
 
 
