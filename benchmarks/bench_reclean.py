@@ -176,13 +176,15 @@ def until_pass_single(refined, layer, first_run: Path, run_dir: Path, warm: bool
     cfg.eval_every_s = args.check_every_s
     res = reclean(refined, layer, first_run, run_dir, rcfg, cfg, quiet=True)
     evaluations = json.loads((run_dir / "progress.json").read_text()).get("evaluations", [])
+    setup_parts = json.loads((run_dir / "result.json").read_text()).get("setup_parts_s")  # what set-up's wall holds
     at = res.passed_at if res.checks.passed else None
     print(f"  {'warm' if warm else 'scratch'}: " + (f"passed at {at['train_seconds']:.1f} train s" if at else
                                                       "not passed") + "; " + "; ".join(res.checks.lines()),
           file=sys.stderr)
     return {"passed_train_s": at and at["train_seconds"], "passed_wall_s": at and round(res.wall_seconds, 2),
             "passed_iteration": at and at["iteration"], "train_s": round(res.train_seconds, 2),
-            "wall_s": round(res.wall_seconds, 2), "wall_phases_s": res.wall_phases_s, "iterations": res.iterations,
+            "wall_s": round(res.wall_seconds, 2), "wall_phases_s": res.wall_phases_s, "setup_parts_s": setup_parts,
+            "iterations": res.iterations,
             "checks": res.checks.to_json(),
             "evaluations": [{k: e.get(k) for k in ("train_seconds", "iteration", "playback_score", "goal_reached",
                                                    "lost_at_step", "max_relaxed_d", "eval_s", "goal_checks")}

@@ -149,6 +149,9 @@ def test_warm_start_loads_the_previous_policy_and_continues(first_run, tmp_path)
     assert all(v >= 0 for v in phases.values()) and sum(phases.values()) <= summary["wall_seconds"] + 1e-6
     assert summary["wall_seconds"] - sum(phases.values()) < 0.2  # the phases account for the wall
     assert progress["call_overhead_s"] == phases["other"]  # progress.json holds this call's figures, not the last's
+    parts = json.loads((tmp_path / "warm1" / "result.json").read_text())["setup_parts_s"]
+    assert set(parts) == {"analyze", "reference", "env_scene", "env_capture", "env_settle", "env_rest"}
+    assert all(v >= 0 for v in parts.values()) and abs(sum(parts.values()) - phases["setup"]) < 0.01
     played = sum(e["eval_s"] for e in progress["evaluations"])
     assert 0 < played <= phases["evaluations"] + 0.002
     assert set(summary["checks"]["key_error_deg"]) == {"Performer/right_elbow", "Performer/left_knee"}

@@ -9,6 +9,7 @@ cfg.sim.substeps physics steps -> reward and adaptive termination -> reset of fi
 from __future__ import annotations
 
 import dataclasses
+import time
 from collections.abc import Callable
 
 import newton
@@ -39,6 +40,7 @@ class TrackingEnv(VecEnv):
                  scene: Scene | None = None, starts_of: TrackingEnv | None = None):
         """starts_of: optional other env of the same reference whose start poses (its penetrating frames settled)
         this one takes as they are instead of settling them again (`playback_env`)."""
+        t_build = time.monotonic()
         self.cfg = cfg
         self.reference = reference
         self.wp_device = wp.get_device(device)
@@ -50,6 +52,9 @@ class TrackingEnv(VecEnv):
         self.scene = scene or build_scene(n, m, cfg.sim, device=str(self.wp_device), props=reference.props,
                                           asset_path=reference.asset,
                                           world_spacing=world_spacing_for(reference.extent_xy()))
+        # where a build's wall time goes (a re-clean's fixed cost): the Newton scene and solver, the step's CUDA graph,
+        # the settling of penetrating start frames, the rest (buffers, the first reset)
+        self.build_s = {"scene": time.monotonic() - t_build}
         self.layout = JointLayout.from_character(self.scene.character).to_device(self.wp_device)
         q = self.layout.num_coords
         self.q_dim = q
@@ -111,7 +116,10 @@ class TrackingEnv(VecEnv):
         self.rollout_mode = False  # True: no resets and no termination-driven dones (the deterministic rollout)
 
         self._playback: TrackingEnv | None = None
+        t = time.monotonic()
         self.scene.capture()
+        self.build_s["capture"] = time.monotonic() - t
+        t = time.monotonic()
         if starts_of is not None:
             self.start_q, self.start_frames = starts_of.start_q, starts_of.start_frames
             # the settled poses' torch memory, which the Warp view `start_q` does not own
@@ -120,7 +128,12 @@ class TrackingEnv(VecEnv):
             self._resolve_start_frames(reference.resolvable_frames.to(self.device))
         self.adaptive_start = (AdaptiveStart(cfg.start, reference.frames, reference.fps, self.start_frames,
                                              self.start_prob, self.device) if cfg.start.adaptive else None)
+        wp.synchronize_device(self.wp_device)  # the settling's physics is queued on a GPU
+        self.build_s["settle"] = time.monotonic() - t
         self.reset(torch.ones(n, dtype=torch.bool, device=self.device), random_start=True)
+        wp.synchronize_device(self.wp_device)
+        self.build_s["rest"] = time.monotonic() - t_build - sum(self.build_s.values())
+        self.build_s = {k: round(v, 3) for k, v in self.build_s.items()}
 
     # ---------------------------------------------------------------- rsl-rl VecEnv API
     @property

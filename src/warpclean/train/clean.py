@@ -169,6 +169,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     wp_device = "cuda:0" if cfg.device.startswith("cuda") else "cpu"
     t0 = time.monotonic()
     before = analyze(clip, device=wp_device)
+    analyze_s = time.monotonic() - t0
     target = repaired_reference_clip(clip, before, quiet) if cfg.repair_pops else clip
     separation = None
     if cfg.separation.enabled and len(clip.characters) > 1:
@@ -191,8 +192,12 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
         from .key_correction import KeyCorrectionOnDevice
 
         keys_on_device = KeyCorrectionOnDevice(key_correction, reference, run_dir, resume)
+    t_env = time.monotonic()
     env = TrackingEnv(reference, cfg.env, device=wp_device, seed=cfg.seed)
     cold_start_s = time.monotonic() - t0
+    # the set-up's parts: the input's analysis, the reference (repair, FK, rho), the env's own (TrackingEnv.build_s)
+    setup_parts = {"analyze": round(analyze_s, 3), "reference": round(t_env - t0 - analyze_s, 3),
+                   **{f"env_{k}": v for k, v in env.build_s.items()}}
     if not quiet:
         settled = env.start_frames.numel() - reference.start_frames.numel()  # StartCfg.resolve_penetrating
         eprint(f"env: {cfg.env.num_envs} worlds on {wp.get_device(wp_device)} ready in {cold_start_s:.1f} s"
@@ -244,6 +249,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     summary = {"clip": clip.source or clip.name, "iterations": progress["iterations"],
                "train_seconds": progress["train_seconds"], "env_steps": progress["env_steps"],
                "cold_start_s": cold_start_s, "wall_seconds": time.monotonic() - t_imports, "wall_phases_s": phases,
+               "setup_parts_s": setup_parts,
                "lost_at_frame": lost,
                "first_full_play_train_s": progress.get("first_full_play_s"),
                "goal_reached": progress.get("goal_reached"),
