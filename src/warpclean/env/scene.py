@@ -162,11 +162,18 @@ def build_solver(model: newton.Model, cfg: SimCfg, mujoco_c: bool,
                  per_sim_world: int = 1) -> newton.solvers.SolverMuJoCo:
     """SolverMuJoCo with the settings of `cfg` (MuJoCo C or mujoco-warp), contact and constraint capacity for
     `per_sim_world` world copies in one simulated world."""
+    njmax = None if cfg.njmax_per_world is None else cfg.njmax_per_world * per_sim_world
+    njmax_nnz = None
+    if mujoco_c and njmax is not None:
+        # Newton also builds a mujoco-warp copy of the data, which MuJoCo C does not step; its sparse Jacobian's
+        # default capacity is counted over every body pair of the one simulated world (the scene build at 32
+        # copies: 6.0 s, 4.1 s with this, session 38). A row touches the dofs of one copy at most: that is enough.
+        njmax_nnz = njmax * max(model.joint_dof_count // per_sim_world, 1)
     solver = newton.solvers.SolverMuJoCo(
         model, use_mujoco_cpu=mujoco_c, solver=cfg.solver, integrator=cfg.integrator, cone=cfg.cone,
         iterations=cfg.iterations, ls_iterations=cfg.ls_iterations, impratio=cfg.impratio,
         nconmax=None if cfg.nconmax_per_world is None else cfg.nconmax_per_world * per_sim_world,
-        njmax=None if cfg.njmax_per_world is None else cfg.njmax_per_world * per_sim_world)
+        njmax=njmax, njmax_nnz=njmax_nnz)
     if not cfg.warn_linesearch_limit:
         quiet_linesearch_warning(solver)
     return solver
