@@ -204,6 +204,11 @@ def test_keyed_action_std_marks_the_keyed_joints_residual_dims(first_run):
     np.testing.assert_array_equal(got, expected)
     assert (got > 0).sum() == 4  # a revolute elbow and a spherical shoulder; alpha untouched
     assert not keyed_action_std(layer, refined, 0.0).any()
+    # every joint's floor: all residual dims, the keyed ones at the larger of the two, alpha untouched
+    both = keyed_action_std(layer, refined, 0.7, every_joint=0.4)
+    np.testing.assert_array_equal(both[:-1], np.where(expected[:-1] > 0, 0.7, 0.4))
+    assert both[-1] == 0.0
+    np.testing.assert_array_equal(keyed_action_std(layer, refined, 0.2, every_joint=0.4)[:-1], 0.4)
 
 
 def test_warm_start_raises_the_keyed_joints_action_std_only(first_run, tmp_path):

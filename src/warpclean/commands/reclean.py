@@ -32,6 +32,9 @@ def register(sub) -> None:
     p.add_argument("--key-action-std", type=float, default=0.0, metavar="S",
                    help="at the warm start, raise the keyed joints' action std to at least S (units of the "
                         "residual scale, a fresh policy's is 1; default 0: keep the previous policy's)")
+    p.add_argument("--action-std", type=float, default=0.0, metavar="S",
+                   help="at the warm start, raise every joint's action std to at least S (same units; default 0: "
+                        "keep the previous policy's)")
     p.add_argument("--observe-refined", action="store_true",
                    help="show the policy the refined clip with the keys in, not the previous run's reference with "
                         "the keys in (the previous policy knows that one; sessions 4-20's re-clean)")
@@ -88,7 +91,8 @@ def run(args) -> int:
     previous = Path(args.previous_run)
     cfg = RecleanCfg(window_s=args.window, key_weight=args.key_weight, key_joint_weight=args.key_joint_weight,
                      key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,
-                     warm_start=not args.from_scratch, observe_previous_reference=not args.observe_refined,
+                     action_std=args.action_std, warm_start=not args.from_scratch,
+                     observe_previous_reference=not args.observe_refined,
                      key_velocity_feedforward=not args.no_key_feedforward, until_pass=args.until_pass,
                      pd_base=args.pd_base, start_velocity=args.start_velocity,
                      key_correction_gain=args.key_correction_gain, replay_before_keys=not args.from_frame_0,
@@ -116,8 +120,9 @@ def run(args) -> int:
                         ("--key-start-weight", args.key_start_weight)):
         if not value >= 1:
             raise InputError(None, f"{flag} must be >= 1")
-    if not 0 <= args.key_action_std <= 10:
-        raise InputError(None, "--key-action-std must be between 0 and 10")
+    for flag, value in (("--key-action-std", args.key_action_std), ("--action-std", args.action_std)):
+        if not 0 <= value <= 10:
+            raise InputError(None, f"{flag} must be between 0 and 10")
     run_dir = Path(args.run_dir) if args.run_dir else previous.with_name(f"{previous.name}_reclean")
     result = reclean(clip, layer, previous, run_dir, cfg, clean_cfg, quiet=args.quiet)
     save_clip(result.refined, out, force=args.force)

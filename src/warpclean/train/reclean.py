@@ -53,6 +53,12 @@ class RecleanCfg:
     narrowed its std to 0.19-0.37 (the shipped demo policy, mean 0.29, against 1.0 fresh): it explores the keyed
     joints, the ones the keys move, at a third of a fresh policy's noise. Measured on the CPU (benchmarks/RESULTS.md,
     session 11): no clear gain (0.6 passed at 594 and 714 s in two runs, 0 at 714 s, 1.0 at 832 s), so 0 (off)."""
+    action_std: float = 0.0
+    """At a warm start, the action std of every joint's residual coordinates is raised to at least this (units as
+    `key_action_std`; 0: keep the previous policy's). PPO's KL goes with 1/std^2 (`PPOCfg.init_std`), so the
+    narrowed std of a trained policy (the 20-s walk's: 0.23-0.50) holds the KL-adaptive learning rate at a fraction
+    of a fresh policy's, on the joints that must balance the body around a key as well as on the keyed ones. The
+    deterministic playbacks (the checks and the result) use the mean and do not change."""
     observe_previous_reference: bool = True
     """Show the policy, as the observation's future reference frames, the previous run's reference (the clip it
     learnt to track, its `reference.usdc`) with the keys blended in, while the reward and termination follow the
@@ -263,21 +269,24 @@ def warm_start_config(previous_run: str | Path, warm: bool = True) -> CleanConfi
     return cfg
 
 
-def keyed_action_std(layer: KeyLayer, clip: Clip, std: float) -> np.ndarray:
+def keyed_action_std(layer: KeyLayer, clip: Clip, std: float, every_joint: float = 0.0) -> np.ndarray:
     """Per action dimension [M * (Q + 1)] (each character's Q joint residuals then its alpha, the env's order): `std`
-    on the residual coordinates of the joints `layer` keys for that character, 0 (leave as is) on the rest."""
+    on the residual coordinates of the joints `layer` keys for that character, `every_joint` on the other joints'
+    (0: leave as is); alpha is left as is."""
     from ..env.layout import JointLayout
 
     layout = JointLayout.from_character(layer.character)
     per_agent = layout.num_coords + 1
     out = np.zeros(len(clip.characters) * per_agent)
+    for m in range(len(clip.characters)):
+        out[m * per_agent: m * per_agent + layout.num_coords] = max(every_joint, 0.0)
     if std <= 0.0:
         return out
     for m, motion in enumerate(clip.characters):
         for joint in layer.keys.get(motion.name, {}):
             j = layout.names.index(joint)
             start = m * per_agent + int(layout.coord_start[j])
-            out[start: start + int(layout.coord_count[j])] = std
+            out[start: start + int(layout.coord_count[j])] = max(std, every_joint)
     return out
 
 
@@ -429,7 +438,8 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
             start_weight = no_starts_before(start.frame / clean_cfg.env.sim.control_hz, refined, start_weight)
     pd_base = observed if cfg.pd_base == "previous" else None
     start_velocity = observed if cfg.start_velocity == "previous" else None
-    std_floor = keyed_action_std(layer, refined, cfg.key_action_std) if clean_cfg.init_policy else None
+    std_floor = (keyed_action_std(layer, refined, cfg.key_action_std, cfg.action_std) if clean_cfg.init_policy
+                 else None)
     correction = None
     if cfg.key_correction_gain > 0:
         from .key_correction import KeyCorrection
