@@ -31,14 +31,15 @@
 #         loopfirst:CLIP:SECONDS:POLICY   the loop clip of loop:CLIP:SECONDS played by .gpu/policies/POLICY (a
 #                         policy an earlier session's GPU trained on it) with one fine-tune iteration, run dir
 #                         /tmp/runs/CLIPSECONDS: step 1 of a re-clean bench in one call, without training it again
-#         reclean:NAME:MODE[:KSW[:WARMUP[:KAS[:CHUNK[:PDBASE[:KCG[:REPLAY[:POSK[:SEED]]]]]]]]]   bench_reclean.py on /tmp/runs/NAME, MODE warm|scratch (for a
+#         reclean:NAME:MODE[:KSW[:WARMUP[:KAS[:CHUNK[:PDBASE[:KCG[:REPLAY[:POSK[:SEED[:ASTD]]]]]]]]]]   bench_reclean.py on /tmp/runs/NAME, MODE warm|scratch (for a
 #                         wall figure one `jobs` call per mode, in turn: side by side they share the card), up to MINUTES of training in CHUNK-min chunks (default 0.5; the checks
 #                         run after each, so CHUNK is the resolution of the pass time), or with CHUNK = sS one run
 #                         checked every S seconds and stopped at the pass (--check-every-s S); KSW: --key-start-weight (RSI
 #                         towards the keys), WARMUP: --critic-warmup iterations, KAS: --key-action-std (the keyed
 #                         joints' action std at the warm start), PDBASE: --pd-base (previous|refined), KCG:
 #                         --key-correction-gain (0: off), REPLAY: 0 for --no-replay-before-keys (every playback
-#                         from frame 0), POSK: --position-k (the re-clean's k_pos), SEED: --seed, e.g. reclean:walk10:warm:::0.6,
+#                         from frame 0), POSK: --position-k (the re-clean's k_pos), SEED: --seed, ASTD: --action-std (every joint's action std
+#                         at the warm start), e.g. reclean:walk10:warm:::0.6,
 #                         reclean:demo_first:warm::::s5, reclean:walk10:warm::::s10:refined, reclean:demo_first:warm::::s5::0
 #   bash benchmarks/gpu_session.sh resume NAME TOTAL_MINUTES    continue /tmp/runs/NAME to a new total budget
 #   bash benchmarks/gpu_session.sh reclean NAME MAX_MINUTES     bench_reclean.py warm vs scratch on /tmp/runs/NAME
@@ -66,6 +67,18 @@ collect() {  # what comes back of /tmp/runs/$1
   tr '\r' '\n' < /tmp/runs/$1.log | grep -v overflow | tail -60 >> "$dst/log.txt"
   python -c "import sys; sys.path.insert(0, 'scripts'); from pathlib import Path; from ship_policy import write_run_policy; write_run_policy(Path(sys.argv[1]), Path(sys.argv[2]))" "$run" "$dst/policy.pt" || true
   tail -14 "$dst/log.txt"
+}
+
+clips_for() {  # the demo clips (demo kick duo kickdm) that JOBs read from /tmp
+  for job in "$@"; do
+    case "$job" in
+      demo|demo:*|demofirst) echo demo ;;
+      kick|kick:*|kickft|kickft:*) echo kick ;;
+      duo|duo:*) echo duo ;;
+      kickdm|kickdm:*|kickdmft|kickdmft:*) echo kickdm ;;
+      ft:*) IFS=: read -r _ clip _ <<< "${job#ft:}"; case $clip in demo|kick|duo|kickdm) echo "$clip" ;; esac ;;
+    esac
+  done | sort -u
 }
 
 train_clip() {  # NAME CLIP MINUTES [CONFIG [INIT_POLICY]]
@@ -123,14 +136,18 @@ for i, paths in enumerate(c for c in chunks if c):
     ;;
   jobs)
     minutes=$2; shift 2
-    # the demo clips once per machine: a later call's jobs start training half a minute sooner
-    [ -f /tmp/demo.usda ] || python -m warpclean demo -o /tmp/demo.usda --force
-    [ -f /tmp/kick.usda ] || python -m warpclean demo --kick -o /tmp/kick.usda --force
-    [ -f /tmp/duo.usda ] || python -m warpclean demo --duo -o /tmp/duo.usda --force
-    if [ -n "${WARPCLEAN_DEEPMIMIC_DIR:-}" ] && [ ! -f /tmp/kickdm.usda ]; then
-      python -m warpclean import "$WARPCLEAN_DEEPMIMIC_DIR/humanoid3d_kick.txt" -o /tmp/kick_dm_raw.usda --force
-      python -m warpclean kick-ball /tmp/kick_dm_raw.usda -o /tmp/kickdm.usda --force
-    fi
+    # the demo clips these jobs train on, once per machine (each command pays some 10 s of imports on the GPU
+    # machine: session 38's first call made all four for a job that needed none)
+    for clip in $(clips_for "$@"); do
+      [ -f /tmp/$clip.usda ] && continue
+      case $clip in
+        demo) python -m warpclean demo -o /tmp/demo.usda --force ;;
+        kick) python -m warpclean demo --kick -o /tmp/kick.usda --force ;;
+        duo) python -m warpclean demo --duo -o /tmp/duo.usda --force ;;
+        kickdm) python -m warpclean import "$WARPCLEAN_DEEPMIMIC_DIR/humanoid3d_kick.txt" -o /tmp/kick_dm_raw.usda \
+                  --force && python -m warpclean kick-ball /tmp/kick_dm_raw.usda -o /tmp/kickdm.usda --force ;;
+      esac
+    done
     for job in "$@"; do
       case "$job" in
         demo) train_clip demo /tmp/demo.usda "$minutes" & ;;
@@ -148,16 +165,17 @@ for i, paths in enumerate(c for c in chunks if c):
         kickft:*) train_clip "kick_ft_${job#kickft:}" /tmp/kick.usda "$minutes" "${job#kickft:}" \
                     .gpu/policies/kick_h100_s6.pt & ;;
         reclean:*)
-          IFS=: read -r name mode ksw warmup kas chunk pdbase kcg replay posk seed <<< "${job#reclean:}"; tag=${name}_$mode
+          IFS=: read -r name mode ksw warmup kas chunk pdbase kcg replay posk seed astd <<< "${job#reclean:}"; tag=${name}_$mode
           [ -n "$ksw" ] && tag=${tag}_ksw$ksw; [ -n "$warmup" ] && tag=${tag}_cw$warmup; [ -n "$kas" ] && tag=${tag}_std$kas
           [ -n "$chunk" ] && tag=${tag}_chunk$chunk; [ -n "$pdbase" ] && tag=${tag}_pd$pdbase; [ -n "$kcg" ] && tag=${tag}_kc$kcg
           [ "$replay" = 0 ] && tag=${tag}_noreplay; [ -n "$posk" ] && tag=${tag}_k$posk; [ -n "$seed" ] && tag=${tag}_seed$seed
+          [ -n "$astd" ] && tag=${tag}_astd$astd
           if [[ "$chunk" == s* ]]; then grid=(--check-every-s "${chunk#s}"); else grid=(--chunk-minutes "${chunk:-0.5}"); fi
           (python benchmarks/bench_reclean.py --first-run /tmp/runs/$name --modes "$mode" "${grid[@]}" \
              --max-minutes "$minutes" --key-start-weight "${ksw:-1}" --critic-warmup "${warmup:-0}" \
              --key-action-std "${kas:-0}" ${pdbase:+--pd-base "$pdbase"} ${kcg:+--key-correction-gain "$kcg"} \
              $([ "$replay" = 0 ] && echo --no-replay-before-keys) ${posk:+--position-k "$posk"} \
-             ${seed:+--seed "$seed"} --out "$OUT/reclean_$tag" > "$OUT/reclean_$tag.log" 2>&1 || true
+             ${seed:+--seed "$seed"} ${astd:+--action-std "$astd"} --out "$OUT/reclean_$tag" > "$OUT/reclean_$tag.log" 2>&1 || true
            rm -rf "$OUT/reclean_$tag/reclean_runs"; tail -5 "$OUT/reclean_$tag.log") & ;;
         loop:*)
           spec=${job#loop:}; src=${spec%%:*}; secs=${spec#*:}
