@@ -126,7 +126,8 @@ def reward_overrides(items: list[str] | None) -> list[tuple[str, float]]:
 def reclean_configs(first_run: Path, warm: bool, args, minutes: float, until_pass: bool = False):
     """(RecleanCfg, CleanConfig) of one re-clean from the bench's arguments, with a budget of `minutes`."""
     rcfg = RecleanCfg(warm_start=warm, key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,
-                      action_std=args.action_std, observe_previous_reference=args.observe == "previous",
+                      action_std=args.action_std, observation_clip=args.observation_clip or None,
+                      observe_previous_reference=args.observe == "previous",
                       key_velocity_feedforward=args.key_feedforward, until_pass=until_pass, pd_base=args.pd_base,
                       start_velocity=args.start_velocity, key_correction_gain=args.key_correction_gain,
                       replay_before_keys=args.replay_before_keys, position_k=args.position_k)
@@ -208,6 +209,9 @@ def main() -> int:
                    "processes with one mode each run them side by side on one GPU, each with its own JSON")
     p.add_argument("--key-start-weight", type=float, default=RecleanCfg.key_start_weight,
                    help="RSI starts in the lead-up to each key this much likelier (RecleanCfg.key_start_weight)")
+    p.add_argument("--observation-clip", type=float, default=RecleanCfg.observation_clip,
+                   help="the warm start's clip of the normalised observations, in std (0: none; "
+                        "RecleanCfg.observation_clip)")
     p.add_argument("--action-std", type=float, default=RecleanCfg.action_std,
                    help="the warm start's lowest action std on every joint (RecleanCfg.action_std)")
     p.add_argument("--key-action-std", type=float, default=RecleanCfg.key_action_std,
@@ -283,13 +287,14 @@ def main() -> int:
     settings = {"chunk_minutes": None if args.check_every_s else args.chunk_minutes,
                 "check_every_s": args.check_every_s, "key_start_weight": args.key_start_weight,
                 "critic_warmup": args.critic_warmup, "key_action_std": args.key_action_std,
-                "action_std": args.action_std, "observe": args.observe,
+                "action_std": args.action_std, "observation_clip": args.observation_clip, "observe": args.observe,
                 "seed": args.seed, "key_feedforward": args.key_feedforward, "pd_base": args.pd_base,
                 "null_keys": args.null_keys, "start_velocity": args.start_velocity,
                 "key_correction_gain": args.key_correction_gain, "replay_before_keys": args.replay_before_keys,
                 "position_k": args.position_k, "reward": dict(reward_overrides(args.reward))}
     settings_then = {"chunk_minutes": None, "check_every_s": None, "key_start_weight": 1.0, "critic_warmup": 0,
-                     "key_action_std": 0.0, "action_std": 0.0, "observe": "refined", "seed": None,
+                     "key_action_std": 0.0, "action_std": 0.0, "observation_clip": None, "observe": "refined",
+                     "seed": None,
                      "key_feedforward": False,
                      "pd_base": "refined", "null_keys": False, "start_velocity": "refined",
                      "key_correction_gain": 0.0, "replay_before_keys": False, "position_k": None, "reward": {}}

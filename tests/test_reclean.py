@@ -149,6 +149,9 @@ def test_warm_start_loads_the_previous_policy_and_continues(first_run, tmp_path)
     assert all(v >= 0 for v in phases.values()) and sum(phases.values()) <= summary["wall_seconds"] + 1e-6
     assert summary["wall_seconds"] - sum(phases.values()) < 0.2  # the phases account for the wall
     assert progress["call_overhead_s"] == phases["other"]  # progress.json holds this call's figures, not the last's
+    # the warm start clips the previous policy's normalised observations (RecleanCfg.observation_clip), and says so
+    assert json.loads((tmp_path / "warm1" / "config.json").read_text())["ppo"]["observation_clip"] == 3.0
+    assert cfg1.ppo.observation_clip is None  # on a copy: the caller's config is left as it was
     parts = json.loads((tmp_path / "warm1" / "result.json").read_text())["setup_parts_s"]
     assert set(parts) == {"analyze", "reference", "env_scene", "env_capture", "env_settle", "env_rest"}
     assert all(v >= 0 for v in parts.values()) and abs(sum(parts.values()) - phases["setup"]) < 0.01
@@ -617,3 +620,32 @@ def test_position_k_sharpens_the_reclean_reward_only(first_run, tmp_path):
     for bad in (0.0, -1.0, float("nan")):
         with pytest.raises(ValueError, match="position_k"):
             RecleanCfg(position_k=bad)
+
+
+def test_observation_clip_clamps_every_normaliser_and_keeps_the_state_dicts():
+    """`clip_normalized_observations`: the actor's and the critic's normalisers (MAPPO's actors too) give their
+    output clamped to +-clip; inside the range nothing changes, and the state dicts keep their keys and values."""
+    from types import SimpleNamespace
+
+    from rsl_rl.modules import EmpiricalNormalization
+
+    from warpclean.train.runner import clip_normalized_observations
+
+    def model():
+        m = torch.nn.Module()
+        m.obs_normalizer = EmpiricalNormalization(4)
+        m.obs_normalizer._std.fill_(0.5)
+        return m
+
+    actors, critic = torch.nn.ModuleList([model(), model()]), model()
+    before = {k: v.clone() for k, v in critic.state_dict().items()}
+    runner = SimpleNamespace(alg=SimpleNamespace(actors=actors, critic=critic))
+    assert clip_normalized_observations(runner, 3.0) == 3
+    x = torch.tensor([[0.1, -0.2, 5.0, -9.0]])  # z = x / (0.5 + eps): 0.2, -0.4, 9.8, -17.6
+    for m in (*actors, critic):
+        z = m.obs_normalizer(x)
+        np.testing.assert_allclose(z[0, :2].numpy(), (x[0, :2] / 0.51).numpy(), rtol=1e-6)
+        np.testing.assert_array_equal(z[0, 2:].numpy(), [3.0, -3.0])
+    assert critic.state_dict().keys() == before.keys()
+    assert all(torch.equal(critic.state_dict()[k], v) for k, v in before.items())
+    assert clip_normalized_observations(SimpleNamespace(alg=SimpleNamespace(actor=torch.nn.Linear(2, 2))), 3.0) == 0

@@ -35,6 +35,9 @@ def register(sub) -> None:
     p.add_argument("--action-std", type=float, default=0.0, metavar="S",
                    help="at the warm start, raise every joint's action std to at least S (same units; default 0: "
                         "keep the previous policy's)")
+    p.add_argument("--observation-clip", type=float, default=3.0, metavar="C",
+                   help="at the warm start, clip the previous policy's normalised observations to +-C std (default 3; "
+                        "0: not clipped)")
     p.add_argument("--observe-refined", action="store_true",
                    help="show the policy the refined clip with the keys in, not the previous run's reference with "
                         "the keys in (the previous policy knows that one; sessions 4-20's re-clean)")
@@ -91,7 +94,8 @@ def run(args) -> int:
     previous = Path(args.previous_run)
     cfg = RecleanCfg(window_s=args.window, key_weight=args.key_weight, key_joint_weight=args.key_joint_weight,
                      key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,
-                     action_std=args.action_std, warm_start=not args.from_scratch,
+                     action_std=args.action_std, observation_clip=args.observation_clip or None,
+                     warm_start=not args.from_scratch,
                      observe_previous_reference=not args.observe_refined,
                      key_velocity_feedforward=not args.no_key_feedforward, until_pass=args.until_pass,
                      pd_base=args.pd_base, start_velocity=args.start_velocity,
@@ -120,7 +124,8 @@ def run(args) -> int:
                         ("--key-start-weight", args.key_start_weight)):
         if not value >= 1:
             raise InputError(None, f"{flag} must be >= 1")
-    for flag, value in (("--key-action-std", args.key_action_std), ("--action-std", args.action_std)):
+    for flag, value in (("--key-action-std", args.key_action_std), ("--action-std", args.action_std),
+                        ("--observation-clip", args.observation_clip)):
         if not 0 <= value <= 10:
             raise InputError(None, f"{flag} must be between 0 and 10")
     run_dir = Path(args.run_dir) if args.run_dir else previous.with_name(f"{previous.name}_reclean")

@@ -50,6 +50,14 @@ class PPOCfg:
     Measured (CPU, demo clip, benchmarks/bench_ppo_kl.py): at std 0.5 one PPO update at lr 1e-5 moves the policy by
     a KL of 0.03 (1.0: 0.003; the KL goes with 1/std^2), so the adaptive schedule peaks at 7.6e-5 within an
     iteration instead of 1.7e-4. rsl-rl's and BeyondMimic's default is 1.0 too."""
+    observation_clip: float | None = None
+    """Clip every normalised observation of the actor and the critic to +-this many of its normaliser's std (None:
+    off). A re-clean's warm start sets it (`RecleanCfg.observation_clip`): a policy trained on a repetitive clip has
+    narrow normaliser statistics, and a key takes some of its inputs far outside them. Measured on the 20-s walk
+    (session 38): the arm key's reference velocities 12-22 std out, the network's extrapolation there topples the
+    walk 7 frames after the key, and the warm re-clean was still there after 73 H100 s, when the re-clean from scratch
+    had passed. Clipped to 3, the same policy, untrained, plays the keyed walk whole. The run's config keeps it, so
+    its playbacks, a resume and a later warm start clip too."""
     hidden_dims: tuple[int, ...] = (512, 256, 128)
     """Policy and value MLPs (BeyondMimic's). DeepMimic's 1024-512 ReLU learnt slower on the CPU comparison
     (benchmarks/RESULTS.md) and its update takes a third of an H100 iteration."""

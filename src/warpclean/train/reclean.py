@@ -59,6 +59,14 @@ class RecleanCfg:
     narrowed std of a trained policy (the 20-s walk's: 0.23-0.50) holds the KL-adaptive learning rate at a fraction
     of a fresh policy's, on the joints that must balance the body around a key as well as on the keyed ones. The
     deterministic playbacks (the checks and the result) use the mean and do not change."""
+    observation_clip: float | None = 3.0
+    """At a warm start, every normalised observation of the previous policy and critic is clipped to +-this many of
+    its normaliser's std (`PPOCfg.observation_clip`; None: not clipped). The previous run's normaliser knows only its
+    clip: on a repetitive one (a walk) a key takes inputs 12-22 std outside it, where the network extrapolates. The
+    20-s walk's warm re-clean (session 38) fell 7 frames after the arm key at every check for 73 H100 s and 257 CPU s
+    (its action std raised to 1.0 on every joint: the same), while from scratch it passed at 81 H100 s; with the
+    inputs clipped to 3 the previous policy, untrained, played the keyed walk whole (to 5: lost 21 frames later).
+    Its own playback outside the keys stays within 3 std but for a few inputs (the walk's at most 4.6)."""
     observe_previous_reference: bool = True
     """Show the policy, as the observation's future reference frames, the previous run's reference (the clip it
     learnt to track, its `reference.usdc`) with the keys blended in, while the reward and termination follow the
@@ -401,6 +409,9 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     if cfg.position_k is not None:  # on a copy: the caller's config stays as it gave it
         clean_cfg = copy.deepcopy(clean_cfg)
         clean_cfg.env.reward.k_pos = cfg.position_k
+    if clean_cfg.init_policy and cfg.observation_clip is not None:
+        clean_cfg = copy.deepcopy(clean_cfg)
+        clean_cfg.ppo.observation_clip = cfg.observation_clip
     t0 = time.monotonic()
     wp_device = "cuda:0" if clean_cfg.device.startswith("cuda") else "cpu"
     before = analyze(refined, device=wp_device)

@@ -209,6 +209,24 @@ def _actors(runner) -> list:
     return list(runner.alg.actors) if hasattr(runner.alg, "actors") else [runner.alg.get_policy()]
 
 
+def clip_normalized_observations(runner, clip: float) -> int:
+    """Clamp the output of every observation normaliser of the runner's actor(s) and critic to [-clip, clip] (a
+    forward hook: the state dicts, and so checkpoints and policy files, stay as they are). Returns how many."""
+    from rsl_rl.modules import EmpiricalNormalization
+
+    def clamp(_module, _inputs, out):
+        return out.clamp(-clip, clip)
+
+    count = 0
+    for name in ("actor", "actors", "critic"):
+        module = getattr(runner.alg, name, None)
+        for m in module.modules() if isinstance(module, torch.nn.Module) else ():
+            if isinstance(m, EmpiricalNormalization):
+                m.register_forward_hook(clamp)
+                count += 1
+    return count
+
+
 def raise_action_std(actors: list, floor) -> None:
     """Raise each actor's Gaussian action std to at least `floor` [sum of the actors' action dims, in their order]
     where floor > 0; the other dims keep their std. For a warm start on a changed reference (a re-clean's keys):
@@ -264,6 +282,9 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
         Runner = _make_runner_class()
         with contextlib.redirect_stdout(log_file):
             runner = Runner(env, rsl_rl_train_cfg(cfg.ppo), log_dir=str(run_dir / "logs"), device=env.device)
+    if cfg.ppo.observation_clip is not None:
+        if clip_normalized_observations(runner, cfg.ppo.observation_clip) == 0:
+            raise ValueError("ppo.observation_clip is set, but the actor and critic have no observation normaliser")
     progress = {"iterations": 0, "train_seconds": 0.0, "env_steps": 0}
     ck = _latest_checkpoint(run_dir) if resume else None
     if ck is not None:
