@@ -1,0 +1,86 @@
+"""How far a re-clean's keys take the previous policy's observations outside its normaliser, and whether clipping them
+lets the previous policy, untrained, play the keyed clip (session 38, RESULTS.md; `RecleanCfg.observation_clip`).
+
+    python benchmarks/obs_outside_normaliser.py --first-run RUN --out DIR [--clips 0 5 3] [--device cpu]
+
+RUN is a run directory (the bench's step 1, as for bench_reclean.py) with its refined clip; the keys are
+bench_reclean's default keys. For each clip C (0: none) a warm re-clean with no training plays the clip once, its
+observations clipped to +-C std, and the script prints where tracking was lost. With C = 0 it also records the
+normalised observations |z| of that playback, and of the same playback with null keys (the clip's own rotations at
+the keyed frames): DIR/obs_z.json has the largest |z| of every step and the observation index it is at.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench_reclean as br  # noqa: E402
+
+import warpclean.train.clean as clean_module  # noqa: E402
+from warpclean.atomic import write_text_atomic  # noqa: E402
+from warpclean.train import runner  # noqa: E402
+from warpclean.train.reclean import RecleanCfg, reclean, warm_start_config  # noqa: E402
+
+EPS = 1e-2  # rsl-rl's EmpiricalNormalization
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--first-run", type=Path, required=True)
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--clips", type=float, nargs="+", default=[0.0, 5.0, 3.0])
+    p.add_argument("--device", default="cpu")
+    args = p.parse_args()
+    refined = br.load(str(args.first_run / "refined.usda"))
+    layer = br.default_keys(refined)
+    actor = torch.load(args.first_run / "checkpoints" / "latest.pt", weights_only=False)["actor_state_dict"]
+    mean, std = actor["obs_normalizer._mean"][0], actor["obs_normalizer._std"][0]
+    play = runner.rollout
+    seen: list[np.ndarray] = []
+    clip = {"value": 0.0}
+
+    def first_playback_only(env, policy, *a, **k):
+        """The re-clean's first playback (its iteration-0 check), observations clipped and recorded."""
+        if seen:
+            return play(env, policy, *a, **k)
+
+        def wrapped(obs):
+            x = obs["policy"]
+            z = (x - mean.to(x)) / (std.to(x) + EPS)
+            seen.append(z[0].abs().cpu().numpy())
+            if clip["value"] > 0:
+                obs["policy"] = mean.to(x) + z.clamp(-clip["value"], clip["value"]) * (std.to(x) + EPS)
+            return policy(obs)
+        return play(env, wrapped, *a, **k)
+
+    runner.rollout = clean_module.rollout = first_playback_only
+    report = {}
+    for c in args.clips:
+        cases = [("keys", layer)] + ([("null_keys", br.null_keys(layer, refined))] if c == 0 else [])
+        for name, keys in cases:
+            seen.clear()
+            clip["value"] = c
+            cfg = warm_start_config(args.first_run)
+            cfg.max_iterations, cfg.device = 0, args.device
+            run_dir = args.out / f"clip{c:g}_{name}"
+            # observation_clip None: the clip here is the wrapper's, not the re-clean's own
+            reclean(refined, keys, args.first_run, run_dir, RecleanCfg(observation_clip=None), cfg, quiet=True)
+            ev = json.loads((run_dir / "progress.json").read_text())["evaluations"][0]
+            z = np.stack(seen)
+            report[f"clip{c:g}_{name}"] = {"lost_at_step": ev["lost_at_step"], "playback_score": ev["playback_score"],
+                                           "max_z_per_step": np.round(z.max(1), 2).tolist(),
+                                           "argmax_index_per_step": z.argmax(1).tolist()}
+            print(f"clip {c:g} {name}: lost at step {ev['lost_at_step']}, largest |z| first step "
+                  f"{z[0].max():.1f}, median over steps {np.median(z.max(1)):.1f}", flush=True)
+    write_text_atomic(args.out / "obs_z.json", json.dumps(report))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
