@@ -5,9 +5,9 @@ lets the previous policy, untrained, play the keyed clip (session 38, RESULTS.md
 
 RUN is a run directory (the bench's step 1, as for bench_reclean.py) with its refined clip; the keys are
 bench_reclean's default keys. For each clip C (0: none) a warm re-clean with no training plays the clip once, its
-observations clipped to +-C std, and the script prints where tracking was lost. With C = 0 it also records the
-normalised observations |z| of that playback, and of the same playback with null keys (the clip's own rotations at
-the keyed frames): DIR/obs_z.json has the largest |z| of every step and the observation index it is at.
+observations clipped to +-C std, and the script prints where tracking was lost. It does the same with null keys
+(the clip's own rotations at the keyed frames: what the clip does to the previous policy's own playback).
+DIR/obs_z.json has, for each, the largest normalised |z| (before the clip) of every step and where it is.
 """
 from __future__ import annotations
 
@@ -45,24 +45,25 @@ def main() -> int:
     seen: list[np.ndarray] = []
     clip = {"value": 0.0}
 
-    def first_playback_only(env, policy, *a, **k):
-        """The re-clean's first playback (its iteration-0 check), observations clipped and recorded."""
-        if seen:
-            return play(env, policy, *a, **k)
+    def clipped_playback(env, policy, *a, **k):
+        """The re-clean's playbacks (its iteration-0 check, then its result), observations clipped; the first's
+        recorded."""
+        record = not seen
 
         def wrapped(obs):
             x = obs["policy"]
             z = (x - mean.to(x)) / (std.to(x) + EPS)
-            seen.append(z[0].abs().cpu().numpy())
+            if record:
+                seen.append(z[0].abs().cpu().numpy())
             if clip["value"] > 0:
                 obs["policy"] = mean.to(x) + z.clamp(-clip["value"], clip["value"]) * (std.to(x) + EPS)
             return policy(obs)
         return play(env, wrapped, *a, **k)
 
-    runner.rollout = clean_module.rollout = first_playback_only
+    runner.rollout = clean_module.rollout = clipped_playback
     report = {}
     for c in args.clips:
-        cases = [("keys", layer)] + ([("null_keys", br.null_keys(layer, refined))] if c == 0 else [])
+        cases = [("keys", layer), ("null_keys", br.null_keys(layer, refined))]
         for name, keys in cases:
             seen.clear()
             clip["value"] = c
@@ -73,10 +74,14 @@ def main() -> int:
             reclean(refined, keys, args.first_run, run_dir, RecleanCfg(observation_clip=None), cfg, quiet=True)
             ev = json.loads((run_dir / "progress.json").read_text())["evaluations"][0]
             z = np.stack(seen)
+            checks = json.loads((run_dir / "reclean.json").read_text())["checks"]  # its one playback's
             report[f"clip{c:g}_{name}"] = {"lost_at_step": ev["lost_at_step"], "playback_score": ev["playback_score"],
+                                           "outside_mpjpe_m": checks.get("outside_mpjpe_m"),
+                                           "max_key_error_deg": checks.get("max_key_error_deg"),
                                            "max_z_per_step": np.round(z.max(1), 2).tolist(),
                                            "argmax_index_per_step": z.argmax(1).tolist()}
-            print(f"clip {c:g} {name}: lost at step {ev['lost_at_step']}, largest |z| first step "
+            print(f"clip {c:g} {name}: lost at step {ev['lost_at_step']}, outside the windows "
+                  f"{100 * checks.get('outside_mpjpe_m', float('nan')):.2f} cm, largest |z| first step "
                   f"{z[0].max():.1f}, median over steps {np.median(z.max(1)):.1f}", flush=True)
     write_text_atomic(args.out / "obs_z.json", json.dumps(report))
     return 0

@@ -326,9 +326,12 @@ def test_pd_base_and_start_velocity_from_the_previous_reference_play_the_refinem
         cfg = warm_start_config(run_dir)
         cfg.max_iterations = 0
         name = f"{base}_{start}"
+        # observations not clipped: the clip moves the previous policy's own playback a little (the fixture's
+        # lead-in by 3.6 mm), which would hide the PD base's and the start velocity's effect measured here
         r = reclean(refined, layer, run_dir, tmp_path / name, RecleanCfg(window_s=0.4, pd_base=base,
                                                                           start_velocity=start,
-                                                                          replay_before_keys=False), cfg, quiet=True)
+                                                                          replay_before_keys=False,
+                                                                          observation_clip=None), cfg, quiet=True)
         played = body_transforms(r.refined.characters[0], "cpu")[0]
         errors[name], lead_in[name] = mpjpe(played, target), mpjpe(played[:lead], target[:lead])
         summary = json.loads((tmp_path / name / "reclean.json").read_text())
@@ -549,7 +552,9 @@ def test_key_correction_brings_the_keyed_joint_closer_and_plays_back_what_was_ev
     cfg.ppo.learning_rate = cfg.ppo.finetune_learning_rate = 0.0
     cfg.ppo.schedule = "fixed"
     cfg.env.termination.threshold = 2.0  # the fixture's policy ends its playback 0.54 m off: the playbacks hold
-    strict = RecleanCfg(window_s=0.4, until_pass=True, max_key_error_deg=1e-9, max_outside_mpjpe_m=100.0)
+    # observations not clipped: the correction's effect is measured against the previous policy as it plays
+    strict = RecleanCfg(window_s=0.4, until_pass=True, max_key_error_deg=1e-9, max_outside_mpjpe_m=100.0,
+                        observation_clip=None)
     errors, results = {}, {}
     for gain in (0.0, 1.0):
         r = reclean(refined, layer, run_dir, tmp_path / f"g{gain}", dataclasses.replace(
