@@ -294,8 +294,7 @@ def main() -> int:
                 "position_k": args.position_k, "reward": dict(reward_overrides(args.reward))}
     settings_then = {"chunk_minutes": None, "check_every_s": None, "key_start_weight": 1.0, "critic_warmup": 0,
                      "key_action_std": 0.0, "action_std": 0.0, "observation_clip": None, "observe": "refined",
-                     "seed": None,
-                     "key_feedforward": False,
+                     "seed": None, "key_feedforward": False,
                      "pd_base": "refined", "null_keys": False, "start_velocity": "refined",
                      "key_correction_gain": 0.0, "replay_before_keys": False, "position_k": None, "reward": {}}
     result = {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "host": platform.node(),

@@ -152,6 +152,12 @@ def test_warm_start_loads_the_previous_policy_and_continues(first_run, tmp_path)
     # the warm start clips the previous policy's normalised observations (RecleanCfg.observation_clip), and says so
     assert json.loads((tmp_path / "warm1" / "config.json").read_text())["ppo"]["observation_clip"] == 3.0
     assert cfg1.ppo.observation_clip is None  # on a copy: the caller's config is left as it was
+    # from scratch nothing is clipped, not even from a run whose config kept the clip
+    cold = warm_start_config(tmp_path / "warm1", warm=False)
+    assert cold.ppo.observation_clip == 3.0
+    cold.max_iterations = 0
+    reclean(refined, layer, tmp_path / "warm1", tmp_path / "cold", RecleanCfg(window_s=0.4), cold, quiet=True)
+    assert json.loads((tmp_path / "cold" / "config.json").read_text())["ppo"]["observation_clip"] is None
     parts = json.loads((tmp_path / "warm1" / "result.json").read_text())["setup_parts_s"]
     assert set(parts) == {"analyze", "reference", "env_scene", "env_capture", "env_settle", "env_rest"}
     assert all(v >= 0 for v in parts.values()) and abs(sum(parts.values()) - phases["setup"]) < 0.01

@@ -63,7 +63,7 @@ class RecleanCfg:
     """At a warm start, every normalised observation of the previous policy and critic is clipped to +-this many of
     its normaliser's std (`PPOCfg.observation_clip`; None: not clipped). The previous run's normaliser knows only its
     clip: on a repetitive one (a walk) a key takes inputs 12-22 std outside it, where the network extrapolates. The
-    20-s walk's warm re-clean (session 38) fell 7 frames after the arm key at every check for 73 H100 s and 257 CPU s
+    20-s walk's warm re-clean (session 38) fell 7 frames after the arm key at every check for 73 H100 s and 308 CPU s
     (its action std raised to 1.0 on every joint: the same), while from scratch it passed at 81 H100 s; with the
     inputs clipped to 3 the previous policy, untrained, played the keyed walk whole (to 5: lost 21 frames later).
     Its own playback outside the keys stays within 3 std but for a few inputs (the walk's at most 4.6)."""
@@ -406,12 +406,14 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     check_keys(layer, refined)
     check_run_matches(previous_run, refined)
     clean_cfg = clean_cfg or warm_start_config(previous_run, cfg.warm_start)
-    if cfg.position_k is not None:  # on a copy: the caller's config stays as it gave it
-        clean_cfg = copy.deepcopy(clean_cfg)
-        clean_cfg.env.reward.k_pos = cfg.position_k
-    if clean_cfg.init_policy and cfg.observation_clip is not None:
-        clean_cfg = copy.deepcopy(clean_cfg)
-        clean_cfg.ppo.observation_clip = cfg.observation_clip
+    # a fresh policy's normaliser fits its own data: only a warm start clips (and a scratch re-clean of a re-clean
+    # does not take the clip its config kept)
+    clip = cfg.observation_clip if clean_cfg.init_policy else None
+    if cfg.position_k is not None or clean_cfg.ppo.observation_clip != clip:
+        clean_cfg = copy.deepcopy(clean_cfg)  # on a copy: the caller's config stays as it gave it
+        if cfg.position_k is not None:
+            clean_cfg.env.reward.k_pos = cfg.position_k
+        clean_cfg.ppo.observation_clip = clip
     t0 = time.monotonic()
     wp_device = "cuda:0" if clean_cfg.device.startswith("cuda") else "cpu"
     before = analyze(refined, device=wp_device)
