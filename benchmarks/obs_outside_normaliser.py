@@ -4,10 +4,11 @@ lets the previous policy, untrained, play the keyed clip (session 38, RESULTS.md
     python benchmarks/obs_outside_normaliser.py --first-run RUN --out DIR [--clips 0 5 3] [--device cpu]
 
 RUN is a run directory (the bench's step 1, as for bench_reclean.py) with its refined clip; the keys are
-bench_reclean's default keys. For each clip C (0: none) a warm re-clean with no training plays the clip once, its
-observations clipped to +-C std, and the script prints where tracking was lost. It does the same with null keys
-(the clip's own rotations at the keyed frames: what the clip does to the previous policy's own playback).
-DIR/obs_z.json has, for each, the largest normalised |z| (before the clip) of every step and where it is.
+bench_reclean's default keys. For each clip C (0: none) a warm re-clean with no training and
+`RecleanCfg.observation_clip` C plays the clip (its iteration-0 check and its result), and the script prints where
+tracking was lost. It does the same with null keys (the clip's own rotations at the keyed frames: what the clip
+does to the previous policy's own playback). DIR/obs_z.json has, for each, the largest normalised |z| (before
+the clip) of every step and where it is.
 """
 from __future__ import annotations
 
@@ -39,39 +40,35 @@ def main() -> int:
     args = p.parse_args()
     refined = br.load(str(args.first_run / "refined.usda"))
     layer = br.default_keys(refined)
-    actor = torch.load(args.first_run / "checkpoints" / "latest.pt", weights_only=False)["actor_state_dict"]
+    start = warm_start_config(args.first_run)  # the actor a warm start plays: its best evaluated one
+    saved = torch.load(start.init_actor or start.init_policy, weights_only=False)
+    actor = saved.get("actor_state_dict", saved)
     mean, std = actor["obs_normalizer._mean"][0], actor["obs_normalizer._std"][0]
     play = runner.rollout
     seen: list[np.ndarray] = []
-    clip = {"value": 0.0}
 
-    def clipped_playback(env, policy, *a, **k):
-        """The re-clean's playbacks (its iteration-0 check, then its result), observations clipped; the first's
-        recorded."""
+    def recorded_playback(env, policy, *a, **k):
+        """The re-clean's first playback (its iteration-0 check) with its normalised inputs recorded (before the
+        re-clean's own clip, `RecleanCfg.observation_clip`)."""
         record = not seen
 
         def wrapped(obs):
-            x = obs["policy"]
-            z = (x - mean.to(x)) / (std.to(x) + EPS)
             if record:
-                seen.append(z[0].abs().cpu().numpy())
-            if clip["value"] > 0:
-                obs["policy"] = mean.to(x) + z.clamp(-clip["value"], clip["value"]) * (std.to(x) + EPS)
+                x = obs["policy"]
+                seen.append(((x[0] - mean.to(x)) / (std.to(x) + EPS)).abs().cpu().numpy())
             return policy(obs)
         return play(env, wrapped, *a, **k)
 
-    runner.rollout = clean_module.rollout = clipped_playback
+    runner.rollout = clean_module.rollout = recorded_playback
     report = {}
     for c in args.clips:
         cases = [("keys", layer), ("null_keys", br.null_keys(layer, refined))]
         for name, keys in cases:
             seen.clear()
-            clip["value"] = c
             cfg = warm_start_config(args.first_run)
             cfg.max_iterations, cfg.device = 0, args.device
             run_dir = args.out / f"clip{c:g}_{name}"
-            # observation_clip None: the clip here is the wrapper's, not the re-clean's own
-            reclean(refined, keys, args.first_run, run_dir, RecleanCfg(observation_clip=None), cfg, quiet=True)
+            reclean(refined, keys, args.first_run, run_dir, RecleanCfg(observation_clip=c or None), cfg, quiet=True)
             ev = json.loads((run_dir / "progress.json").read_text())["evaluations"][0]
             z = np.stack(seen)
             checks = json.loads((run_dir / "reclean.json").read_text())["checks"]  # its one playback's
