@@ -166,6 +166,28 @@ def test_playback_uses_the_best_evaluated_policy(first_run, demo, tmp_path):
     assert (tmp_path / "tune" / "best_actor.pt").is_file()
 
 
+def test_final_playback_is_the_best_evaluations_own(demo, tmp_path):
+    """The final playback keeps the best evaluation's rollout instead of playing that policy again: the same as
+    playing best_actor.pt afresh, which a resumed call with nothing left to train does (its best evaluation is the
+    earlier call's, so it has no rollout of it)."""
+    from warpclean.demo import DemoConfig
+
+    clip = make_demo_clip(DemoConfig(seconds=1.2))
+    cfg = small_config(iterations=4)  # evaluated after each: here the third is the best, neither first nor last
+    cfg.eval_every_s = 0.0
+    run_dir = tmp_path / "run"
+    kept = clean(clip, cfg, run_dir, quiet=True)
+    kept_roll = dict(np.load(run_dir / "rollout.npz"))
+    replayed = clean(clip, cfg, run_dir, resume=True, quiet=True)
+    assert replayed.iterations == kept.iterations == 4
+    replayed_roll = dict(np.load(run_dir / "rollout.npz"))
+    assert sorted(kept_roll) == sorted(replayed_roll)
+    for name, array in kept_roll.items():
+        np.testing.assert_allclose(replayed_roll[name], array, atol=1e-5, err_msg=name)
+    np.testing.assert_allclose(replayed.refined.characters[0].root_pos_w, kept.refined.characters[0].root_pos_w,
+                               atol=1e-5)
+
+
 def test_critic_warmup_trains_the_critic_alone_first(first_run, demo, tmp_path):
     """A warm start with critic_warmup_iterations = 2: after those two iterations the actor is the starting one to
     the bit and the critic has moved; the iteration after them trains the actor again at the schedule's rate."""

@@ -18,7 +18,7 @@ from ..atomic import write_text_atomic
 from ..clip import Clip
 from ..errors import InputError
 from .config import CleanConfig, config_to_dict
-from .runner import eprint, first_lost_frame, refined_clip_from_rollout, rollout, train_policy
+from .runner import eprint, first_lost_frame, refined_clip_from_rollout, rollout, save_rollout, train_policy
 
 MIN_SECONDS = 1.0  # shorter clips give too few frames to learn a tracking policy from
 
@@ -218,9 +218,11 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
                 held = roll["lost_at_step"] is None  # train_policy's evaluation found it
                 keys_on_device.after_playback(roll["evaluation"], played if held and not passed else None)
             return verdict
+    best_playback = {}  # the best evaluation's rollout, if one of this call's: what the final playback would replay
     runner, progress = train_policy(env, cfg, run_dir, resume=resume, quiet=quiet, playback_score=score,
                                     action_std_floor=action_std_floor, stop_when=stop,
-                                    playback_start=playback_start)
+                                    playback_start=playback_start,
+                                    on_best_playback=lambda roll: best_playback.update(roll=roll))
     t_final = time.monotonic()
     policy = runner.get_inference_policy(device=env.device)
     corrections = None
@@ -231,8 +233,14 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
 
         eprint(profile_table(profile_env_step(env, policy, run_dir)))
     # a clip at another rate than the control's is sampled from the physics steps: every frame a simulated state
-    roll = rollout(env.playback_env(), policy, run_dir, physics_rate=abs(clip.fps - reference.fps) > 1e-9,
-                   start=playback_start)
+    physics_rate = abs(clip.fps - reference.fps) > 1e-9
+    if "roll" in best_playback and not physics_rate:
+        # the best evaluation's playback is the policy the final one plays (best_actor.pt, with that evaluation's
+        # key corrections), deterministically on the same one-world copy: keep it instead of playing it again
+        roll = best_playback["roll"]
+        save_rollout(roll, run_dir)
+    else:  # its evaluation was a resumed run's earlier call, there were none, or frames come at the physics rate
+        roll = rollout(env.playback_env(), policy, run_dir, physics_rate=physics_rate, start=playback_start)
     refined = refined_clip_from_rollout(clip, roll, reference.fps)
     refined.name = f"{clip.name}_refined"
     refined.meta = dict(refined.meta, preview=preview, iterations=progress["iterations"],

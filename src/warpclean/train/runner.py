@@ -256,7 +256,8 @@ def _load_init_actor(runner, path: str, device) -> None:
 def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, quiet: bool = False,
                  playback_score: Callable[[dict], float] | None = None, action_std_floor=None,
                  stop_when: Callable[[dict], bool | Mapping] | None = None,
-                 playback_start: PlaybackStart | None = None):
+                 playback_start: PlaybackStart | None = None,
+                 on_best_playback: Callable[[dict], None] | None = None):
     """Train on `env` until the budget is spent; returns (runner, progress dict).
 
     playback_score: optional rollout -> error (lower is better) that ranks the evaluated policies instead of their
@@ -268,7 +269,10 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
     mapping is kept with the evaluation (`goal_checks`), so a run that passes late shows which check held it.
     action_std_floor: optional [num_actions] lowest std per action dimension (0: leave), applied to a policy loaded
     from `cfg.init_policy` (`raise_action_std`).
-    playback_start: optional `PlaybackStart` the evaluations' playbacks go on from (`rollout`)."""
+    playback_start: optional `PlaybackStart` the evaluations' playbacks go on from (`rollout`).
+    on_best_playback: optional callback given the rollout of each evaluation of this call that becomes the best one
+    (the policy `best_actor.pt` keeps): the playback is deterministic, so `clean` keeps it as the final playback
+    instead of playing the same policy again."""
     t_call = time.monotonic()
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "logs").mkdir(exist_ok=True)
@@ -356,6 +360,8 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
             with atomic_path(run_dir / "best_actor.pt") as tmp:
                 torch.save(_actor_module(runner).state_dict(), tmp)
             progress["best_evaluation"] = ev
+            if on_best_playback is not None:
+                on_best_playback(roll)
         if player is env:  # a one-world training env played back itself: its episode starts again at RSI
             env.reset(torch.ones(env.num_envs, dtype=torch.bool, device=env.device), random_start=True)
         if reached:
@@ -525,10 +531,17 @@ def rollout(env, policy, run_dir: Path | None = None, physics_rate: bool = False
         out.update(physics_body_pos_w=pos, physics_body_rot_w=rot, physics_prop_pos_w=prop_pos,
                    physics_prop_rot_w=prop_rot, physics_hz=np.float64(env.reference.fps * per_step))
     if run_dir is not None:
-        with atomic_path(run_dir / "rollout.npz") as tmp:
-            with open(tmp, "wb") as f:
-                np.savez(f, **out)
+        save_rollout(out, run_dir)
     return out
+
+
+def save_rollout(roll: dict, run_dir: Path) -> None:
+    """The run directory's rollout.npz: the arrays `rollout` returns (an evaluation's "evaluation" and
+    "lost_at_step" are not arrays and stay out)."""
+    arrays = {k: v for k, v in roll.items() if isinstance(v, (np.ndarray, np.generic))}
+    with atomic_path(run_dir / "rollout.npz") as tmp:
+        with open(tmp, "wb") as f:
+            np.savez(f, **arrays)
 
 
 def refined_clip_from_rollout(clip: Clip, roll: dict, control_hz: float) -> Clip:
