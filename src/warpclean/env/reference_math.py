@@ -69,14 +69,17 @@ def joint_coords(motion: CharacterMotion, layout: JointLayout) -> np.ndarray:
     t = motion.frames
     out = np.zeros((t, layout.num_coords))
     rot = quat.normalize(motion.joint_rot_b)
+    spherical = [j for j in range(layout.num_joints) if layout.joint_kind[j] == KIND_SPHERICAL]
+    if spherical:  # frame by frame (each nearest the one before), all spherical joints at once
+        bodies = [layout.joint_body[j] for j in spherical]
+        cols = np.concatenate([np.arange(layout.coord_start[j], layout.coord_start[j] + 3) for j in spherical])
+        prev = np.zeros((len(spherical), 3))
+        for f in range(t):
+            prev = euler_xyz_near(rot[f, bodies], prev)
+            out[f, cols] = prev.reshape(-1)
     for j in range(layout.num_joints):
         b, s = layout.joint_body[j], layout.coord_start[j]
-        if layout.joint_kind[j] == KIND_SPHERICAL:
-            prev = np.zeros(3)
-            for f in range(t):
-                prev = euler_xyz_near(rot[f, b], prev)
-                out[f, s:s + 3] = prev
-        else:
+        if layout.joint_kind[j] != KIND_SPHERICAL:
             # twist angle about the axis (the joint's rotation is about it, up to capture noise)
             axis = layout.axis[j] / np.linalg.norm(layout.axis[j])
             angle = 2.0 * np.arctan2(rot[:, b, :3] @ axis, rot[:, b, 3])
