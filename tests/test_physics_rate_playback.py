@@ -145,3 +145,36 @@ def test_mujoco_warp_samples_the_physics_steps_too():
     np.testing.assert_array_equal(roll["physics_body_pos_w"][::s], roll["body_pos_w"])
     np.testing.assert_allclose(roll["physics_body_pos_w"][s // 2], _first_step_by_hand(clip, False, s // 2),
                                atol=1e-5)
+
+
+def test_the_record_kept_on_the_device_is_what_each_step_reads_back():
+    """`rollout` keeps its record on the device and copies it once at the end: the same arrays as reading the
+    bodies, the prop, the relaxed error and the world state back after every step (a clip with a ball)."""
+    from warpclean.demo_kick import make_kick_clip
+
+    clip = make_kick_clip()
+    env = _env(clip)
+    act = _policy(env)
+    roll = rollout(env, act)
+    m, steps = env.num_characters, env.reference.played_frames
+    env.rollout_mode = True
+    env.reset(torch.ones(env.num_worlds, dtype=torch.bool), random_start=False, frame=0)
+    reads = {key: [] for key in ("body_pos_w", "body_rot_w", "prop_pos_w", "prop_rot_w", "max_relaxed_d",
+                                 "world_q", "world_qd")}
+
+    def read_back():  # copies: on the CPU .numpy() is a view of the buffer the next step overwrites
+        q, qd = env.world_state()
+        for key, value in (("body_pos_w", env.body_pos.numpy()[:m]), ("body_rot_w", env.body_rot.numpy()[:m]),
+                           ("prop_pos_w", env.prop_pos.numpy()[0]), ("prop_rot_w", env.prop_rot.numpy()[0]),
+                           ("max_relaxed_d", env.max_relaxed_d.numpy()[0]), ("world_q", q), ("world_qd", qd)):
+            reads[key].append(np.array(value, copy=True))
+
+    read_back()
+    obs = env.get_observations()
+    for _ in range(1, steps):
+        obs, _, _, _ = env.step(act(obs))
+        read_back()
+    env.rollout_mode = False
+    assert env.num_props == 1
+    for key, values in reads.items():
+        np.testing.assert_array_equal(roll[key], np.stack(values).astype(np.float64), err_msg=key)

@@ -182,7 +182,7 @@ class TrackingEnv(VecEnv):
             self.adaptive_start.record(self.frame[terminated, 0])
         extras = {
             "time_outs": time_out & ~terminated,
-            "log": {
+            "log": {} if self.rollout_mode else {  # training's logged means; a playback reads none of them
                 "/reward/pose": self.terms[..., 0].mean(), "/reward/vel": self.terms[..., 1].mean(),
                 "/reward/pos": self.terms[..., 2].mean(), "/reward/root": self.terms[..., 3].mean(),
                 "/reward/energy": self.terms[..., 4].mean(), "/track/max_relaxed_d": self.max_relaxed_d.mean(),
@@ -195,7 +195,7 @@ class TrackingEnv(VecEnv):
             "terminated_agents": self.terminated_agent.clone(),
         }
         self._observe()
-        if dones.any():
+        if not self.rollout_mode and dones.any():  # a playback never resets (and reading `any` waits for the GPU)
             # s_{t+1} of the worlds about to be reset, for value bootstrapping (MAPPO's survivors, time-outs)
             extras["final_observations"] = self.obs.clone()
             self.reset(dones, random_start=True)
@@ -270,12 +270,24 @@ class TrackingEnv(VecEnv):
     def world_state(self) -> tuple[np.ndarray, np.ndarray]:
         """World 0's simulation state: Newton's joint coordinates [coords per world] and velocities [dofs per
         world], its free roots' positions without the world's offset (what `put_world_state` takes back)."""
+        q, qd = self.world_state_on_device()
+        return self.world_state_to_host(q.cpu().numpy(), qd.cpu().numpy())
+
+    def world_state_on_device(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """World 0's joint coordinates and velocities as they are in the simulation (views of the device state,
+        positions still offset by the world's place): what a playback copies step by step without leaving the device
+        and hands to `world_state_to_host` once at its end."""
         s = self.scene
-        q = s.state_0.joint_q[:s.coords_per_world].numpy().astype(np.float64)  # world 0 only leaves the device
-        qd = s.state_0.joint_qd[:s.dofs_per_world].numpy().astype(np.float64)
-        offset = s.world_offset.numpy()[0]
+        return (wp.to_torch(s.state_0.joint_q)[:s.coords_per_world],
+                wp.to_torch(s.state_0.joint_qd)[:s.dofs_per_world])
+
+    def world_state_to_host(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`world_state_on_device`'s arrays [..., coords] / [..., dofs], copied to the host, as `world_state` gives
+        them: float64, free roots' positions without the world's offset."""
+        q, qd = np.asarray(q).astype(np.float64), np.asarray(qd).astype(np.float64)
+        offset = self.scene.world_offset.numpy()[0]
         for c in self._free_root_coords():
-            q[c:c + 3] -= offset
+            q[..., c:c + 3] -= offset
         return q, qd
 
     def put_world_state(self, frame: int, q: np.ndarray, qd: np.ndarray) -> None:

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import warp as wp
 
 from ..atomic import atomic_path, write_text_atomic
 from ..clip import Clip
@@ -480,37 +481,51 @@ def rollout(env, policy, run_dir: Path | None = None, physics_rate: bool = False
     nprop = getattr(env, "num_props", 0)
     per_step = env.scene.cfg.substeps if physics_rate else 1  # body samples per control step
     samples = (steps - 1) * per_step + 1
-    # float32, as the simulation's buffers are: a 10-minute 60-fps capture's physics samples take 60 MB
-    pos, rot = np.zeros((samples, m, nb, 3), np.float32), np.zeros((samples, m, nb, 4), np.float32)
-    prop_pos, prop_rot = np.zeros((samples, nprop, 3), np.float32), np.zeros((samples, nprop, 4), np.float32)
-    err = np.zeros((steps, m))
-    at_first = env.world_state()
-    world_q, world_qd = (np.zeros((steps,) + w.shape) for w in at_first)
+    # Recorded on the device and copied to the host once at the end: a read per step would wait for the GPU at
+    # every step, and a one-world step is short enough for that wait to count. float32, as the simulation's buffers
+    # are: a 10-minute 60-fps capture's physics samples take 60 MB.
+    dev = env.device
+    body_pos, body_rot = wp.to_torch(env.body_pos)[:m], wp.to_torch(env.body_rot)[:m]
+    pos = torch.zeros((samples, m, nb, 3), dtype=torch.float32, device=dev)
+    rot = torch.zeros((samples, m, nb, 4), dtype=torch.float32, device=dev)
+    if nprop:
+        prop_pos_now, prop_rot_now = wp.to_torch(env.prop_pos)[0], wp.to_torch(env.prop_rot)[0]
+    prop_pos = torch.zeros((samples, nprop, 3), dtype=torch.float32, device=dev)
+    prop_rot = torch.zeros((samples, nprop, 4), dtype=torch.float32, device=dev)
+    err = torch.zeros((steps, m), dtype=torch.float32, device=dev)
+    q_now, qd_now = env.world_state_on_device()
+    world_q = torch.zeros((steps,) + q_now.shape, dtype=q_now.dtype, device=dev)
+    world_qd = torch.zeros((steps,) + qd_now.shape, dtype=qd_now.dtype, device=dev)
     sample = 0
 
     def record_bodies():
         nonlocal sample
-        pos[sample] = env.body_pos.numpy()[:m]
-        rot[sample] = env.body_rot.numpy()[:m]
+        pos[sample] = body_pos
+        rot[sample] = body_rot
         if nprop:
-            prop_pos[sample] = env.prop_pos.numpy()[0]
-            prop_rot[sample] = env.prop_rot.numpy()[0]
+            prop_pos[sample] = prop_pos_now
+            prop_rot[sample] = prop_rot_now
         sample += 1
+
+    def record_state(k: int):
+        q, qd = env.world_state_on_device()  # state_0 may be another buffer after an odd number of substeps
+        world_q[k], world_qd[k] = q, qd
 
     first = 0 if start is None else start.frame
     if start is None:
         record_bodies()
-        err[0] = env.max_relaxed_d.cpu().numpy()[0]
-    else:  # the steps before come from the playback it goes on from
+        err[0] = env.max_relaxed_d[0]
+    else:  # the steps before come from the playback it goes on from (host arrays; the state is the host's)
         b = start.before
         kept = first * per_step + 1
         src = "physics_" if physics_rate else ""
-        pos[:kept], rot[:kept] = b[src + "body_pos_w"], b[src + "body_rot_w"]
+        pos[:kept] = torch.as_tensor(b[src + "body_pos_w"], dtype=torch.float32, device=dev)
+        rot[:kept] = torch.as_tensor(b[src + "body_rot_w"], dtype=torch.float32, device=dev)
         if nprop:
-            prop_pos[:kept], prop_rot[:kept] = b[src + "prop_pos_w"], b[src + "prop_rot_w"]
-        world_q[:first], world_qd[:first] = b["world_q"][:first], b["world_qd"][:first]
+            prop_pos[:kept] = torch.as_tensor(b[src + "prop_pos_w"], dtype=torch.float32, device=dev)
+            prop_rot[:kept] = torch.as_tensor(b[src + "prop_rot_w"], dtype=torch.float32, device=dev)
         sample = kept
-    world_q[first], world_qd[first] = at_first
+    record_state(first)
     obs = env.get_observations()
     with torch.inference_mode():
         for k in range(first + 1, steps):
@@ -520,9 +535,15 @@ def rollout(env, policy, run_dir: Path | None = None, physics_rate: bool = False
             else:
                 obs, _, _, _ = env.step(actions)
                 record_bodies()
-            err[k] = env.max_relaxed_d.cpu().numpy()[0]
-            world_q[k], world_qd[k] = env.world_state()
+            err[k] = env.max_relaxed_d[0]
+            record_state(k)
     env.rollout_mode = False
+    pos, rot = pos.cpu().numpy(), rot.cpu().numpy()
+    prop_pos, prop_rot = prop_pos.cpu().numpy(), prop_rot.cpu().numpy()
+    world_q, world_qd = env.world_state_to_host(world_q.cpu().numpy(), world_qd.cpu().numpy())
+    err = err.cpu().numpy().astype(np.float64)
+    if start is not None:  # the steps before: the earlier playback's own record (world offset already taken off)
+        world_q[:first], world_qd[:first] = start.before["world_q"][:first], start.before["world_qd"][:first]
     every = slice(None, None, per_step)  # the control steps' samples
     out = {"body_pos_w": pos[every].astype(np.float64), "body_rot_w": rot[every].astype(np.float64),
            "max_relaxed_d": err, "prop_pos_w": prop_pos[every].astype(np.float64),
