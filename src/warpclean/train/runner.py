@@ -515,7 +515,7 @@ def rollout(env, policy, run_dir: Path | None = None, physics_rate: bool = False
     if start is None:
         record_bodies()
         err[0] = env.max_relaxed_d[0]
-    else:  # the steps before come from the playback it goes on from (host arrays; the state is the host's)
+    else:  # the steps before come from the playback it goes on from (its host arrays, copied in)
         b = start.before
         kept = first * per_step + 1
         src = "physics_" if physics_rate else ""
