@@ -144,7 +144,7 @@ for i, paths in enumerate(c for c in chunks if c):
         demo) python -m warpclean demo -o /tmp/demo.usda --force ;;
         kick) python -m warpclean demo --kick -o /tmp/kick.usda --force ;;
         duo) python -m warpclean demo --duo -o /tmp/duo.usda --force ;;
-        kickdm) python -m warpclean import "$WARPCLEAN_DEEPMIMIC_DIR/humanoid3d_kick.txt" -o /tmp/kick_dm_raw.usda \
+        kickdm) python -m warpclean import "${WARPCLEAN_DEEPMIMIC_DIR:?kickdm jobs need .gpu/data/deepmimic carried}/humanoid3d_kick.txt" -o /tmp/kick_dm_raw.usda \
                   --force && python -m warpclean kick-ball /tmp/kick_dm_raw.usda -o /tmp/kickdm.usda --force ;;
       esac
     done
