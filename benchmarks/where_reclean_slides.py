@@ -41,12 +41,14 @@ def main() -> int:
     p.add_argument("--first-run", type=Path, required=True)
     p.add_argument("--out", type=Path, required=True, help="run directory of the iteration-0 re-clean")
     p.add_argument("--device", default="cpu")
+    p.add_argument("--no-key-feedforward", dest="key_feedforward", action="store_false",
+                   help="the keyed joints' velocity not fed into their PD targets (bench_reclean.py's flag)")
     a = p.parse_args()
     refined = load_clip(str(a.first_run / "refined.usda"))
     layer = bench_reclean.default_keys(refined)
     # The bench's defaults (bench_reclean.py's arguments), warm, no training.
     args = argparse.Namespace(key_start_weight=1.0, key_action_std=0.0, action_std=0.0, observation_clip=3.0,
-                              observe="previous", key_feedforward=True, pd_base="previous",
+                              observe="previous", key_feedforward=a.key_feedforward, pd_base="previous",
                               start_velocity="previous", key_correction_gain=1.0, replay_before_keys=True,
                               position_k=None, reward=None, critic_warmup=0, device=a.device, seed=0)
     rcfg, cfg = bench_reclean.reclean_configs(a.first_run, True, args, 1.0)
