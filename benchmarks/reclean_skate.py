@@ -29,11 +29,7 @@ os.environ.setdefault("WARP_CACHE_PATH", str(ROOT / ".warp_cache"))
 
 import numpy as np  # noqa: E402
 
-
-def runs(mask: np.ndarray) -> list[list[int]]:
-    """[start, end) of each run of True in a [T] mask."""
-    edges = np.flatnonzero(np.diff(np.r_[0, np.asarray(mask, int), 0]))
-    return [[int(a), int(b)] for a, b in zip(edges[::2], edges[1::2])]
+from warpclean.analysis.pops import runs_of  # noqa: E402
 
 
 def per_foot(report, sliding_m_s: float | None = None) -> list[dict]:
@@ -42,7 +38,7 @@ def per_foot(report, sliding_m_s: float | None = None) -> list[dict]:
     out = []
     for f, foot in enumerate(report.foot_names):
         sliding = report.foot_skate_frames[:, f] & (report.foot_speed_m_s[:, f] > speed)
-        out.append({"foot": "/".join(foot), "stance_runs": runs(report.foot_stance[:, f]),
+        out.append({"foot": "/".join(foot), "stance_runs": runs_of(report.foot_stance[:, f]),
                     "sliding_frames": np.flatnonzero(sliding).tolist()})
     return out
 
@@ -84,7 +80,7 @@ def main() -> int:
                "keyed_reference": analyze(result.blended, device=wp_device)}
     out = {"first_run": str(first), "seconds": args.seconds, "seed": args.seed,
            "key_feedforward": args.key_feedforward, "checks": result.checks.lines(),
-           "blend_windows": runs(inside_windows(layer, refined, rcfg.window_s)),
+           "blend_windows": runs_of(inside_windows(layer, refined, rcfg.window_s)),
            "keys": {f"{n}/{j}": [int(f) for f in k.frames] for n, js in layer.keys.items() for j, k in js.items()},
            **{name: {"foot_skate_m_s": r.summary.foot_skate_m_s, "foot_skate_ratio": r.summary.foot_skate_ratio,
                      "feet": per_foot(r, args.sliding_m_s)} for name, r in reports.items()}}

@@ -33,6 +33,8 @@ def test_window_and_threshold_by_hand():
     assert pop_threshold(60.0, 3, 0.25, 150.0) == 0.25
     assert pop_threshold(30.0, 2, 0.25, 150.0) == pytest.approx(0.5 * 150.0 * (2 / 30) ** 2)
     assert runs_of(np.array([0, 1, 1, 0, 1, 0, 0, 1], bool)) == [[1, 3], [4, 5], [7, 8]]
+    assert runs_of(np.array([0, 1, 1, 0, 0, 1, 0, 1, 1, 1], bool)) == [[1, 3], [5, 6], [7, 10]]
+    assert runs_of(np.zeros(4, bool)) == []
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ from types import SimpleNamespace
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from reclean_skate import per_foot, runs  # noqa: E402
+from reclean_skate import per_foot  # noqa: E402
 
 
 def _report():
@@ -30,7 +30,3 @@ def test_sliding_frames_are_the_measured_stance_frames_faster_than_the_skate_spe
     assert right == {"foot": "A/right_foot", "stance_runs": [[3, 6]], "sliding_frames": []}
     assert per_foot(_report(), sliding_m_s=0.05)[0]["sliding_frames"] == [1, 2, 3]
 
-
-def test_runs_of_a_mask_are_half_open():
-    assert runs(np.array([0, 1, 1, 0, 0, 1, 0, 1, 1, 1], bool)) == [[1, 3], [5, 6], [7, 10]]
-    assert runs(np.zeros(4, bool)) == []
