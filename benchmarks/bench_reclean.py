@@ -128,6 +128,7 @@ def reclean_configs(first_run: Path, warm: bool, args, minutes: float, until_pas
     rcfg = RecleanCfg(warm_start=warm, key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,
                       action_std=args.action_std, observation_clip=args.observation_clip or None,
                       observe_previous_reference=args.observe == "previous",
+                      observe_keys_when_warm=args.observe_keys,
                       key_velocity_feedforward=args.key_feedforward, until_pass=until_pass, pd_base=args.pd_base,
                       start_velocity=args.start_velocity, key_correction_gain=args.key_correction_gain,
                       replay_before_keys=args.replay_before_keys, position_k=args.position_k)
@@ -217,8 +218,11 @@ def main() -> int:
     p.add_argument("--key-action-std", type=float, default=RecleanCfg.key_action_std,
                    help="the warm start's lowest action std on the keyed joints (RecleanCfg.key_action_std)")
     p.add_argument("--observe", choices=("previous", "refined"), default="previous", help="what the observation's "
-                   "reference shows: the previous run's reference with the keys in (RecleanCfg.observe_previous_"
-                   "reference, the default) or the refined clip with the keys in (sessions 4-20)")
+                   "reference shows: the previous run's reference (RecleanCfg.observe_previous_reference, the "
+                   "default; the keys in from scratch or with --observe-keys) or the refined clip with the keys in "
+                   "(sessions 4-20)")
+    p.add_argument("--observe-keys", action="store_true", help="a warm re-clean observes the keys too "
+                   "(RecleanCfg.observe_keys_when_warm; sessions 4-40), not the previous reference as it was")
     p.add_argument("--pd-base", choices=("refined", "previous"), default=RecleanCfg.pd_base, help="what the PD "
                    "target's base follows: the previous run's reference with the keys in (the default) or the "
                    "refined clip with the keys in (RecleanCfg.pd_base)")
@@ -288,12 +292,14 @@ def main() -> int:
                 "check_every_s": args.check_every_s, "key_start_weight": args.key_start_weight,
                 "critic_warmup": args.critic_warmup, "key_action_std": args.key_action_std,
                 "action_std": args.action_std, "observation_clip": args.observation_clip, "observe": args.observe,
+                "observe_keys_when_warm": args.observe_keys,
                 "seed": args.seed, "key_feedforward": args.key_feedforward, "pd_base": args.pd_base,
                 "null_keys": args.null_keys, "start_velocity": args.start_velocity,
                 "key_correction_gain": args.key_correction_gain, "replay_before_keys": args.replay_before_keys,
                 "position_k": args.position_k, "reward": dict(reward_overrides(args.reward))}
     settings_then = {"chunk_minutes": None, "check_every_s": None, "key_start_weight": 1.0, "critic_warmup": 0,
                      "key_action_std": 0.0, "action_std": 0.0, "observation_clip": None, "observe": "refined",
+                     "observe_keys_when_warm": True,
                      "seed": None, "key_feedforward": False,
                      "pd_base": "refined", "null_keys": False, "start_velocity": "refined",
                      "key_correction_gain": 0.0, "replay_before_keys": False, "position_k": None, "reward": {}}

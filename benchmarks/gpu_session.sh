@@ -32,7 +32,7 @@
 #         loopfirst:CLIP:SECONDS:POLICY   the loop clip of loop:CLIP:SECONDS played by .gpu/policies/POLICY (a
 #                         policy an earlier session's GPU trained on it) with one fine-tune iteration, run dir
 #                         /tmp/runs/CLIPSECONDS: step 1 of a re-clean bench in one call, without training it again
-#         reclean:NAME:MODE[:KSW[:WARMUP[:KAS[:CHUNK[:PDBASE[:KCG[:REPLAY[:POSK[:SEED[:ASTD]]]]]]]]]]   bench_reclean.py on /tmp/runs/NAME, MODE warm|scratch (for a
+#         reclean:NAME:MODE[:KSW[:WARMUP[:KAS[:CHUNK[:PDBASE[:KCG[:REPLAY[:POSK[:SEED[:ASTD[:OBSK]]]]]]]]]]]   bench_reclean.py on /tmp/runs/NAME, MODE warm|scratch (for a
 #                         wall figure one `jobs` call per mode, in turn: side by side they share the card), up to MINUTES of training in CHUNK-min chunks (default 0.5; the checks
 #                         run after each, so CHUNK is the resolution of the pass time), or with CHUNK = sS one run
 #                         checked every S seconds and stopped at the pass (--check-every-s S); KSW: --key-start-weight (RSI
@@ -40,7 +40,7 @@
 #                         joints' action std at the warm start), PDBASE: --pd-base (previous|refined), KCG:
 #                         --key-correction-gain (0: off), REPLAY: 0 for --no-replay-before-keys (every playback
 #                         from frame 0), POSK: --position-k (the re-clean's k_pos), SEED: --seed, ASTD: --action-std (every joint's action std
-#                         at the warm start), e.g. reclean:walk10:warm:::0.6,
+#                         at the warm start), OBSK: 1 for --observe-keys (a warm start observes the keys), e.g. reclean:walk10:warm:::0.6,
 #                         reclean:demo_first:warm::::s5, reclean:walk10:warm::::s10:refined, reclean:demo_first:warm::::s5::0
 #   bash benchmarks/gpu_session.sh resume NAME TOTAL_MINUTES    continue /tmp/runs/NAME to a new total budget
 #   bash benchmarks/gpu_session.sh reclean NAME MAX_MINUTES     bench_reclean.py warm vs scratch on /tmp/runs/NAME
@@ -185,17 +185,17 @@ print(f'$1: imports {time.monotonic() - t:.2f} s')" | tee -a "$OUT/pyc.txt"; }
         kickft:*) train_clip "kick_ft_${job#kickft:}" /tmp/kick.usda "$minutes" "${job#kickft:}" \
                     .gpu/policies/kick_h100_s6.pt & ;;
         reclean:*)
-          IFS=: read -r name mode ksw warmup kas chunk pdbase kcg replay posk seed astd <<< "${job#reclean:}"; tag=${name}_$mode
+          IFS=: read -r name mode ksw warmup kas chunk pdbase kcg replay posk seed astd obsk <<< "${job#reclean:}"; tag=${name}_$mode
           [ -n "$ksw" ] && tag=${tag}_ksw$ksw; [ -n "$warmup" ] && tag=${tag}_cw$warmup; [ -n "$kas" ] && tag=${tag}_std$kas
           [ -n "$chunk" ] && tag=${tag}_chunk$chunk; [ -n "$pdbase" ] && tag=${tag}_pd$pdbase; [ -n "$kcg" ] && tag=${tag}_kc$kcg
           [ "$replay" = 0 ] && tag=${tag}_noreplay; [ -n "$posk" ] && tag=${tag}_k$posk; [ -n "$seed" ] && tag=${tag}_seed$seed
-          [ -n "$astd" ] && tag=${tag}_astd$astd
+          [ -n "$astd" ] && tag=${tag}_astd$astd; [ "$obsk" = 1 ] && tag=${tag}_obskeys
           if [[ "$chunk" == s* ]]; then grid=(--check-every-s "${chunk#s}"); else grid=(--chunk-minutes "${chunk:-0.5}"); fi
           (python benchmarks/bench_reclean.py --first-run /tmp/runs/$name --modes "$mode" "${grid[@]}" \
              --max-minutes "$minutes" --key-start-weight "${ksw:-1}" --critic-warmup "${warmup:-0}" \
              --key-action-std "${kas:-0}" ${pdbase:+--pd-base "$pdbase"} ${kcg:+--key-correction-gain "$kcg"} \
              $([ "$replay" = 0 ] && echo --no-replay-before-keys) ${posk:+--position-k "$posk"} \
-             ${seed:+--seed "$seed"} ${astd:+--action-std "$astd"} --out "$OUT/reclean_$tag" > "$OUT/reclean_$tag.log" 2>&1 || true
+             ${seed:+--seed "$seed"} ${astd:+--action-std "$astd"} $([ "$obsk" = 1 ] && echo --observe-keys) --out "$OUT/reclean_$tag" > "$OUT/reclean_$tag.log" 2>&1 || true
            rm -rf "$OUT/reclean_$tag/reclean_runs"; tail -5 "$OUT/reclean_$tag.log") & ;;
         loop:*)
           spec=${job#loop:}; src=${spec%%:*}; secs=${spec#*:}

@@ -257,12 +257,14 @@ def test_warm_start_raises_the_keyed_joints_action_std_only(first_run, tmp_path)
         raise_action_std([a], [0.5, 0.5, 0.5])
 
 
-def test_the_policy_observes_the_previous_runs_reference_with_the_keys(first_run, tmp_path, capsys):
-    """The run directory keeps the clip its policy tracks (`reference.usdc`). The re-clean's reward and termination
-    follow the refined clip with the keys in; its observation shows the kept reference with the keys in, which the
-    previous policy knows: up to the first keyed window it then plays closer to the previous refinement than when it
-    observes the refined clip (both with the refined clip as PD base here, to measure the observation alone). A run
-    without the file falls back to that, and says so."""
+def test_the_policy_observes_the_previous_runs_reference(first_run, tmp_path, capsys):
+    """The run directory keeps the clip its policy observes (`reference.usdc`). The re-clean's reward and termination
+    follow the refined clip with the keys in; a warm start's observation shows the kept reference as it is, the
+    clip the previous policy learnt on (`observe_keys_when_warm` False; True: with the keys in), while the PD base
+    reads it with the keys in and is kept beside it (`pd_base.usdc`) for a re-clean of this one. Up to the first
+    keyed window the policy then plays closer to the previous refinement than when it observes the refined clip
+    (both with the refined clip as PD base here, to measure the observation alone). A run without the file falls
+    back to that, and says so."""
     import shutil
 
     from warpclean.analysis.mpjpe import mpjpe
@@ -281,23 +283,33 @@ def test_the_policy_observes_the_previous_runs_reference_with_the_keys(first_run
         return mpjpe(body_transforms(result.refined.characters[0], "cpu")[0][:lead],
                      body_transforms(refined.characters[0], "cpu")[0][:lead])
 
-    def played(name, observe, run=run_dir):
+    def played(name, observe, run=run_dir, pd_base="refined", observe_keys=False):
         cfg = warm_start_config(run)
         cfg.max_iterations = 0
         rcfg = RecleanCfg(window_s=0.4, replay_before_keys=False, observe_previous_reference=observe,
-                          pd_base="refined")
+                          pd_base=pd_base, observe_keys_when_warm=observe_keys)
         r = reclean(refined, layer, run, tmp_path / name, rcfg, cfg, quiet=False)
         # the tracked reference is the refined clip with the keys in, whatever is observed
         np.testing.assert_allclose(r.blended.characters[0].joint_rot_b[outside],
                                    refined.characters[0].joint_rot_b[outside], atol=1e-6)
         return r, json.loads((tmp_path / name / "reclean.json").read_text())["observed"]
 
+    def keyed_in_windows(path):  # the clip at `path` against the previous reference: the same outside, keyed inside
+        c = load_clip(path).characters[0]
+        np.testing.assert_allclose(c.joint_rot_b[outside], clip.characters[0].joint_rot_b[outside], atol=1e-6)
+        return np.abs(c.joint_rot_b[~outside] - clip.characters[0].joint_rot_b[~outside]).max() > 0.05
+
     split, seen = played("split", True)
-    assert seen == "previous reference with keys"
-    # the re-clean keeps what its policy observed, for the next re-clean: the previous reference with the keys in
-    again = load_clip(tmp_path / "split" / "reference.usdc").characters[0]
-    np.testing.assert_allclose(again.joint_rot_b[outside], clip.characters[0].joint_rot_b[outside], atol=1e-6)
-    assert np.abs(again.joint_rot_b[~outside] - clip.characters[0].joint_rot_b[~outside]).max() > 0.05
+    assert seen == "previous reference"
+    # kept for the next re-clean: what the policy observed (as it was), and the PD base, here the refined clip keyed
+    assert not keyed_in_windows(tmp_path / "split" / "reference.usdc")
+    np.testing.assert_allclose(load_clip(tmp_path / "split" / "pd_base.usdc").characters[0].joint_rot_b,
+                               split.blended.characters[0].joint_rot_b, atol=1e-6)
+    _, seen = played("split_keys", True, observe_keys=True)
+    assert seen == "previous reference with keys" and keyed_in_windows(tmp_path / "split_keys" / "reference.usdc")
+    # the default PD base: the previous reference with the keys in, kept as that run's pd_base.usdc
+    _, seen = played("split_pd", True, pd_base="previous")
+    assert seen == "previous reference" and keyed_in_windows(tmp_path / "split_pd" / "pd_base.usdc")
     plain, seen = played("plain", False)
     assert seen == "refined with keys"
     # measured: 5.1 mm against 10.7 mm (the fixture's one-iteration policy)
@@ -308,6 +320,31 @@ def test_the_policy_observes_the_previous_runs_reference_with_the_keys(first_run
     capsys.readouterr()
     _, seen = played("fallback", True, old_run)
     assert "no reference.usdc" in capsys.readouterr().err and seen == "refined with keys"
+
+
+def test_a_reclean_of_a_reclean_keeps_the_first_keys_in_its_pd_base(first_run, tmp_path):
+    """The second re-clean's PD base reads the first's `pd_base.usdc` (its keys in) with its own keys blended in,
+    and its observation the first's `reference.usdc`, the reference the policy learnt on, with no keys in."""
+    from warpclean.train.reclean import RUN_PD_BASE
+
+    clip, refined, run_dir = first_run
+    first = keys_from_values(refined, [(None, 10, "right_elbow", (60.0,))])
+    second = keys_from_values(refined, [(None, 35, "left_elbow", (-50.0,))])
+    cfg = warm_start_config(run_dir)
+    cfg.max_iterations = 0
+    rcfg = RecleanCfg(window_s=0.4, replay_before_keys=False)
+    r1 = reclean(refined, first, run_dir, tmp_path / "first", rcfg, cfg, quiet=True)
+    cfg2 = warm_start_config(tmp_path / "first")
+    cfg2.max_iterations = 0
+    reclean(r1.refined, second, tmp_path / "first", tmp_path / "second", rcfg, cfg2, quiet=True)
+    motion = clip.characters[0]
+    base2 = load_clip(tmp_path / "second" / RUN_PD_BASE).characters[0]
+    seen2 = load_clip(tmp_path / "second" / "reference.usdc").characters[0]
+    right = motion.character.body_index("right_lower_arm")
+    left = motion.character.body_index("left_lower_arm")
+    for frame, body in ((10, right), (35, left)):  # both keys in the PD base, none in the observation
+        assert np.abs(base2.joint_rot_b[frame, body] - motion.joint_rot_b[frame, body]).max() > 0.05
+        np.testing.assert_allclose(seen2.joint_rot_b[frame, body], motion.joint_rot_b[frame, body], atol=1e-6)
 
 
 def test_pd_base_and_start_velocity_from_the_previous_reference_play_the_refinement_back(first_run, tmp_path):
@@ -558,9 +595,11 @@ def test_key_correction_brings_the_keyed_joint_closer_and_plays_back_what_was_ev
     cfg.ppo.learning_rate = cfg.ppo.finetune_learning_rate = 0.0
     cfg.ppo.schedule = "fixed"
     cfg.env.termination.threshold = 2.0  # the fixture's policy ends its playback 0.54 m off: the playbacks hold
-    # observations not clipped: the correction's effect is measured against the previous policy as it plays
+    # observations not clipped: the correction's effect is measured against the previous policy as it plays; the
+    # keys observed, which leaves the previous policy 2.3 deg off its key, the gap measured here (not observed, the
+    # default, it starts 0.4 deg off and the normaliser's drift over the 3 iterations is of the correction's size)
     strict = RecleanCfg(window_s=0.4, until_pass=True, max_key_error_deg=1e-9, max_outside_mpjpe_m=100.0,
-                        observation_clip=None)
+                        observation_clip=None, observe_keys_when_warm=True)
     errors, results = {}, {}
     for gain in (0.0, 1.0):
         r = reclean(refined, layer, run_dir, tmp_path / f"g{gain}", dataclasses.replace(

@@ -41,6 +41,9 @@ def register(sub) -> None:
     p.add_argument("--observe-refined", action="store_true",
                    help="show the policy the refined clip with the keys in, not the previous run's reference with "
                         "the keys in (the previous policy knows that one; sessions 4-20's re-clean)")
+    p.add_argument("--observe-keys", action="store_true",
+                   help="a warm start observes the keys too, not the previous run's reference as its policy learnt "
+                        "it (the keys reach the body through the PD base either way; sessions 4-40's re-clean)")
     p.add_argument("--pd-base", choices=("previous", "refined"), default="previous",
                    help="what the PD target's base follows: the previous run's reference with the keys in, the base "
                         "the previous policy was trained on (default), or the refined clip with the keys in "
@@ -96,7 +99,7 @@ def run(args) -> int:
                      key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,
                      action_std=args.action_std, observation_clip=args.observation_clip or None,
                      warm_start=not args.from_scratch,
-                     observe_previous_reference=not args.observe_refined,
+                     observe_previous_reference=not args.observe_refined, observe_keys_when_warm=args.observe_keys,
                      key_velocity_feedforward=not args.no_key_feedforward, until_pass=args.until_pass,
                      pd_base=args.pd_base, start_velocity=args.start_velocity,
                      key_correction_gain=args.key_correction_gain, replay_before_keys=not args.from_frame_0,

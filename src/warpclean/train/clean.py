@@ -106,13 +106,18 @@ def check_resume_signature(clip: Clip, run_dir: Path, resume: bool) -> None:
 RUN_REFERENCE = "reference.usdc"  # in a run directory: the reference its policy learnt to observe
 
 
-def save_run_reference(observed: Clip, run_dir: Path) -> None:
-    """Keep the reference the policy observes (the input, pops bridged, or a re-clean's `observed_clip`) in the run
-    directory: a later warm re-clean shows the policy this, with its keys in (`reclean`), re-clean after re-clean."""
+def save_run_clip(clip: Clip, path: Path) -> None:
+    """A clip kept in a run directory, naming its character asset by an absolute path: a run directory is copied or
+    moved on its own, away from the asset."""
     from ..io.usd_clip import save_clip
 
-    # absolute asset path: a run directory is copied or moved on its own, away from the character asset
-    save_clip(observed, run_dir / RUN_REFERENCE, force=True, relative_asset=False)
+    save_clip(clip, path, force=True, relative_asset=False)
+
+
+def save_run_reference(observed: Clip, run_dir: Path) -> None:
+    """Keep the reference the policy observes (the input, pops bridged, or a re-clean's `observed_clip`) in the run
+    directory: a later warm re-clean shows the policy this (`reclean`), re-clean after re-clean."""
+    save_run_clip(observed, run_dir / RUN_REFERENCE)
 
 
 def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "runs/clean", resume: bool = False,

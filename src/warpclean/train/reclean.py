@@ -29,6 +29,9 @@ from ..keys import (KeyLayer, blend_keys, check_keys, displaced_stance_feet, ins
                     key_frame_weight, key_pose_weight, key_start_weight)
 from .config import CleanConfig, config_from_json
 
+RUN_PD_BASE = "pd_base.usdc"  # in a re-clean's run directory: the clip its PD base read, the keys in (a plain
+# clean's is its reference.usdc)
+
 
 @dataclass
 class RecleanCfg:
@@ -74,6 +77,16 @@ class RecleanCfg:
     exactly but, shown the refined clip, loses the whole demo (73 cm MPJPE at iteration 0, RESULTS session 20): the
     warm start then relearns everything, not only the keyed windows. False, or a run without its reference: observe
     the refined clip with the keys in (sessions 4-20)."""
+    observe_keys_when_warm: bool = False
+    """At a warm start, show the keys in the observation's future reference frames (True, sessions 4-40) or the
+    previous reference as the previous policy learnt it (False): the keys then reach the body through the PD base
+    (`pd_base`, keyed either way), their velocity fed forward (`key_velocity_feedforward`) and the reward, and the
+    policy's inputs are the ones it was trained on. Shown the keys, the previous policy reads inputs it never saw
+    and answers with its whole body: untrained, with the bench's keys, it missed the checks on all three bench
+    clips (the 20-s walk's planted foot dragged on 9 stance frames in the arm's window, 2.39 cm outside the windows;
+    the demo's keys 5.95 deg off and its feet sliding; the 10-s walk's keys 6.31 deg off), and not shown them it
+    met every check on all three (RESULTS session 41, CPU). A fresh policy (from scratch) observes the keys: it
+    learns on them from its first step (not measured the other way)."""
     key_velocity_feedforward: bool = True
     """Feed the keys' velocity forward into the PD targets (`reference.edit_feedforward`): the drive servos the
     edit's velocity instead of damping it, so the keyed joints can turn as fast as the keys ask. The bench's keys
@@ -298,21 +311,23 @@ def keyed_action_std(layer: KeyLayer, clip: Clip, std: float, every_joint: float
     return out
 
 
-def previous_reference(previous_run: Path, refined: Clip) -> tuple[Clip | None, str]:
-    """The clip the previous run's policy learnt to track (`clean.RUN_REFERENCE` in its run directory), or None
-    with the reason when it has none or it does not match `refined` frame for frame."""
+def previous_reference(previous_run: Path, refined: Clip, name: str | None = None) -> tuple[Clip | None, str]:
+    """The clip the previous run's policy learnt to observe (`clean.RUN_REFERENCE` in its run directory; with
+    `name` RUN_PD_BASE, the one a re-clean's PD base read), or None with the reason when it has none or it does not
+    match `refined` frame for frame."""
     from ..io.usd_clip import load_clip
     from .clean import RUN_REFERENCE
 
-    path = previous_run / RUN_REFERENCE
+    name = name or RUN_REFERENCE
+    path = previous_run / name
     if not path.is_file():
-        return None, f"it has no {RUN_REFERENCE} (a run from before it was kept)"
+        return None, f"it has no {name} (a run from before it was kept)"
     try:
         reference = load_clip(path)
     except InputError as err:  # e.g. a run directory moved away from the character asset it points to
-        return None, f"its {RUN_REFERENCE} cannot be read ({err})"
+        return None, f"its {name} cannot be read ({err})"
     if reference.frame_layout != refined.frame_layout:
-        return None, f"its {RUN_REFERENCE} does not match the refined clip's frames, fps and characters"
+        return None, f"its {name} does not match the refined clip's frames, fps and characters"
     return reference, ""
 
 
@@ -397,7 +412,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     import time
 
     from ..analysis.artifacts import analyze
-    from .clean import clean
+    from .clean import clean, save_run_clip
 
     cfg = cfg or RecleanCfg()
     previous_run, run_dir = Path(previous_run), Path(run_dir)
@@ -431,11 +446,16 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     start_weight = (None if cfg.key_start_weight == 1.0 else
                     key_start_weight(layer, refined, cfg.window_s, cfg.key_start_weight))
     outside = ~inside_windows(layer, refined, cfg.window_s)
-    observed = None
+    observed = keyed_base = None
     if cfg.observe_previous_reference:
         base, reason = previous_reference(previous_run, refined)
         if base is not None:
-            observed = blend_keys(base, layer, cfg.window_s)
+            # the PD base carries the keys of every earlier re-clean too (its own file), the observation what the
+            # previous policy learnt on (`observe_keys_when_warm`)
+            keyed, _ = previous_reference(previous_run, refined, RUN_PD_BASE)
+            keyed_base = blend_keys(base if keyed is None else keyed, layer, cfg.window_s)
+            keys_observed = cfg.observe_keys_when_warm or not clean_cfg.init_policy
+            observed = keyed_base if keys_observed else base
         elif not quiet:
             from .runner import eprint
             eprint(f"warpclean reclean: {previous_run}: {reason}; the policy observes the refined clip with the keys "
@@ -449,8 +469,8 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
             eprint(f"warpclean reclean: {previous_run}: {why}; every playback starts at frame 0")
         if start is not None:
             start_weight = no_starts_before(start.frame / clean_cfg.env.sim.control_hz, refined, start_weight)
-    pd_base = observed if cfg.pd_base == "previous" else None
-    start_velocity = observed if cfg.start_velocity == "previous" else None
+    pd_base = keyed_base if cfg.pd_base == "previous" else None
+    start_velocity = keyed_base if cfg.start_velocity == "previous" else None
     std_floor = (keyed_action_std(layer, refined, cfg.key_action_std, cfg.action_std) if clean_cfg.init_policy
                  else None)
     correction = None
@@ -474,6 +494,8 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
                    pd_base_clip=pd_base, start_velocity_clip=start_velocity,
                    playback_score=lambda clip: distance_to_checks(clip, refined, layer, outside, cfg),
                    stop_when=passes, key_correction=correction, playback_start=start)
+    # what the PD base read (the keys in), for a re-clean of this one: clean kept the observed reference
+    save_run_clip(blended if pd_base is None else pd_base, run_dir / RUN_PD_BASE)
     t_checks = time.monotonic()
     out = result.refined
     out.name = refined.name
@@ -487,7 +509,9 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
               "reclean_checks": round(time.monotonic() - t_checks, 3)}
 
     def source(c: Clip | None) -> str:  # what the observation, the PD base and the starts followed
-        return "previous reference with keys" if c is not None else "refined with keys"
+        if c is None:
+            return "refined with keys"
+        return "previous reference with keys" if c is keyed_base else "previous reference"
 
     summary = {"previous_run": str(previous_run), "keys": layer.source, "key_count": layer.key_count(),
                "observed": source(observed), "pd_base": source(pd_base), "start_velocity": source(start_velocity),
