@@ -1,8 +1,8 @@
 """Keyframe-guided re-cleanup: blend an animator's keys into a refined clip and clean it again, warm-started.
 
 refined clip + key layer -> blended reference (`keys.blend_keys`; the reward and termination follow it, while the
-observation and the PD base follow the previous run's reference with the same keys in, the clip the previous policy
-knows: `RecleanCfg.observe_previous_reference`, `RecleanCfg.pd_base`), per-frame reward weights (keyed frames weigh
+PD base follows the previous run's reference with the same keys in and a warm start's observation that reference as
+the previous policy learnt it: `RecleanCfg.observe_previous_reference`, `observe_keys_when_warm`, `pd_base`), per-frame reward weights (keyed frames weigh
 `key_weight`, falling to 1 over the blend window), per-joint pose-error weights (the keyed joints weigh
 `key_joint_weight` about their keys) and, optionally, RSI start weights (episodes start `key_start_weight` times
 more often in the lead-up to a key) -> `clean` with the previous run's config, starting from its latest checkpoint
