@@ -2,12 +2,13 @@
 
 refined clip + key layer -> blended reference (`keys.blend_keys`; the reward and termination follow it, while the
 PD base follows the previous run's reference with the same keys in and a warm start's observation that reference as
-the previous policy learnt it: `RecleanCfg.observe_previous_reference`, `observe_keys_when_warm`, `pd_base`), per-frame reward weights (keyed frames weigh
-`key_weight`, falling to 1 over the blend window), per-joint pose-error weights (the keyed joints weigh
-`key_joint_weight` about their keys) and, optionally, RSI start weights (episodes start `key_start_weight` times
-more often in the lead-up to a key) -> `clean` with the previous run's config, starting from its latest checkpoint
-(critic, normaliser, optimiser) and the actor that played the refined clip, playing back the evaluated policy
-closest to passing the checks -> the re-refined clip, and the checks the issue measures (`reclean_checks`): keyed
+the previous policy learnt it: `RecleanCfg.observe_previous_reference`, `observe_keys_when_warm`, `pd_base`),
+per-frame reward weights (keyed frames weigh `key_weight`, falling to 1 over the blend window), per-joint pose-error
+weights (the keyed joints weigh `key_joint_weight` about their keys) and, optionally, RSI start weights (episodes
+start `key_start_weight` times more often in the lead-up to a key) -> `clean` with the previous run's config,
+starting from its latest checkpoint (critic, normaliser, optimiser) and the actor that played the refined clip,
+playing back the evaluated policy closest to passing the checks
+-> the re-refined clip, and the checks the issue measures (`reclean_checks`): keyed
 joints within 5 deg of their keys at the keyed frames, MPJPE to the previous refinement outside the blend windows
 <= 2 cm, artifact summary not worse than the previous refinement's (jitter, a measure of how much the motion
 moves, against the keyed reference's where the keys raise it: `KEYED_MOTION_FIGURES`).
