@@ -61,8 +61,9 @@ PACK_TO=${OUT:-/tmp/out}; OUT=/tmp/gpuout; mkdir -p "$OUT" "$PACK_TO" /tmp/runs
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/gpu.txt"
 # install.sh installs the stack with --no-compile and the image sets PYTHONDONTWRITEBYTECODE, so every process
 # compiled newton, warp, pxr... from source again (imports 10-11 s a re-clean, sessions 39-40): byte-compile them
-# once per machine, as a plain pip install does, and our sources every call (`pyc` times the difference)
-if [ "${1:-}" != pyc ] && [ -d /tmp/site ]; then
+# once per machine, as a plain pip install does, and our sources every call (`pyc` times the difference;
+# NO_COMPILE=1: not yet, for a figure beside the earlier sessions')
+if [ "${1:-}" != pyc ] && [ -z "${NO_COMPILE:-}" ] && [ -d /tmp/site ]; then
   [ -f /tmp/site/.compiled ] || { python -m compileall -q -j 0 /tmp/site > /dev/null || true; touch /tmp/site/.compiled; }
   python -m compileall -q -j 0 src > /dev/null || true
 fi

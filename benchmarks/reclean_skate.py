@@ -2,7 +2,7 @@
 previous refinement's and the keyed reference's, beside the blend windows.
 
     PYTHONPATH=src python benchmarks/reclean_skate.py --first-run FIRST [--seconds 30] [--seed 0] [--out DIR]
-        [--no-key-feedforward] [--sliding-m-s V]
+        [--no-key-feedforward] [--observe-keys] [--sliding-m-s V]
 
 FIRST is a re-clean bench's step 1 (`bench_reclean.py --first-run`); the keys are the bench's (`default_keys`), the
 re-clean's settings `RecleanCfg`'s defaults. The re-clean trains --seconds without checks (0: not at all, the
@@ -52,6 +52,8 @@ def main() -> int:
     p.add_argument("--no-key-feedforward", dest="key_feedforward", action="store_false",
                    help="keyed joints' velocity not fed into their PD targets (RecleanCfg.key_velocity_feedforward)")
     p.add_argument("--sliding-m-s", type=float, help="foot speed above which a stance frame slides")
+    p.add_argument("--observe-keys", action="store_true",
+                   help="the warm start observes the keys too (RecleanCfg.observe_keys_when_warm; sessions 4-40)")
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
     args = p.parse_args()
 
@@ -66,7 +68,7 @@ def main() -> int:
     first = Path(args.first_run)
     refined = load_clip(first / "refined.usda")
     layer = default_keys(refined)
-    rcfg = RecleanCfg(key_velocity_feedforward=args.key_feedforward)
+    rcfg = RecleanCfg(key_velocity_feedforward=args.key_feedforward, observe_keys_when_warm=args.observe_keys)
     cfg = warm_start_config(first)
     cfg.device, cfg.seed, cfg.eval_every_s = args.device, args.seed, None
     if args.seconds > 0:
@@ -79,7 +81,8 @@ def main() -> int:
     reports = {"previous": result.before, "reclean": result.after,
                "keyed_reference": analyze(result.blended, device=wp_device)}
     out = {"first_run": str(first), "seconds": args.seconds, "seed": args.seed,
-           "key_feedforward": args.key_feedforward, "checks": result.checks.lines(),
+           "key_feedforward": args.key_feedforward, "observe_keys": args.observe_keys,
+           "checks": result.checks.lines(),
            "blend_windows": runs_of(inside_windows(layer, refined, rcfg.window_s)),
            "keys": {f"{n}/{j}": [int(f) for f in k.frames] for n, js in layer.keys.items() for j, k in js.items()},
            **{name: {"foot_skate_m_s": r.summary.foot_skate_m_s, "foot_skate_ratio": r.summary.foot_skate_ratio,
