@@ -73,11 +73,11 @@ class RecleanCfg:
     Its own playback outside the keys stays within 3 std but for a few inputs (the walk's at most 4.6)."""
     observe_previous_reference: bool = True
     """Show the policy, as the observation's future reference frames, the previous run's reference (the clip it
-    learnt to track, its `reference.usdc`) with the keys blended in, while the reward and termination follow the
-    refined clip with the keys in (the PD base: `pd_base`). The previous policy plays its own reference back
-    exactly but, shown the refined clip, loses the whole demo (73 cm MPJPE at iteration 0, RESULTS session 20): the
-    warm start then relearns everything, not only the keyed windows. False, or a run without its reference: observe
-    the refined clip with the keys in (sessions 4-20)."""
+    learnt to observe, its `reference.usdc`; the keys in from scratch or with `observe_keys_when_warm`), while the
+    reward and termination follow the refined clip with the keys in (the PD base: `pd_base`). The previous policy
+    plays its own reference back exactly but, shown the refined clip, loses the whole demo (73 cm MPJPE at iteration
+    0, RESULTS session 20): the warm start then relearns everything, not only the keyed windows. False, or a run
+    without its reference: observe the refined clip with the keys in (sessions 4-20)."""
     observe_keys_when_warm: bool = False
     """At a warm start, show the keys in the observation's future reference frames (True, sessions 4-40) or the
     previous reference as the previous policy learnt it (False): the keys then reach the body through the PD base
