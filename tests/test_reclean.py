@@ -322,9 +322,12 @@ def test_the_policy_observes_the_previous_runs_reference(first_run, tmp_path, ca
     assert "no reference.usdc" in capsys.readouterr().err and seen == "refined with keys"
 
 
-def test_a_reclean_of_a_reclean_keeps_the_first_keys_in_its_pd_base(first_run, tmp_path):
+def test_a_reclean_of_a_reclean_keeps_the_first_keys_in_its_pd_base(first_run, tmp_path, capsys):
     """The second re-clean's PD base reads the first's `pd_base.usdc` (its keys in) with its own keys blended in,
-    and its observation the first's `reference.usdc`, the reference the policy learnt on, with no keys in."""
+    and its observation the first's `reference.usdc`, the reference the policy learnt on, with no keys in. A
+    `pd_base.usdc` that cannot be read is said, and the PD base falls back to the reference."""
+    import shutil
+
     from warpclean.train.reclean import RUN_PD_BASE
 
     clip, refined, run_dir = first_run
@@ -345,6 +348,14 @@ def test_a_reclean_of_a_reclean_keeps_the_first_keys_in_its_pd_base(first_run, t
     for frame, body in ((10, right), (35, left)):  # both keys in the PD base, none in the observation
         assert np.abs(base2.joint_rot_b[frame, body] - motion.joint_rot_b[frame, body]).max() > 0.05
         np.testing.assert_allclose(seen2.joint_rot_b[frame, body], motion.joint_rot_b[frame, body], atol=1e-6)
+    broken = tmp_path / "broken"
+    shutil.copytree(tmp_path / "first", broken)
+    (broken / RUN_PD_BASE).write_text("not a USD layer")
+    capsys.readouterr()
+    reclean(r1.refined, second, broken, tmp_path / "third", rcfg, cfg2, quiet=False)
+    assert f"its {RUN_PD_BASE} cannot be read" in capsys.readouterr().err
+    base3 = load_clip(tmp_path / "third" / RUN_PD_BASE).characters[0]
+    np.testing.assert_allclose(base3.joint_rot_b[10, right], motion.joint_rot_b[10, right], atol=1e-6)
 
 
 def test_pd_base_and_start_velocity_from_the_previous_reference_play_the_refinement_back(first_run, tmp_path):

@@ -7,11 +7,11 @@ per-frame reward weights (keyed frames weigh `key_weight`, falling to 1 over the
 weights (the keyed joints weigh `key_joint_weight` about their keys) and, optionally, RSI start weights (episodes
 start `key_start_weight` times more often in the lead-up to a key) -> `clean` with the previous run's config,
 starting from its latest checkpoint (critic, normaliser, optimiser) and the actor that played the refined clip,
-playing back the evaluated policy closest to passing the checks
--> the re-refined clip, and the checks the issue measures (`reclean_checks`): keyed
-joints within 5 deg of their keys at the keyed frames, MPJPE to the previous refinement outside the blend windows
-<= 2 cm, artifact summary not worse than the previous refinement's (jitter, a measure of how much the motion
-moves, against the keyed reference's where the keys raise it: `KEYED_MOTION_FIGURES`).
+playing back the evaluated policy closest to passing the checks -> the re-refined clip, and the checks the issue
+measures (`reclean_checks`): keyed joints within 5 deg of their keys at the keyed frames, MPJPE to the previous
+refinement outside the blend windows <= 2 cm, artifact summary not worse than the previous refinement's (jitter, a
+measure of how much the motion moves, against the keyed reference's where the keys raise it:
+`KEYED_MOTION_FIGURES`).
 """
 
 from __future__ import annotations
@@ -413,7 +413,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     import time
 
     from ..analysis.artifacts import analyze
-    from .clean import clean, save_run_clip
+    from .clean import RUN_REFERENCE, clean, save_run_clip
 
     cfg = cfg or RecleanCfg()
     previous_run, run_dir = Path(previous_run), Path(run_dir)
@@ -453,7 +453,11 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
         if base is not None:
             # the PD base carries the keys of every earlier re-clean too (its own file), the observation what the
             # previous policy learnt on (`observe_keys_when_warm`)
-            keyed, _ = previous_reference(previous_run, refined, RUN_PD_BASE)
+            keyed, why = previous_reference(previous_run, refined, RUN_PD_BASE)
+            if keyed is None and (previous_run / RUN_PD_BASE).is_file() and not quiet:
+                from .runner import eprint
+                eprint(f"warpclean reclean: {previous_run}: {why}; the PD base reads its {RUN_REFERENCE} with the "
+                       "new keys in, without the keys of the re-clean that made it")
             keyed_base = blend_keys(base if keyed is None else keyed, layer, cfg.window_s)
             keys_observed = cfg.observe_keys_when_warm or not clean_cfg.init_policy
             observed = keyed_base if keys_observed else base
@@ -488,6 +492,10 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
         def passes(clip: Clip) -> dict:  # the checks, kept with each evaluation: which one held a late pass
             after_summary = analyze(clip, device=wp_device).to_json()["summary"]
             return reclean_checks(clip, refined, layer, cfg, before_summary, after_summary, keyed_summary).to_json()
+    # what the PD base reads (the keys in), for a re-clean of this one, kept before training as clean keeps the
+    # observed reference: a re-clean of a run stopped part-way still finds it
+    run_dir.mkdir(parents=True, exist_ok=True)
+    save_run_clip(blended if pd_base is None else pd_base, run_dir / RUN_PD_BASE)
     t_clean = time.monotonic()
     result = clean(blended, clean_cfg, run_dir, resume=resume, quiet=quiet, frame_weight=weight,
                    pose_weight=pose_weight, start_weight=start_weight, action_std_floor=std_floor,
@@ -495,8 +503,6 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
                    pd_base_clip=pd_base, start_velocity_clip=start_velocity,
                    playback_score=lambda clip: distance_to_checks(clip, refined, layer, outside, cfg),
                    stop_when=passes, key_correction=correction, playback_start=start)
-    # what the PD base read (the keys in), for a re-clean of this one: clean kept the observed reference
-    save_run_clip(blended if pd_base is None else pd_base, run_dir / RUN_PD_BASE)
     t_checks = time.monotonic()
     out = result.refined
     out.name = refined.name
