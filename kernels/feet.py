@@ -40,3 +40,25 @@ def foot_metrics(
         d = body_pos_w[pose_index(layout, c, t1, foot_body[f])] - body_pos_w[pose_index(layout, c, t0, foot_body[f])]
         speed = wp.sqrt(d[0] * d[0] + d[1] * d[1]) * fps / float(t1 - t0)
     foot_speed_xy[t, f] = speed
+
+
+@wp.kernel(enable_backward=False)
+def foot_step_displacement(
+    body_pos_w: wp.array[wp.vec3],
+    layout: PoseLayout,
+    foot_char: wp.array[wp.int32],
+    foot_body: wp.array[wp.int32],
+    lag: int,
+    # outputs
+    step_m: wp.array2d[float],
+):
+    """One thread per (frame, foot): how far (3D, m) the foot body's origin moved over the `lag` frames before this
+    one, |p_t - p_(t-lag)|; 0 for the first `lag` frames. [T, F]; `analysis.artifacts.foot_chatter` reads it."""
+    t, f = wp.tid()
+    step = float(0.0)
+    if t >= lag:
+        c = foot_char[f]
+        d = body_pos_w[pose_index(layout, c, t, foot_body[f])] - body_pos_w[pose_index(layout, c, t - lag,
+                                                                                      foot_body[f])]
+        step = wp.length(d)
+    step_m[t, f] = step

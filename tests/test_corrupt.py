@@ -47,7 +47,8 @@ def check_artifact(clip, kind: str, value: float, device="cpu"):
     assert same(clip, keep), "the input clip was modified"
     before, after = analyze(clip, device).summary, analyze(bad, device).summary
     rec = bad.meta["corruptions"]
-    name = {"arm_penetration_m": "arm_penetration", "slide_m_s": "slide", "smooth_root_s": "smooth_root",
+    name = {"arm_penetration_m": "arm_penetration", "slide_m_s": "slide", "root_drift_m_s": "root_drift",
+            "smooth_root_s": "smooth_root",
             "float_m": "float", "sink_m": "sink", "jitter_rad": "jitter", "pop_m": "pops"}[kind]
     assert rec["order"] == [name] and rec["seed"] == 0 and rec["config"][kind] == value
     per_char = rec["artifacts"][name]["Performer"]
@@ -189,6 +190,20 @@ def test_sink_puts_the_feet_under_the_floor(demo):
     assert rec["frames"] == [[0, demo.frames]] and rec["depth_m"] == 0.08
 
 
+def test_root_drift_slides_the_whole_body_and_its_planted_feet(demo):
+    bad, before, after, rec = check_artifact(demo, "root_drift_m_s", 0.3)
+    m0, m1 = demo.characters[0], bad.characters[0]
+    heading = quat.rotate(m0.root_rot_w[0], np.array([1.0, 0.0, 0.0]))[:2]
+    heading /= np.linalg.norm(heading)
+    t = np.arange(demo.frames) / demo.fps
+    np.testing.assert_allclose(m1.root_pos_w[:, :2] - m0.root_pos_w[:, :2], 0.3 * t[:, None] * heading, atol=1e-9)
+    np.testing.assert_array_equal(m1.root_pos_w[:, 2], m0.root_pos_w[:, 2])
+    np.testing.assert_array_equal(m1.joint_rot_b, m0.joint_rot_b)  # the pose itself is the capture's
+    assert rec["frames"] == [[0, demo.frames]] and rec["total_m"] == pytest.approx(0.3 * t[-1])
+    # every planted foot now moves with the root: the skate rises by about the drift's speed
+    assert after.foot_skate_m_s == pytest.approx(before.foot_skate_m_s + 0.3, abs=0.06)
+
+
 def test_pops_are_found_where_they_were_put(demo):
     bad, before, after, rec = check_artifact(demo, "pop_m", 0.6)
     runs = rec["frames"]
@@ -217,7 +232,7 @@ def test_all_artifacts_together_on_walk(walk):
 
 
 def test_bad_values_are_refused(demo):
-    for kw in ({"float_m": -0.01}, {"slide_m_s": float("nan")}, {"jitter_rad": float("inf")}, {"sink_m": -0.1},
+    for kw in ({"float_m": -0.01}, {"slide_m_s": float("nan")}, {"root_drift_m_s": -0.3}, {"jitter_rad": float("inf")}, {"sink_m": -0.1},
                {"pop_m": 0.5, "pop_every_s": 0.0}, {}):
         with pytest.raises(warpclean.InputError):
             corrupt_clip(demo, CorruptConfig(**kw))

@@ -11,14 +11,17 @@
    toe-off, towards the hip, so the leg stays within reach). Between stances the offset is blended during the swing.
    This is what video capture does: the feet skate, the body does not. Where the leg cannot reach, the foot stops
    short (`max_ik_residual_m` in the record).
-3. smooth root: the root height low-passed by a Gaussian whose full width at half maximum is the given time, the
+3. root drift: the whole body slides at a constant horizontal speed along the character's heading at frame 0 (a
+   fixed world direction: a video estimator's root drifting against the ground), so every planted foot skates
+   with it, as a capture whose root was over-smoothed or whose depth drifts gives.
+4. smooth root: the root height low-passed by a Gaussian whose full width at half maximum is the given time, the
    over-smoothed root of video capture that loses the weight shifts. A Gaussian of FWHM W damps the frequency 1/W
    as much as a moving average of width W (to 3 %), without the moving average's ripple.
-4. float: a constant height offset of the root (the whole body floats).
-5. sink: the whole body lowered (the feet under the floor: a misestimated ground plane).
-6. jitter: Gaussian noise (std in rad, per joint, per frame, seeded) on the actuated joints: a rotation vector with
+5. float: a constant height offset of the root (the whole body floats).
+6. sink: the whole body lowered (the feet under the floor: a misestimated ground plane).
+7. jitter: Gaussian noise (std in rad, per joint, per frame, seeded) on the actuated joints: a rotation vector with
    that std per axis on spherical joints, an angle about the joint axis on revolute ones (they stay revolute).
-7. pops: capture glitches, a lost track: about every `pop_every_s` (seeded frames) the whole body jumps sideways by
+8. pops: capture glitches, a lost track: about every `pop_every_s` (seeded frames) the whole body jumps sideways by
    the given distance for one or two frames and back.
 
 `clip.meta["corruptions"]` records the config, the seed, each artifact's parameters and affected frames (as
@@ -43,8 +46,9 @@ from .curves import smoothstep
 from .errors import InputError
 from .kinematics import body_transforms, body_transforms_wp
 
-ORDER = ("arm_penetration", "slide", "smooth_root", "float", "sink", "jitter", "pops")
-FLAGS = {"arm_penetration_m": "--arm-penetration", "slide_m_s": "--slide", "smooth_root_s": "--smooth-root",
+ORDER = ("arm_penetration", "slide", "root_drift", "smooth_root", "float", "sink", "jitter", "pops")
+FLAGS = {"arm_penetration_m": "--arm-penetration", "slide_m_s": "--slide", "root_drift_m_s": "--root-drift",
+         "smooth_root_s": "--smooth-root",
          "float_m": "--float", "sink_m": "--sink", "jitter_rad": "--jitter", "pop_m": "--pop"}
 
 
@@ -56,6 +60,8 @@ class CorruptConfig:
     """Depth the arms penetrate the body by, m."""
     slide_m_s: float | None = None
     """Horizontal speed of the stance feet, m/s."""
+    root_drift_m_s: float | None = None
+    """Horizontal speed the whole body drifts at along its heading at frame 0, m/s."""
     smooth_root_s: float | None = None
     """Full width at half maximum of the Gaussian low-pass on the root height, s."""
     float_m: float | None = None
@@ -84,8 +90,8 @@ class CorruptConfig:
     """Warp device for forward kinematics and the analysis (None: Warp's default)."""
 
     def enabled(self) -> list[str]:
-        values = (self.arm_penetration_m, self.slide_m_s, self.smooth_root_s, self.float_m, self.sink_m,
-                  self.jitter_rad, self.pop_m)
+        values = (self.arm_penetration_m, self.slide_m_s, self.root_drift_m_s, self.smooth_root_s, self.float_m,
+                  self.sink_m, self.jitter_rad, self.pop_m)
         return [name for name, v in zip(ORDER, values) if v is not None]
 
     def validate(self, source=None) -> "CorruptConfig":
@@ -322,6 +328,16 @@ def _smooth_root(motion: CharacterMotion, fps: float, seconds: float) -> dict:
     return {"fwhm_s": seconds, "sigma_frames": round(sigma, 6), "frames": [[0, motion.frames]]}
 
 
+def _root_drift(motion: CharacterMotion, fps: float, speed: float) -> dict:
+    forward = quat.rotate(motion.root_rot_w[0], np.array([1.0, 0.0, 0.0]))[:2]  # the character faces +x at rest
+    norm = float(np.linalg.norm(forward))
+    heading = forward / norm if norm > 1e-6 else np.array([1.0, 0.0])  # lying on its face: any horizontal way
+    time = np.arange(motion.frames) / fps
+    motion.root_pos_w[:, :2] += speed * time[:, None] * heading
+    return {"speed_m_s": speed, "direction_xy": [round(float(x), 6) for x in heading],
+            "total_m": round(speed * float(time[-1]), 6), "frames": [[0, motion.frames]]}
+
+
 def _float(motion: CharacterMotion, height: float) -> dict:
     motion.root_pos_w[:, 2] += height
     return {"height_m": height, "frames": [[0, motion.frames]]}
@@ -409,6 +425,8 @@ def corrupt_clip(clip: Clip, cfg: CorruptConfig) -> Clip:
                     feet[body] = art.stance_runs(before.foot_lowest_m[:, f], fps, acfg.stance_height_m,
                                                  acfg.stance_min_s)
             records["slide"].append(_slide(motion, feet, fps, cfg))
+        if cfg.root_drift_m_s is not None:
+            records["root_drift"].append(_root_drift(motion, fps, cfg.root_drift_m_s))
         if cfg.smooth_root_s is not None:
             records["smooth_root"].append(_smooth_root(motion, fps, cfg.smooth_root_s))
         if cfg.float_m is not None:

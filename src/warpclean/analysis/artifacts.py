@@ -56,6 +56,17 @@ class AnalysisConfig:
     (`pops.pop_threshold`: 33 cm at 30 fps). The shared clips' fastest limbs (the run, the backflip) come to 65%."""
     pop_window_s: float = 0.05
     """Half width of that median window, s (at least 2 frames): the longest glitch it sees through."""
+    chatter_stance_min_s: float = 0.2
+    """Stances at least this long are where foot chatter is looked for (`foot_chatter`), s."""
+    chatter_edge_s: float = 0.1
+    """...away from their first and last this much (heel strike, toe-off), s."""
+    chatter_step_m: float = 0.02
+    """A planted foot chatters where its origin moves more than this within `chatter_window_s`, m."""
+    chatter_window_s: float = 1.0 / 30.0
+    """The time a chatter step is measured over: one frame at 30 fps, four at 120 fps (so one threshold holds at
+    every frame rate), s."""
+    chatter_gap_max_s: float = 0.1
+    """A foot that leaves contact for at most this long between two such stances chatters over the gap, s."""
     penetration_launch: str = "auto"
     """"fused" (frame x group, loop over pairs), "pairs" (frame x pair, then reduce), or "auto" (see _launch_mode)."""
 
@@ -258,6 +269,33 @@ def inner_frames(runs: list[tuple[int, int]], frames: int, trim: float) -> np.nd
     return mask
 
 
+def foot_chatter(lowest_z: np.ndarray, step_m: np.ndarray, fps: float, config: AnalysisConfig = AnalysisConfig()
+                 ) -> np.ndarray:
+    """[T] bool: frames where one planted foot is disturbed inside its stance, from its lowest point [T] (m) and its
+    origin's displacement over the chatter window [T] (m, `kernels.feet.foot_step_displacement`).
+
+    Counted: inside a stance of at least `chatter_stance_min_s`, away from its first and last `chatter_edge_s`, a
+    step longer than `chatter_step_m`; and the frames of a lift of at most `chatter_gap_max_s` between two such
+    stances (a shuffle: the foot hops after a drifting body). Heel strike, toe-off and swings are not chatter."""
+    t = lowest_z.shape[0]
+    out = np.zeros(t, bool)
+    runs = stance_runs(lowest_z, fps, config.stance_height_m, config.chatter_stance_min_s)
+    edge = int(round(config.chatter_edge_s * fps))
+    for s, e in runs:
+        inner = slice(s + edge, max(e - edge, s + edge))
+        out[inner] |= step_m[inner] > config.chatter_step_m
+    gap_max = int(np.floor(config.chatter_gap_max_s * fps + 1e-9))
+    for (_, e0), (s1, _) in zip(runs, runs[1:]):
+        if s1 - e0 <= gap_max:
+            out[e0:s1] = True
+    return out
+
+
+def chatter_lag(fps: float, config: AnalysisConfig = AnalysisConfig()) -> int:
+    """Frames the chatter step is measured over at `fps`: `chatter_window_s`, at least one."""
+    return max(1, int(round(config.chatter_window_s * fps)))
+
+
 def device_poses(clip: Clip, device) -> tuple[wp.array, wp.array]:
     """Body positions and rotations of every character, flattened [sum_c T * B_c] (character-major)."""
     total = sum(m.frames * m.character.body_count for m in clip.characters)
@@ -309,6 +347,7 @@ def analyze(clip: Clip, device: str | None = None, config: AnalysisConfig = Anal
     n_feet = len(foot_names)
     foot_low = np.zeros((t, n_feet))
     foot_speed = np.zeros((t, n_feet))
+    foot_step = np.zeros((t, n_feet))
     if n_feet:
         i32 = lambda x: wp.array(np.asarray(x, np.int32), dtype=wp.int32, device=device)  # noqa: E731
         low_w = wp.empty((t, n_feet), dtype=float, device=device)
@@ -318,6 +357,11 @@ def analyze(clip: Clip, device: str | None = None, config: AnalysisConfig = Anal
                           t, fps],
                   outputs=[low_w, speed_w], device=device)
         foot_low, foot_speed = low_w.numpy().astype(np.float64), speed_w.numpy().astype(np.float64)
+        step_w = wp.empty((t, n_feet), dtype=float, device=device)
+        wp.launch(feet_k.foot_step_displacement, dim=(t, n_feet),
+                  inputs=[pos, dev.layout, i32(foot_char), i32(foot_body), chatter_lag(fps, config)],
+                  outputs=[step_w], device=device)
+        foot_step = step_w.numpy().astype(np.float64)
 
     # jitter
     jitter = np.zeros((max(t - 2, 0), n_chars))
@@ -330,7 +374,9 @@ def analyze(clip: Clip, device: str | None = None, config: AnalysisConfig = Anal
     # host side: stances and the summary
     stance = np.zeros((t, n_feet), bool)
     skate_frames = np.zeros((t, n_feet), bool)
+    chatter = np.zeros((t, n_feet), bool)
     for f in range(n_feet):
+        chatter[:, f] = foot_chatter(foot_low[:, f], foot_step[:, f], fps, config)
         runs = stance_runs(foot_low[:, f], fps, config.stance_height_m, config.stance_min_s)
         for s, e in runs:
             stance[s:e, f] = True
@@ -351,7 +397,8 @@ def analyze(clip: Clip, device: str | None = None, config: AnalysisConfig = Anal
         pair_names=pairs.names, self_penetration_m=self_pen, self_worst_pair=worst[:, :n_chars],
         inter_penetration_m=inter_pen, inter_worst_pair=inter_worst, lowest_point_m=lowest_h,
         unsupported_height_m=unsupported, root_height_m=root_height, foot_names=foot_names, foot_lowest_m=foot_low,
-        foot_speed_m_s=foot_speed, foot_stance=stance, foot_skate_frames=skate_frames, jitter_m_s2=jitter,
+        foot_speed_m_s=foot_speed, foot_stance=stance, foot_skate_frames=skate_frames, foot_chatter=chatter,
+        jitter_m_s2=jitter,
         summary=ArtifactSummary(), skate_speed_m_s=config.skate_speed_m_s, pop_deviation_m=pops,
         pop_threshold_m=pop_thr)
     report.summary = summarize(report, config)
@@ -424,6 +471,7 @@ def summarize(report: ArtifactReport, config: AnalysisConfig = AnalysisConfig())
         floating_unsupported_mm=float(report.unsupported_height_m.mean() * 1000.0),
         foot_skate_m_s=float(speeds.mean()) if speeds.size else None,
         foot_skate_ratio=float((speeds > config.skate_speed_m_s).mean()) if speeds.size else None,
+        foot_chatter_frames=int(report.foot_chatter.any(axis=1).sum()) if report.foot_chatter.size else 0,
         jitter_m_s2=float(report.jitter_m_s2.mean()) if report.jitter_m_s2.size else None,
         pop_frames=int(report.pop_flags().any(axis=1).sum()),
         root_height_min_m=float(report.root_height_m.min()),

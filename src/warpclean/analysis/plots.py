@@ -100,12 +100,15 @@ def write_plots(report: ArtifactReport, out_dir, force: bool = False) -> list[Pa
         ax2.plot(time, report.foot_speed_m_s[:, f], color="tab:orange", lw=1.0, label="speed (m/s)")
         s = sliding[:, f]
         ax2.plot(time[s], report.foot_speed_m_s[s, f], "x", color="tab:red", ms=4, label="sliding")
+        h = report.foot_chatter[:, f]
+        ax2.plot(time[h], report.foot_speed_m_s[h, f], "o", mfc="none", color="tab:purple", ms=6, label="chatter")
         ax2.set_ylabel("speed (m/s)", fontsize=8)
         if f == 0:
             handles = ax.get_legend_handles_labels()
             handles2 = ax2.get_legend_handles_labels()
             ax.legend(handles[0] + handles2[0], handles[1] + handles2[1], loc="upper right", fontsize=7, ncol=4)
-    axes[0, 0].set_title(f"{report.clip}: feet (sliding = stance frames above {report.skate_speed_m_s:g} m/s)")
+    axes[0, 0].set_title(f"{report.clip}: feet (sliding = stance frames above {report.skate_speed_m_s:g} m/s; "
+                        f"chatter = a planted foot hopping)")
     axes[-1, 0].set_xlabel("time (s)")
     save(fig, "feet.png")
     return written

@@ -5,11 +5,12 @@ JSON (`ArtifactReport.to_json`), the issue's layout; per-character entries are k
  "excluded_pairs": [{"pair": [char, body, char, body], "shapes": [shape, shape], "reason": "adjacent"|"rest_overlap"}],
  "summary": {"self_penetration_max_m", "self_penetration_mean_m", "self_penetration_frames", "inter_penetration_max_m",
              "ground_penetration_mm", "floating_mm", "floating_unsupported_mm", "foot_skate_m_s", "foot_skate_ratio",
-             "jitter_m_s2", "pop_frames", "root_height_min_m", "root_height_max_m"},
+             "foot_chatter_frames", "jitter_m_s2", "pop_frames", "root_height_min_m", "root_height_max_m"},
  "per_frame": {"self_penetration_m": {char: [T]}, "inter_penetration_m": [T] | null,
                "worst_pair": {"self": {char: [[char, body, char, body] | null] * T}, "inter": [...] * T | null},
                "lowest_point_m": {char: [T]}, "unsupported_height_m": {char: [T]}, "root_height_m": {char: [T]},
                "foot_stance": {char: {foot body: [bool] * T}}, "foot_speed_m_s": {char: {foot body: [T]}},
+               "foot_chatter": {char: {foot body: [bool] * T}},
                "pop_deviation_m": {char: [T]}},
  "props": [one entry per prop, see `warpclean.analysis.props.analyze_props`; [] when the clip has none],
  "props_vs_reference": [with `analyze --against`: `warpclean.analysis.props.compare_props` rows]}
@@ -28,10 +29,10 @@ from .pops import frames_text
 
 SUMMARY_KEYS = ("self_penetration_max_m", "self_penetration_mean_m", "self_penetration_frames",
                 "inter_penetration_max_m", "ground_penetration_mm", "floating_mm", "floating_unsupported_mm",
-                "foot_skate_m_s",
-                "foot_skate_ratio", "jitter_m_s2", "pop_frames", "root_height_min_m", "root_height_max_m")
+                "foot_skate_m_s", "foot_skate_ratio", "foot_chatter_frames", "jitter_m_s2", "pop_frames",
+                "root_height_min_m", "root_height_max_m")
 PER_FRAME_KEYS = ("self_penetration_m", "inter_penetration_m", "worst_pair", "lowest_point_m", "unsupported_height_m",
-                  "root_height_m", "foot_stance", "foot_speed_m_s", "pop_deviation_m")
+                  "root_height_m", "foot_stance", "foot_speed_m_s", "foot_chatter", "pop_deviation_m")
 
 
 @dataclass
@@ -47,6 +48,7 @@ class ArtifactSummary:
     floating_unsupported_mm: float = 0.0  # mean_t of the same height on frames nothing holds up (`support`): no flight
     foot_skate_m_s: float | None = None  # mean horizontal foot speed over the inner 60% of stances
     foot_skate_ratio: float | None = None  # fraction of those frames faster than 0.2 m/s
+    foot_chatter_frames: int = 0  # frames where some planted foot is disturbed inside its stance (`foot_chatter`)
     jitter_m_s2: float | None = None
     pop_frames: int = 0  # frames where some body jumps off its neighbours (`analysis.pops`): capture glitches
     root_height_min_m: float = 0.0
@@ -75,6 +77,7 @@ class ArtifactReport:
     foot_speed_m_s: np.ndarray  # [T, F] horizontal speed of the foot body
     foot_stance: np.ndarray  # [T, F] bool: in a stance
     foot_skate_frames: np.ndarray  # [T, F] bool: inner frames of a stance, where skate is measured
+    foot_chatter: np.ndarray  # [T, F] bool: a planted foot disturbed inside its stance (`artifacts.foot_chatter`)
     jitter_m_s2: np.ndarray  # [T - 2, C]
     summary: ArtifactSummary
     skate_speed_m_s: float = 0.2  # threshold for "sliding" frames, for plots
@@ -122,6 +125,8 @@ class ArtifactReport:
             "foot_stance": {c: {b: [bool(x) for x in self.foot_stance[:, f]] for b, f in feet[c].items()}
                             for c in names},
             "foot_speed_m_s": {c: {b: r6(self.foot_speed_m_s[:, f]) for b, f in feet[c].items()} for c in names},
+            "foot_chatter": {c: {b: [bool(x) for x in self.foot_chatter[:, f]] for b, f in feet[c].items()}
+                             for c in names},
             "pop_deviation_m": {c: r6(np.zeros(self.frames) if self.pop_deviation_m is None
                                       else self.pop_deviation_m[:, i]) for i, c in enumerate(names)},
         }
@@ -157,6 +162,7 @@ class ArtifactReport:
             ("foot skate", "n/a (no stance)" if s.foot_skate_m_s is None else
              f"{s.foot_skate_m_s:.3f} m/s, {s.foot_skate_ratio * 100:.0f}% of stance frames > "
              f"{self.skate_speed_m_s:g} m/s"),
+            ("foot chatter", f"{s.foot_chatter_frames} frames (a planted foot hopping or stepping > 2 cm)"),
             ("jitter", f"{fmt(s.jitter_m_s2, '.2f')} m/s^2"),
             ("pops (capture glitches)", self._pops_text()),
             ("root height", f"{s.root_height_min_m:.3f} .. {s.root_height_max_m:.3f} m"),

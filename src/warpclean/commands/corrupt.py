@@ -4,8 +4,8 @@ from __future__ import annotations
 
 
 def register(sub) -> None:
-    p = sub.add_parser("corrupt", help="inject known artifacts (arm penetration, foot slide, smoothed root, float, "
-                                       "sink, jitter, pops) into a clean clip",
+    p = sub.add_parser("corrupt", help="inject known artifacts (arm penetration, foot slide, root drift, smoothed "
+                                       "root, float, sink, jitter, pops) into a clean clip",
                        description="Write a copy of a clean USD clip with video-capture-like artifacts, each off "
                                    "unless its flag is given, and record what was done (parameters, frames, seed, "
                                    "before/after analysis) in the clip's metadata. The input is never modified.")
@@ -16,6 +16,9 @@ def register(sub) -> None:
                         "the arms are near the body")
     p.add_argument("--slide", type=float, metavar="M_PER_S",
                    help="stance feet skate at this horizontal speed (legs re-solved, body untouched)")
+    p.add_argument("--root-drift", type=float, metavar="M_PER_S",
+                   help="the whole body drifts at this horizontal speed along its heading at frame 0 (every planted "
+                        "foot skates with it)")
     p.add_argument("--smooth-root", type=float, metavar="SECONDS",
                    help="low-pass the root height with a Gaussian of this full width at half maximum")
     p.add_argument("--float", dest="float_m", type=float, metavar="M", help="raise the whole body by M metres")
@@ -34,7 +37,8 @@ def register(sub) -> None:
 def run(args) -> int:
     from ..corrupt import CorruptConfig, corrupt_file
 
-    cfg = CorruptConfig(arm_penetration_m=args.arm_penetration, slide_m_s=args.slide, smooth_root_s=args.smooth_root,
+    cfg = CorruptConfig(arm_penetration_m=args.arm_penetration, slide_m_s=args.slide, root_drift_m_s=args.root_drift,
+                        smooth_root_s=args.smooth_root,
                         float_m=args.float_m, sink_m=args.sink_m, jitter_rad=args.jitter, pop_m=args.pop_m,
                         seed=args.seed, device=args.device)
     bad = corrupt_file(args.clip, args.output, cfg, force=args.force)

@@ -91,11 +91,14 @@ def plot_feet(raw, refined, path: Path) -> Path:
                 ax.plot(t, values * scale, color=color, lw=1.3, label=_LABEL[role])
                 ax.fill_between(t, band[0], band[1], where=rep.foot_stance[:, f], transform=ax.get_xaxis_transform(),
                                 color=color, alpha=0.18, lw=0, label=f"contact ({role})")
+            hop = rep.foot_chatter[:, f]  # a planted foot disturbed inside its stance
+            axes[f, 1].plot(t[hop], rep.foot_speed_m_s[hop, f], "o", mfc="none", color=color, ms=5,
+                            label=f"chatter ({role})")
             axes[f, 0].set_ylabel(f"{cname}/{body}\nheight (cm)", fontsize=8)
             axes[f, 1].set_ylabel("horizontal speed (m/s)", fontsize=8)
     axes[0, 1].axhline(raw.skate_speed_m_s, color="0.5", ls=":", lw=1)
     axes[0, 0].set_title("foot height (lowest point): contact frames shaded", fontsize=9)
-    axes[0, 1].set_title("foot horizontal speed: contact frames shaded", fontsize=9)
+    axes[0, 1].set_title("foot horizontal speed: contact frames shaded, chatter circled", fontsize=9)
     axes[0, 0].legend(loc="upper right", fontsize=7, ncol=2)
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")

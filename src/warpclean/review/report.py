@@ -36,6 +36,7 @@ METRIC_LABELS = {
     "floating_unsupported_mm": ("floating, held up (no flight)", "mm", 1.0, ".2f"),
     "foot_skate_m_s": ("foot skate (mean stance speed)", "m/s", 1.0, ".3f"),
     "foot_skate_ratio": ("stance frames sliding", "%", 100.0, ".1f"),
+    "foot_chatter_frames": ("foot chatter (planted foot hopping)", "frames", 1.0, ".0f"),
     "jitter_m_s2": ("jitter", "m/s²", 1.0, ".2f"),
     "pop_frames": ("popping frames (capture glitches)", "frames", 1.0, ".0f"),
     "root_height_min_m": ("root height min", "m", 1.0, ".3f"),
