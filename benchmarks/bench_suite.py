@@ -9,7 +9,9 @@ worlds on a GPU) for the mode's training budget, alone on the card, and writes o
 - held whole in the final rollout, and the training time of the first whole play (`clean`'s evaluations);
 - self-penetration max, ground penetration, held-up floating of the clean clip, the input and the refined clip;
 - skate excess removed = (skate_input - skate_refined) / (skate_input - skate_clean), where the input skates more
-  than the clean clip, with the refined and clean skate beside it;
+  than the clean clip, with the refined and clean skate beside it; every skate is measured on the clean clip's
+  stances (where the feet should be planted: a floating input has no stances of its own), each clip's own-stance
+  skate (`warpclean analyze`'s) kept beside it;
 - foot chatter frames (`warpclean analyze`'s `summary.foot_chatter_frames`) of all three;
 - jitter of the refined clip and of the input over the clean clip's;
 - root-relative and global MPJPE of the refined clip and of the input to the clean clip;
@@ -51,7 +53,7 @@ DEEPMIMIC = Path(os.environ.get("WARPCLEAN_DEEPMIMIC_DIR", SHARED / "deepmimic")
 CMU_CC = Path(os.environ.get("WARPCLEAN_CMU_CC_DIR", SHARED / "cmu-cc"))
 CODE_PATHS = ("src", "kernels", "assets", "scripts", "pyproject.toml", "benchmarks/bench_suite.py")
 
-ARM, DRIFT, FLOAT, SINK, JITTER = 0.05, 0.3, 0.035, 0.035, 0.03
+ARM, DRIFT, FLOAT, SINK, JITTER = 0.05, 0.3, 0.035, 0.035, 0.02
 POSE_ARTIFACTS = ("arm_penetration_m", "jitter_rad", "slide_m_s", "pop_m")  # the ones that change the pose itself
 
 
@@ -143,10 +145,12 @@ def _ratio(a, b):
     return None if a is None or b is None or b <= 0 else a / b
 
 
-def relative_figures(clean: dict, given: dict, refined: dict, mpjpe_input: dict, mpjpe_refined: dict) -> dict:
-    """The suite's figures of one run from the three analysis summaries (`ArtifactSummary` as dicts) and the two
-    MPJPE dicts (`warpclean.analysis.mpjpe.clip_mpjpe` against the clean clip)."""
-    sk_c, sk_i, sk_r = clean["foot_skate_m_s"], given["foot_skate_m_s"], refined["foot_skate_m_s"]
+def relative_figures(clean: dict, given: dict, refined: dict, mpjpe_input: dict, mpjpe_refined: dict,
+                     skates: tuple | None = None) -> dict:
+    """The suite's figures of one run from the three analysis summaries (`ArtifactSummary` as dicts), the two
+    MPJPE dicts (`warpclean.analysis.mpjpe.clip_mpjpe` against the clean clip) and the three clips' skate speeds
+    on the clean clip's stances (`skate_on`; the summaries' own skate where not given)."""
+    sk_c, sk_i, sk_r = skates or (clean["foot_skate_m_s"], given["foot_skate_m_s"], refined["foot_skate_m_s"])
     excess = None
     if None not in (sk_c, sk_i, sk_r) and sk_i - sk_c > SKATE_MARGIN_M_S:
         excess = (sk_i - sk_r) / (sk_i - sk_c)
@@ -155,6 +159,7 @@ def relative_figures(clean: dict, given: dict, refined: dict, mpjpe_input: dict,
         "ground_penetration_mm": [round(s["ground_penetration_mm"], 3) for s in (clean, given, refined)],
         "held_up_floating_mm": [round(s["floating_unsupported_mm"], 3) for s in (clean, given, refined)],
         "foot_skate_m_s": [None if v is None else round(v, 4) for v in (sk_c, sk_i, sk_r)],
+        "foot_skate_own_stances_m_s": [_round(x["foot_skate_m_s"]) for x in (clean, given, refined)],
         "skate_excess_removed": None if excess is None else round(excess, 4),
         "foot_chatter_frames": [s["foot_chatter_frames"] for s in (clean, given, refined)],
         "jitter_ratio_refined": _round(_ratio(refined["jitter_m_s2"], clean["jitter_m_s2"])),
@@ -162,6 +167,14 @@ def relative_figures(clean: dict, given: dict, refined: dict, mpjpe_input: dict,
         "mpjpe_rr_cm": [round(m["root_relative_m"] * 100, 3) for m in (mpjpe_input, mpjpe_refined)],
         "mpjpe_global_cm": [round(m["global_m"] * 100, 3) for m in (mpjpe_input, mpjpe_refined)],
     }
+
+
+def skate_on(report, stance_frames) -> float | None:
+    """Mean horizontal foot speed (m/s) of an analysed clip on given stance frames [T, F] (the clean clip's inner
+    stance frames): where the feet should be planted. A floating input has no stances of its own to measure, and a
+    refined clip's own stances may leave out a foot that hops."""
+    speeds = report.foot_speed_m_s[stance_frames]
+    return float(speeds.mean()) if speeds.size else None
 
 
 def _round(v, nd=4):
@@ -245,8 +258,9 @@ def one_run(run: SuiteRun, args, run_root: Path) -> dict:
     wall = time.monotonic() - t0
     save_clip(result.refined, run_dir / "refined.usda", force=True)  # the input is the suite's to make again
     summary = json.loads((run_dir / "result.json").read_text())
-    reports = [analyze(clean_clip, device).to_json()["summary"], result.before.to_json()["summary"],
-               result.after.to_json()["summary"]]
+    analysed = [analyze(clean_clip, device), result.before, result.after]
+    reports = [r.to_json()["summary"] for r in analysed]
+    skates = tuple(skate_on(r, analysed[0].foot_skate_frames) for r in analysed)
     first = summary.get("first_full_play_train_s")
     row = {
         "run": run.name, "source": run.source, "artifacts": run.artifacts, "corrupt_seed": run.seed,
@@ -256,7 +270,7 @@ def one_run(run: SuiteRun, args, run_root: Path) -> dict:
         "train_minutes": round(result.train_seconds / 60.0, 3), "iterations": result.iterations,
         "wall_minutes": round(wall / 60.0, 3), "num_envs": cfg.env.num_envs,
         "figures": relative_figures(*reports, clip_mpjpe(given, clean_clip, device),
-                                    clip_mpjpe(result.refined, clean_clip, device)),
+                                    clip_mpjpe(result.refined, clean_clip, device), skates),
         "summaries": dict(zip(("clean", "input", "refined"), reports)),
     }
     row["checks"] = row_checks(row)
