@@ -9,17 +9,18 @@ worlds on a GPU) for the mode's training budget, alone on the card, and writes o
 - held whole in the final rollout, and the training time of the first whole play (`clean`'s evaluations);
 - self-penetration max, ground penetration, held-up floating of the clean clip, the input and the refined clip;
 - skate excess removed = (skate_input - skate_refined) / (skate_input - skate_clean), where the input skates more
-  than the clean clip, with the refined and clean skate beside it; every skate is measured on the clean clip's
-  stances (where the feet should be planted: a floating input has no stances of its own), each clip's own-stance
-  skate (`warpclean analyze`'s) kept beside it;
+  than the clean clip, with the refined and clean skate beside it: each clip's skate on its own stances
+  (`warpclean analyze`'s, what an animator sees), the input's on the clean clip's stances where it has none of its own
+  (a floating input); the three on the clean clip's stances are kept beside them;
 - foot chatter frames (`warpclean analyze`'s `summary.foot_chatter_frames`) of all three;
 - jitter of the refined clip and of the input over the clean clip's;
 - root-relative and global MPJPE of the refined clip and of the input to the clean clip;
 - the issue's targets checked per row, and over the rows (median / worst clip) in the table's head.
 
 Rows accumulate in `--out/suite_<mode>.json` (a run replaces its own row), each with its code commit (the last
-commit that touched the code, `-dirty` when it differs from it), card and date; the Markdown table
-(`suite_<mode>.md`) marks rows of an older code commit stale and leaves them out of the summary.
+commit that touched the code, `-dirty` when the tree differs from it there), its input's definition, card and date;
+the Markdown table (`suite_<mode>.md`) marks rows of another code commit or definition stale and leaves them out of
+the summary.
 
     PYTHONPATH=src python benchmarks/bench_suite.py [--mode full|screen] [--runs walk_all,...] [--skip-done]
         [--max-minutes M | --max-iterations K] [--num-envs N] [--device cuda:0|cpu] [--config FILE.toml] [--out DIR]
@@ -51,7 +52,8 @@ SHARED = ROOT.parent / "shared" / "data" / "motions"
 # ../shared beside the checkout, or these where it is elsewhere (a GPU machine gets carried copies)
 DEEPMIMIC = Path(os.environ.get("WARPCLEAN_DEEPMIMIC_DIR", SHARED / "deepmimic"))
 CMU_CC = Path(os.environ.get("WARPCLEAN_CMU_CC_DIR", SHARED / "cmu-cc"))
-CODE_PATHS = ("src", "kernels", "assets", "scripts", "pyproject.toml", "benchmarks/bench_suite.py")
+CODE_PATHS = ("src", "kernels", "assets", "scripts", "pyproject.toml")  # what a row's figures depend on, with its
+# run's definition (`SuiteRun.definition`): a change to either makes the row stale
 
 ARM, DRIFT, FLOAT, SINK, JITTER = 0.05, 0.3, 0.035, 0.035, 0.02
 POSE_ARTIFACTS = ("arm_penetration_m", "jitter_rad", "slide_m_s", "pop_m")  # the ones that change the pose itself
@@ -73,6 +75,11 @@ class SuiteRun:
     artifacts: dict = field(hash=False)  # CorruptConfig keywords
     seed: int
     screen: bool = False  # in the screening subset
+
+    def definition(self) -> dict:
+        """What the run's input is made of: a row made from another definition is stale."""
+        return {"source": self.source, "artifacts": dict(self.artifacts), "seed": self.seed,
+                "clip_seconds": CLIP_SECONDS}
 
 
 SUITE = (
@@ -148,8 +155,8 @@ def _ratio(a, b):
 def relative_figures(clean: dict, given: dict, refined: dict, mpjpe_input: dict, mpjpe_refined: dict,
                      skates: tuple | None = None) -> dict:
     """The suite's figures of one run from the three analysis summaries (`ArtifactSummary` as dicts), the two
-    MPJPE dicts (`warpclean.analysis.mpjpe.clip_mpjpe` against the clean clip) and the three clips' skate speeds
-    on the clean clip's stances (`skate_on`; the summaries' own skate where not given)."""
+    MPJPE dicts (`warpclean.analysis.mpjpe.clip_mpjpe` against the clean clip) and the three skate speeds (clean,
+    input, refined; the summaries' own where not given)."""
     sk_c, sk_i, sk_r = skates or (clean["foot_skate_m_s"], given["foot_skate_m_s"], refined["foot_skate_m_s"])
     excess = None
     if None not in (sk_c, sk_i, sk_r) and sk_i - sk_c > SKATE_MARGIN_M_S:
@@ -159,7 +166,7 @@ def relative_figures(clean: dict, given: dict, refined: dict, mpjpe_input: dict,
         "ground_penetration_mm": [round(s["ground_penetration_mm"], 3) for s in (clean, given, refined)],
         "held_up_floating_mm": [round(s["floating_unsupported_mm"], 3) for s in (clean, given, refined)],
         "foot_skate_m_s": [None if v is None else round(v, 4) for v in (sk_c, sk_i, sk_r)],
-        "foot_skate_own_stances_m_s": [_round(x["foot_skate_m_s"]) for x in (clean, given, refined)],
+
         "skate_excess_removed": None if excess is None else round(excess, 4),
         "foot_chatter_frames": [s["foot_chatter_frames"] for s in (clean, given, refined)],
         "jitter_ratio_refined": _round(_ratio(refined["jitter_m_s2"], clean["jitter_m_s2"])),
@@ -260,7 +267,9 @@ def one_run(run: SuiteRun, args, run_root: Path) -> dict:
     summary = json.loads((run_dir / "result.json").read_text())
     analysed = [analyze(clean_clip, device), result.before, result.after]
     reports = [r.to_json()["summary"] for r in analysed]
-    skates = tuple(skate_on(r, analysed[0].foot_skate_frames) for r in analysed)
+    on_clean = [skate_on(r, analysed[0].foot_skate_frames) for r in analysed]
+    own = [s["foot_skate_m_s"] for s in reports]
+    skates = (own[0], own[1] if own[1] is not None else on_clean[1], own[2])
     first = summary.get("first_full_play_train_s")
     row = {
         "run": run.name, "source": run.source, "artifacts": run.artifacts, "corrupt_seed": run.seed,
@@ -271,6 +280,7 @@ def one_run(run: SuiteRun, args, run_root: Path) -> dict:
         "wall_minutes": round(wall / 60.0, 3), "num_envs": cfg.env.num_envs,
         "figures": relative_figures(*reports, clip_mpjpe(given, clean_clip, device),
                                     clip_mpjpe(result.refined, clean_clip, device), skates),
+        "foot_skate_on_clean_stances_m_s": [_round(v) for v in on_clean],
         "summaries": dict(zip(("clean", "input", "refined"), reports)),
     }
     row["checks"] = row_checks(row)
@@ -301,8 +311,16 @@ def load_table(path: Path) -> dict:
     return json.loads(path.read_text())
 
 
+def is_fresh(row: dict, commit: str) -> bool:
+    """Made by this code commit (a clean tree) from the run's definition as the suite has it now."""
+    run = next((r for r in SUITE if r.name == row.get("run")), None)
+    return (run is not None and row.get("definition") == run.definition() and row.get("commit") == commit
+            and not commit.endswith("-dirty"))
+
+
 def is_current(row: dict, commit: str) -> bool:
-    return row.get("commit") == commit and not commit.endswith("-dirty") and "error" not in row
+    """A fresh row with figures (an error row is retried by --skip-done and left out of the summary)."""
+    return is_fresh(row, commit) and "error" not in row
 
 
 def _fmt(v, spec=".2f"):
@@ -338,12 +356,14 @@ def markdown(table: dict, mode: str, commit: str) -> str:
                 med += _mark(s["median_met"][key])
             missing = ", ".join(s["misses"][key]) or "none"
             lines.append(f"| {label} | {med} | {worst} | {missing} |")
+    if failed := [r["run"] for r in rows if is_fresh(r, commit) and "error" in r]:
+        lines += ["", f"Runs that failed at this commit (no figures, retried by --skip-done): {', '.join(failed)}"]
     lines += ["", "Per run (clean / input / refined where three; MPJPE input / refined; ✓ ✗ the per-clip target):",
               "", "| run | whole (first s) | self-pen cm | ground mm | held-up float mm | skate m/s | excess "
               "removed | chatter frames | jitter x clean in / out | MPJPE rr cm | MPJPE global cm | train min "
               "| card, date, commit |", "|" + "---|" * 13]
     for r in rows:
-        stale = "" if is_current(r, commit) else " (stale)"
+        stale = "" if is_fresh(r, commit) else " (stale)"
         if "error" in r:
             lines.append(f"| {r['run']}{stale} | error: {r['error']} |" + " |" * 10
                          + f" {r.get('card', '')}, {r.get('date', '')[:10]}, {r.get('commit', '')} |")
@@ -421,7 +441,7 @@ def main(argv=None) -> int:
             traceback.print_exc()
             row = {"run": run.name, "error": f"{type(err).__name__}: {err}".splitlines()[0]}
             failed += 1
-        row.update(commit=commit, card=card, date=datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        row.update(definition=run.definition(), commit=commit, card=card, date=datetime.now(timezone.utc).isoformat(timespec="seconds"),
                    command=command, mode=args.mode)
         table = load_table(args.out / f"suite_{args.mode}.json")  # another call may have added rows meanwhile
         table["rows"][run.name] = row

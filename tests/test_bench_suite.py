@@ -93,7 +93,11 @@ def test_one_run_end_to_end_on_the_cpu_and_stale_rows(tmp_path, monkeypatch):
     assert bs.main(["--render", "--out", str(out)]) == 0
     md = (out / "suite_full.md").read_text()
     assert "| walk_drift (stale) |" in md and "0 current rows" in md
-    # --skip-done leaves out a run with a current row only
+    # so does another definition of its input (a row made before the suite's artifacts changed)
     monkeypatch.setenv("WARPCLEAN_COMMIT", "abc1234")
+    assert bs.is_current(row, "abc1234") and not bs.is_current(row, "abc1234-dirty")
+    assert not bs.is_current(dict(row, definition=dict(row["definition"], seed=0)), "abc1234")
+    assert not bs.is_current(dict(row, error="x"), "abc1234")
+    # --skip-done leaves out a run with a current row only
     assert bs.main(["--runs", "walk_drift", "--skip-done", "--out", str(out), "--device", "cpu"]) == 0
     assert json.loads((out / "suite_full.json").read_text())["rows"]["walk_drift"]["date"] == row["date"]
