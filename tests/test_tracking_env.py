@@ -116,6 +116,28 @@ def test_termination_resets_world(env):
     assert done_seen
 
 
+def test_a_world_that_blows_up_ends_and_starts_again_clean(env):
+    """A world whose simulation state went NaN ends with no reward and a finite observation, is reset, and steps on
+    finitely. On mujoco-warp (what the GPU runs: no divergence reset of its own) the other worlds go on; MuJoCo C
+    resets its one shared simulation itself, which ends every world."""
+    import warp as wp
+
+    env.reset(torch.ones(3, dtype=torch.bool), random_start=False, frame=10)
+    n = env.scene.dofs_per_world
+    for state in (env.scene.state_0, env.scene.state_1):
+        wp.to_torch(state.joint_qd)[n:2 * n] = float("nan")  # world 1's velocities
+    obs, rewards, dones, extras = env.step(torch.zeros(3, env.num_actions))
+    assert dones[1] and not extras["time_outs"][1]
+    assert torch.isfinite(rewards).all() and torch.isfinite(obs["policy"]).all()
+    if not env.scene.solver.use_mujoco_cpu:
+        assert dones.tolist() == [0, 1, 0] and rewards[1] == 0.0
+        assert float(extras["log"]["/track/blown_up"]) == pytest.approx(1 / 3)
+        assert int(env.episode_length_buf[1]) == 0 and int(env.episode_length_buf[0]) == 1
+    for _ in range(3):
+        obs, rewards, dones, _ = env.step(torch.zeros(3, env.num_actions))
+        assert torch.isfinite(rewards).all() and torch.isfinite(obs["policy"]).all() and not dones[1]
+
+
 def test_reset_clears_the_tracking_error(env):
     """A world put back on its reference has no error: the flag of the step that ended its last episode is gone
     (a rollout from frame 0 read it and reported tracking lost at frame 0)."""

@@ -54,6 +54,17 @@ class Scene:
     world_offset: wp.array = None  # [N] vec3, where world w's origin sits in the simulation (zero for mujoco-warp)
     graph: object = None
 
+    def clear_solver_buffers(self, worlds) -> None:
+        """Zero mujoco-warp's warm start and applied inputs of the flagged env worlds (a torch bool [N]), which a
+        world that blew up would carry into its next episode (Newton's `SolverMuJoCo.reset`, joint state left as the
+        env's reset wrote it). MuJoCo C, whose worlds share one MjData, resets a diverged simulation itself."""
+        if self.solver.use_mujoco_cpu or self.model.world_count != self.num_worlds:
+            return
+        import torch
+
+        mask = torch.cat([worlds.to(torch.bool), worlds.new_zeros(1, dtype=torch.bool)])  # + Newton's global world
+        self.solver.reset(self.state_0, world_mask=wp.from_torch(mask.contiguous(), dtype=wp.bool), flags=0)
+
     def simulate(self, after_substep: Callable[[], None] | None = None) -> None:
         """Advance one control step (cfg.substeps physics steps), replaying a captured CUDA graph when there is one.
 

@@ -173,6 +173,13 @@ class TrackingEnv(VecEnv):
         self._reward_and_termination(actions_wp)
         rewards = self.rewards_agent.sum(dim=1) if self.num_characters > 1 else self.rewards_agent[:, 0].clone()
         terminated = self.terminated_agent.any(dim=1)  # synchronized: any character failing ends the world
+        blown = None
+        if not self.rollout_mode:
+            # a world whose simulation blew up (MuJoCo C resets such a world itself, mujoco-warp does not) ends like
+            # a fall, with no reward, instead of stopping the training of all the others on its NaN
+            blown = ~torch.isfinite(rewards)
+            rewards = torch.where(blown, torch.zeros_like(rewards), rewards)
+            terminated = terminated | blown
         time_out = (self.frame >= self.reference.frames - 1).any(dim=1)
         if self.rollout_mode:
             terminated = torch.zeros_like(terminated)
@@ -187,6 +194,7 @@ class TrackingEnv(VecEnv):
                 "/reward/pos": self.terms[..., 2].mean(), "/reward/root": self.terms[..., 3].mean(),
                 "/reward/energy": self.terms[..., 4].mean(), "/track/max_relaxed_d": self.max_relaxed_d.mean(),
                 "/track/alpha": self.alpha_t.mean(), "/track/terminated": terminated.float().mean(),
+                "/track/blown_up": blown.float().mean(),
                 "/reward/foot_slip": wp.to_torch(self.foot_slip_term_wp).mean(),
                 "/reward/action_rate": wp.to_torch(self.action_rate_term_wp).mean(),
                 "/reward/end_effector": wp.to_torch(self.end_effector_term_wp).mean(),
@@ -195,9 +203,12 @@ class TrackingEnv(VecEnv):
             "terminated_agents": self.terminated_agent.clone(),
         }
         self._observe()
+        if blown is not None:
+            self.obs.nan_to_num_(0.0, 0.0, 0.0)  # the blown worlds' observations (they are reset below)
         if not self.rollout_mode and dones.any():  # a playback never resets (and reading `any` waits for the GPU)
             # s_{t+1} of the worlds about to be reset, for value bootstrapping (MAPPO's survivors, time-outs)
             extras["final_observations"] = self.obs.clone()
+            self.scene.clear_solver_buffers(blown)
             self.reset(dones, random_start=True)
         return self.get_observations(), rewards, dones.to(torch.long), extras
 
