@@ -176,6 +176,15 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     before = analyze(clip, device=wp_device)
     analyze_s = time.monotonic() - t0
     target = repaired_reference_clip(clip, before, quiet) if cfg.repair_pops else clip
+    stance_hold = None
+    if cfg.hold_stance_feet:
+        from ..stance_hold import hold_stance_feet
+
+        target, stance_hold = hold_stance_feet(target)
+        if not quiet:
+            moved = ", ".join(f"{m.name} {d * 100:.0f} cm"
+                              for m, d in zip(clip.characters, stance_hold["offset_max_m"]))
+            eprint(f"reference: the root's drift against the planted feet taken out (at most {moved})")
     separation = None
     if cfg.separation.enabled and len(clip.characters) > 1:
         target, separation = separated_reference_clip(target, cfg.separation, wp_device, quiet)
@@ -269,7 +278,8 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
                "evaluations": progress.get("evaluations", []),
                "max_relaxed_error_m": float(np.max(roll["max_relaxed_d"])), "preview": preview,
                "before": before.to_json()["summary"], "after": after.to_json()["summary"],
-               "props_vs_input": props, "separation": separation, "key_correction": corrections,
+               "props_vs_input": props, "separation": separation, "stance_hold": stance_hold,
+               "key_correction": corrections,
                "config": config_to_dict(cfg)}
     write_text_atomic(run_dir / "result.json", json.dumps(summary, indent=1))
     return CleanResult(refined, run_dir, before, after, progress["iterations"], progress["train_seconds"], lost,

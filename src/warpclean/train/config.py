@@ -83,6 +83,10 @@ class CleanConfig:
     """Bridge the clip's pops (capture glitches, `analysis.pops`) in the reference before training: a frame a body
     jumps 25+ cm off and back ends every episode that reaches it, and the cleanup never gets past it. The before
     table still measures the input as it is."""
+    hold_stance_feet: bool = False
+    """Take out of the reference's root the drift that makes its planted feet slide (`warpclean.stance_hold`) before
+    training, so the character walks the captured steps instead of shuffling after a drifting root. Off by default
+    and not the paper's (`benchmarks/configs/ppo_stance_hold.toml`); the before table still measures the input."""
     separation: SeparationCfg = field(default_factory=SeparationCfg)
     """With several characters: move them apart sideways before training where the capture put them through each
     other (`warpclean.separate`; off by default, `--separate-characters`)."""

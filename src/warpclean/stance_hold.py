@@ -1,0 +1,134 @@
+"""Stance hold: take out of a clip's root the drift that makes its planted feet slide, before training.
+
+A video estimator's root drifts against the ground (depth drift, an over-smoothed root): the whole body slides and
+every planted foot skates with it. A simulated character tracking that root must either skate too or shuffle after
+it; with the drift taken out of the reference, it can stand on its feet and walk the captured steps.
+
+Where a foot is planted, the point it turns about (the slowest of its box's corners that touch the ground: the heel
+at heel strike, the toe at toe-off or in a pivot, any corner while the foot is flat) does not move in a clean
+capture, so its horizontal velocity there is the drift. Per frame the drift velocity is the mean of the planted feet's contact velocities, carried
+linearly across the frames with no planted foot (a swing, a flight), low-passed (the drift of a capture is slow;
+the low-pass also averages out joint jitter), and integrated into a horizontal root offset that starts at zero at
+frame 0. Contact is read relative to the clip's own ground level (a low percentile of its feet's lowest points), so
+a floating or sunken capture has its stances too. Heights, rotations and the pose are left as they are.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from .clip import CharacterMotion, Clip
+from .corrupt import gaussian_lowpass
+from .kinematics import body_transforms
+from . import quat
+
+
+@dataclass(frozen=True)
+class StanceHoldCfg:
+    """How stances are found and how smooth the drift is taken to be."""
+
+    contact_height_m: float = 0.025
+    """A foot is planted while its lowest corner is this close to the clip's ground level, m (the analysis' stance
+    height)."""
+    ground_percentile: float = 5.0
+    """The clip's ground level: this percentile of its feet's lowest points over all frames, %."""
+    min_stance_s: float = 0.15
+    """Shortest run of contact that counts as a stance, s."""
+    stance_trim: float = 0.2
+    """Fraction of each stance left out at either end (the foot landing and leaving) when reading the drift."""
+    smooth_s: float = 0.5
+    """Full width at half maximum of the Gaussian low-pass on the drift velocity, s."""
+    denoise_s: float = 0.1
+    """...and of the one on the feet's corners before contact is read (a capture's joint jitter would break its
+    stances into pieces too short to count and swamp the contact velocity), s."""
+
+
+def foot_corners(motion: CharacterMotion, foot: int) -> np.ndarray:
+    """World positions [T, K, 3] of the corners of the foot body's boxes (the centre of a non-box shape)."""
+    ch = motion.character
+    pos, rot = body_transforms(motion)
+    local = []
+    for b, shape in ch.shapes:
+        if b != foot:
+            continue
+        if shape.kind == "box":
+            local += [np.asarray(shape.p0) + np.array(c) for c in itertools.product(*[(-h, h) for h in shape.half_extents])]
+        else:
+            local.append(np.asarray(shape.p0, float))
+    local = np.array(local, float)  # [K, 3]
+    return pos[:, foot, None] + quat.rotate(rot[:, foot, None], local[None])
+
+
+def contact_velocity(corners: np.ndarray, fps: float, near_m: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest corner height [T] and the contact velocity [T, 2]: the horizontal velocity of the slowest of the corners
+    within `near_m` of the lowest one (the point the foot turns about: the heel at heel strike, the toe at toe-off or
+    in a pivot), each corner followed as the same material point by central differences (one-sided at the ends),
+    from foot corners [T, K, 3]."""
+    t = corners.shape[0]
+    height = corners[..., 2].min(axis=1)
+    i0, i1 = np.maximum(np.arange(t) - 1, 0), np.minimum(np.arange(t) + 1, t - 1)
+    span = np.maximum(i1 - i0, 1) / fps
+    vel = (corners[i1, :, :2] - corners[i0, :, :2]) / span[:, None, None]  # [T, K, 2]
+    speed = np.linalg.norm(vel, axis=-1)
+    speed[corners[..., 2] > height[:, None] + near_m] = np.inf
+    pick = speed.argmin(axis=1)
+    return height, vel[np.arange(t), pick]
+
+
+def lowpass_frames(x: np.ndarray, fps: float, fwhm_s: float) -> np.ndarray:
+    """A Gaussian low-pass of full width at half maximum `fwhm_s` along the first (frame) axis of `x`, every other
+    entry filtered on its own (`corrupt.gaussian_lowpass`, ends mirrored)."""
+    sigma = fwhm_s * fps / (2.0 * np.sqrt(2.0 * np.log(2.0)))
+    flat = x.reshape(x.shape[0], -1)
+    return np.stack([gaussian_lowpass(flat[:, k], sigma) for k in range(flat.shape[1])], axis=1).reshape(x.shape)
+
+
+def _stance_mask(height: np.ndarray, ground: float, fps: float, cfg: StanceHoldCfg) -> np.ndarray:
+    from .analysis.artifacts import inner_frames, stance_runs
+
+    runs = stance_runs(height - ground, fps, cfg.contact_height_m, cfg.min_stance_s)
+    return inner_frames(runs, height.size, cfg.stance_trim)
+
+
+def drift_velocity(heights: np.ndarray, velocities: np.ndarray, fps: float, cfg: StanceHoldCfg = StanceHoldCfg()
+                   ) -> np.ndarray | None:
+    """The drift velocity [T, 2] (m/s) from the feet's contact heights [T, F] and contact velocities [T, F, 2];
+    None when no foot is ever planted (nothing to read the drift from)."""
+    t, n_feet = heights.shape
+    ground = float(np.percentile(heights, cfg.ground_percentile))
+    planted = np.stack([_stance_mask(heights[:, f], ground, fps, cfg) for f in range(n_feet)], axis=1)
+    count = planted.sum(axis=1)
+    known = count > 0
+    if not known.any():
+        return None
+    mean = (velocities * planted[..., None]).sum(axis=1) / np.maximum(count, 1)[:, None]
+    frames = np.arange(t)
+    drift = np.stack([np.interp(frames, frames[known], mean[known, k]) for k in range(2)], axis=1)
+    return lowpass_frames(drift, fps, cfg.smooth_s)
+
+
+def hold_stance_feet(clip: Clip, cfg: StanceHoldCfg = StanceHoldCfg()) -> tuple[Clip, dict]:
+    """A copy of `clip` with each character's root drift taken out (see the module); the summary says how far."""
+    out = clip.copy()
+    fps = float(clip.fps)
+    summary = {"offset_max_m": [], "drift_mean_m_s": []}
+    for m in out.characters:
+        ch = m.character
+        feet = [ch.body_index(n) for n in ch.foot_bodies]
+        hv = [contact_velocity(lowpass_frames(foot_corners(m, f), fps, cfg.denoise_s), fps) for f in feet]
+        drift = None if not feet else drift_velocity(np.stack([h for h, _ in hv], axis=1),
+                                                       np.stack([v for _, v in hv], axis=1), fps, cfg)
+        if drift is None:
+            summary["offset_max_m"].append(0.0)
+            summary["drift_mean_m_s"].append(0.0)
+            continue
+        # the offset at frame t: the drift integrated over frames 0..t (trapezoids), zero at frame 0
+        steps = 0.5 * (drift[1:] + drift[:-1]) / fps
+        offset = np.concatenate([np.zeros((1, 2)), np.cumsum(steps, axis=0)])
+        m.root_pos_w[:, :2] -= offset
+        summary["offset_max_m"].append(round(float(np.linalg.norm(offset, axis=1).max()), 6))
+        summary["drift_mean_m_s"].append(round(float(np.linalg.norm(drift, axis=1).mean()), 6))
+    return out, summary
