@@ -8,8 +8,8 @@ Where a foot is planted, the point it turns about (the slowest of its box's corn
 at heel strike, the toe at toe-off or in a pivot, any corner while the foot is flat) does not move in a clean
 capture, so its horizontal velocity there is the drift. Per frame the drift velocity is the mean of the planted feet's contact velocities, carried
 linearly across the frames with no planted foot (a swing, a flight), low-passed (the drift of a capture is slow;
-the low-pass also averages out joint jitter), and integrated into a horizontal root offset that starts at zero at
-frame 0. Contact is read relative to the clip's own ground level (a low percentile of its feet's lowest points), so
+the low-pass also averages out joint jitter; the feet are low-passed a little before contact is read), and
+integrated into a horizontal root offset that starts at zero at frame 0. Contact is read relative to the clip's own ground level (a low percentile of its feet's lowest points), so
 a floating or sunken capture has its stances too. Heights, rotations and the pose are left as they are.
 """
 
@@ -41,9 +41,13 @@ class StanceHoldCfg:
     """Fraction of each stance left out at either end (the foot landing and leaving) when reading the drift."""
     smooth_s: float = 0.5
     """Full width at half maximum of the Gaussian low-pass on the drift velocity, s."""
-    denoise_s: float = 0.1
-    """...and of the one on the feet's corners before contact is read (a capture's joint jitter would break its
-    stances into pieces too short to count and swamp the contact velocity), s."""
+    contact_denoise_s: float = 0.1
+    """...of the one on the feet's corners before contact and the turning corner are read (a capture's joint jitter
+    breaks its stances into pieces too short to count), s."""
+    velocity_denoise_s: float = 0.05
+    """...and of the one on the corners the contact velocity is taken from: narrower, as a wider one blurs the
+    swing's speed into a run's short stances, and wide enough that jitter carried across the swings does not add
+    up (0.05 s moved the suite's jittered inputs closest to their clean paths: benchmarks/bench_stance_hold.py), s."""
 
 
 def foot_corners(motion: CharacterMotion, foot: int) -> np.ndarray:
@@ -62,19 +66,29 @@ def foot_corners(motion: CharacterMotion, foot: int) -> np.ndarray:
     return pos[:, foot, None] + quat.rotate(rot[:, foot, None], local[None])
 
 
-def contact_velocity(corners: np.ndarray, fps: float, near_m: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
-    """Lowest corner height [T] and the contact velocity [T, 2]: the horizontal velocity of the slowest of the corners
-    within `near_m` of the lowest one (the point the foot turns about: the heel at heel strike, the toe at toe-off or
-    in a pivot), each corner followed as the same material point by central differences (one-sided at the ends),
-    from foot corners [T, K, 3]."""
+def _central_velocity(corners: np.ndarray, fps: float) -> np.ndarray:
+    """Horizontal velocity [T, K, 2] of every corner by central differences (one-sided at the ends)."""
     t = corners.shape[0]
-    height = corners[..., 2].min(axis=1)
     i0, i1 = np.maximum(np.arange(t) - 1, 0), np.minimum(np.arange(t) + 1, t - 1)
     span = np.maximum(i1 - i0, 1) / fps
-    vel = (corners[i1, :, :2] - corners[i0, :, :2]) / span[:, None, None]  # [T, K, 2]
+    return (corners[i1, :, :2] - corners[i0, :, :2]) / span[:, None, None]
+
+
+def contact_velocity(corners: np.ndarray, fps: float, near_m: float = 0.01, measured: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest corner height [T] and the contact velocity [T, 2]: the horizontal velocity of the slowest of the corners
+    within `near_m` of the lowest one (the point the foot turns about: the heel at heel strike, the toe at toe-off or
+    in a pivot), each corner followed as the same material point, from foot corners [T, K, 3]. `measured`: other
+    positions of the same corners [T, K, 3] to take that corner's velocity from (the feet as captured, where the
+    corner is picked on low-passed ones: picking the slowest of noisy velocities would shrink the drift)."""
+    t = corners.shape[0]
+    height = corners[..., 2].min(axis=1)
+    vel = _central_velocity(corners, fps)
     speed = np.linalg.norm(vel, axis=-1)
     speed[corners[..., 2] > height[:, None] + near_m] = np.inf
     pick = speed.argmin(axis=1)
+    if measured is not None:
+        vel = _central_velocity(measured, fps)
     return height, vel[np.arange(t), pick]
 
 
@@ -118,7 +132,10 @@ def hold_stance_feet(clip: Clip, cfg: StanceHoldCfg = StanceHoldCfg()) -> tuple[
     for m in out.characters:
         ch = m.character
         feet = [ch.body_index(n) for n in ch.foot_bodies]
-        hv = [contact_velocity(lowpass_frames(foot_corners(m, f), fps, cfg.denoise_s), fps) for f in feet]
+        corners = [foot_corners(m, f) for f in feet]
+        # contact and the turning corner read on the low-passed feet, that corner's velocity on feet low-passed less
+        hv = [contact_velocity(lowpass_frames(c, fps, cfg.contact_denoise_s), fps,
+                               measured=lowpass_frames(c, fps, cfg.velocity_denoise_s)) for c in corners]
         drift = None if not feet else drift_velocity(np.stack([h for h, _ in hv], axis=1),
                                                        np.stack([v for _, v in hv], axis=1), fps, cfg)
         if drift is None:
