@@ -47,7 +47,7 @@ class StanceHoldCfg:
     velocity_denoise_s: float = 0.05
     """...and of the one on the corners the contact velocity is taken from: narrower, as a wider one blurs the
     swing's speed into a run's short stances, and wide enough that jitter carried across the swings does not add
-    up (0.05 s moved the suite's jittered inputs closest to their clean paths: benchmarks/bench_stance_hold.py), s."""
+    up (0.05 s moved the suite's jittered inputs closest to their clean paths: benchmarks/bench_reference_passes.py), s."""
 
 
 def foot_corners(motion: CharacterMotion, foot: int) -> np.ndarray:

@@ -7,6 +7,7 @@ roll the policy out from frame 0 -> the refined clip (what the simulator did) ->
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -176,6 +177,12 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     before = analyze(clip, device=wp_device)
     analyze_s = time.monotonic() - t0
     target = repaired_reference_clip(clip, before, quiet) if cfg.repair_pops else clip
+    if not (math.isfinite(cfg.smooth_reference_s) and cfg.smooth_reference_s >= 0):
+        raise InputError(None, f"smooth_reference_s must be a finite number >= 0, got {cfg.smooth_reference_s}")
+    if cfg.smooth_reference_s > 0:  # before the stance hold, which then reads feet without the jitter
+        from ..smoothing import smooth_clip
+
+        target = smooth_clip(target, cfg.smooth_reference_s)
     stance_hold = None
     if cfg.hold_stance_feet:
         from ..stance_hold import hold_stance_feet

@@ -83,6 +83,11 @@ class CleanConfig:
     """Bridge the clip's pops (capture glitches, `analysis.pops`) in the reference before training: a frame a body
     jumps 25+ cm off and back ends every episode that reaches it, and the cleanup never gets past it. The before
     table still measures the input as it is."""
+    smooth_reference_s: float = 0.0
+    """Low-pass the reference's root path and joint rotations over time by a Gaussian of this full width at half
+    maximum before training (`warpclean.smoothing`): a capture's joint jitter then does not reach the PD targets.
+    0: off (the default, the paper's; `benchmarks/configs/ppo_smooth_reference.toml`). The before table still
+    measures the input, s."""
     hold_stance_feet: bool = False
     """Take out of the reference's root the drift that makes its planted feet slide (`warpclean.stance_hold`) before
     training, so the character walks the captured steps instead of shuffling after a drifting root. Off by default

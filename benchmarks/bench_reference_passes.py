@@ -1,0 +1,111 @@
+"""The reference passes a cleanup can run before training, on the suite's inputs, kinematically (no training).
+
+Stance hold (`warpclean.stance_hold`, `CleanConfig.hold_stance_feet`): how far it moves each input's root back
+towards the clean clip's path, and how far it moves the clean clip itself (the drift a capture has of its own):
+global MPJPE to the clean clip of the input, the held input and the held clean clip, and each one's skate on the
+clean clip's stances.
+
+Reference low-pass (`warpclean.smoothing`, `CleanConfig.smooth_reference_s`) at each `--widths` FWHM: jitter of the
+low-passed input and of the low-passed clean clip over the clean clip's, and their root-relative MPJPE to it.
+
+Training figures with either pass come from bench_suite.py --config benchmarks/configs/ppo_stance_hold.toml /
+ppo_smooth_reference.toml.
+
+    PYTHONPATH=src python benchmarks/bench_reference_passes.py [--runs walk_drift,...] [--widths 0.05,0.1] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from datetime import datetime, timezone
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+os.environ.setdefault("WARP_CACHE_PATH", str(ROOT / ".warp_cache"))
+
+
+def one_run(run, widths: list[float]) -> dict:
+    import bench_suite as bs
+    from warpclean.analysis.artifacts import analyze
+    from warpclean.analysis.mpjpe import clip_mpjpe
+    from warpclean.corrupt import CorruptConfig, corrupt_clip
+    from warpclean.smoothing import smooth_clip
+    from warpclean.stance_hold import hold_stance_feet
+
+    clean = bs.load_clean_clip(run.source)
+    given = corrupt_clip(clean, CorruptConfig(**run.artifacts, seed=run.seed, device="cpu"))
+    clean_report = analyze(clean, "cpu")
+    held, summary = hold_stance_feet(given)
+    held_clean, summary_clean = hold_stance_feet(clean)
+    clips = {"clean": clean, "input": given, "held_input": held, "held_clean": held_clean}
+    row = {"run": run.name, "artifacts": run.artifacts,
+           "stance_hold": {
+               "global_mpjpe_cm": {k: round(clip_mpjpe(c, clean, "cpu")["global_m"] * 100, 2)
+                                   for k, c in clips.items() if k != "clean"},
+               "skate_on_clean_stances_m_s": {k: round(bs.skate_on(analyze(c, "cpu"), clean_report.foot_skate_frames)
+                                                       or 0.0, 4) for k, c in clips.items()},
+               "offset_max_m": {"input": summary["offset_max_m"][0], "clean": summary_clean["offset_max_m"][0]}},
+           "smoothing": {}}
+    jitter_clean = clean_report.summary.jitter_m_s2
+    for w in [0.0] + widths:
+        entry = {}
+        for name, c in (("input", given), ("clean", clean)):
+            s = smooth_clip(c, w)
+            entry[f"jitter_x_clean_{name}"] = round(analyze(s, "cpu").summary.jitter_m_s2 / jitter_clean, 3)
+            entry[f"mpjpe_rr_cm_{name}"] = round(clip_mpjpe(s, clean, "cpu")["root_relative_m"] * 100, 2)
+        row["smoothing"][f"{w:g}"] = entry
+    return row
+
+
+def markdown(rows: list[dict], widths: list[float]) -> str:
+    lines = ["Stance hold:", "", "| run | global MPJPE to clean, cm: input / held input / held clean | skate on the "
+             "clean stances, m/s: clean / input / held input / held clean | root moved, m: input / clean |",
+             "|---|---|---|---|"]
+    for r in rows:
+        h = r["stance_hold"]
+        g, s, o = h["global_mpjpe_cm"], h["skate_on_clean_stances_m_s"], h["offset_max_m"]
+        lines.append(f"| {r['run']} | {g['input']:.1f} / {g['held_input']:.1f} / {g['held_clean']:.1f} | "
+                     f"{s['clean']:.3f} / {s['input']:.3f} / {s['held_input']:.3f} / {s['held_clean']:.3f} | "
+                     f"{o['input']:.2f} / {o['clean']:.2f} |")
+    keys = [f"{w:g}" for w in [0.0] + widths]
+    lines += ["", "Reference low-pass (FWHM s): jitter over the clean clip's, input / clean clip, and root-relative "
+              "MPJPE to the clean clip, cm, input / clean clip:", "",
+              "| run | " + " | ".join(f"{k} s" for k in keys) + " |", "|---|" + "---|" * len(keys)]
+    for r in rows:
+        cells = [f"{e['jitter_x_clean_input']:.2f}x / {e['jitter_x_clean_clean']:.2f}x, {e['mpjpe_rr_cm_input']:.1f}"
+                 f" / {e['mpjpe_rr_cm_clean']:.1f}" for e in (r["smoothing"][k] for k in keys)]
+        lines.append(f"| {r['run']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    import warp as wp
+
+    import bench_suite as bs
+    from warpclean.atomic import write_text_atomic
+
+    wp.config.log_level = wp.LOG_WARNING
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--runs", help="comma-separated suite runs (default: all)")
+    p.add_argument("--widths", default="0.05,0.1", help="low-pass widths to try, FWHM in s (default 0.05,0.1)")
+    p.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "suite")
+    args = p.parse_args(argv)
+    widths = [float(w) for w in args.widths.split(",") if w.strip()]
+    rows = [one_run(r, widths) for r in bs.suite_runs("full", args.runs)]
+    args.out.mkdir(parents=True, exist_ok=True)
+    meta = {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "commit": bs.code_commit(),
+            "command": " ".join(["bench_reference_passes.py"] + (argv if argv is not None else sys.argv[1:]))}
+    write_text_atomic(args.out / "reference_passes.json", json.dumps({**meta, "rows": rows}, indent=1) + "\n")
+    table = markdown(rows, widths)
+    write_text_atomic(args.out / "reference_passes.md", table)
+    print(table)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
