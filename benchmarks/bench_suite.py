@@ -17,10 +17,10 @@ worlds on a GPU) for the mode's training budget, alone on the card, and writes o
 - root-relative and global MPJPE of the refined clip and of the input to the clean clip;
 - the issue's targets checked per row, and over the rows (median / worst clip) in the table's head.
 
-Rows accumulate in `--out/suite_<mode>.json` (a run replaces its own row), each with its code commit (the last
-commit that touched the code, `-dirty` when the tree differs from it there), its input's definition, card and date;
-the Markdown table (`suite_<mode>.md`) marks rows of another code commit or definition stale and leaves them out of
-the summary.
+Rows accumulate in `--out/suite_<mode>.json` (`suite_<mode>_<config stem>.json` with `--config`, so rows of one
+config never replace another's; a run replaces its own row), each with its code commit (the last commit that
+touched the code, `-dirty` when the tree differs from it there), its input's definition, card and date; the
+Markdown table beside it marks rows of another code commit or definition stale and leaves them out of the summary.
 
     PYTHONPATH=src python benchmarks/bench_suite.py [--mode full|screen] [--runs walk_all,...] [--skip-done]
         [--max-minutes M | --max-iterations K] [--num-envs N] [--device cuda:0|cpu] [--config FILE.toml] [--out DIR]
@@ -336,7 +336,9 @@ def markdown(table: dict, mode: str, commit: str) -> str:
     order = [r.name for r in SUITE]
     rows = sorted(table["rows"].values(), key=lambda r: order.index(r["run"]) if r["run"] in order else 99)
     current = [r for r in rows if is_current(r, commit)]
-    lines = [f"Suite `{mode}` ({MODES.get(mode, '?')} training min a run), code commit {commit}: "
+    config = next((r["config"] for r in rows if r.get("config")), None)
+    lines = [f"Suite `{mode}` ({MODES.get(mode, '?')} training min a run"
+             f"{', config ' + config if config else ', the defaults'}), code commit {commit}: "
              f"{len(current)} current rows of {len(SUITE) if mode == 'full' else len(suite_runs(mode))}"]
     if current:
         s = suite_summary(current)
@@ -384,12 +386,18 @@ def markdown(table: dict, mode: str, commit: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_table(out: Path, mode: str, table: dict, commit: str) -> None:
+def table_name(mode: str, config: Path | None) -> str:
+    """suite_<mode> for the defaults, suite_<mode>_<config file's stem> for a config over them: rows of one config
+    never replace another's."""
+    return f"suite_{mode}" + ("" if config is None else f"_{Path(config).stem}")
+
+
+def write_table(out: Path, name: str, mode: str, table: dict, commit: str) -> None:
     from warpclean.atomic import write_text_atomic
 
     table["mode"] = mode
-    write_text_atomic(out / f"suite_{mode}.json", json.dumps(table, indent=1) + "\n")
-    write_text_atomic(out / f"suite_{mode}.md", markdown(table, mode, commit))
+    write_text_atomic(out / f"{name}.json", json.dumps(table, indent=1) + "\n")
+    write_text_atomic(out / f"{name}.md", markdown(table, mode, commit))
 
 
 def main(argv=None) -> int:
@@ -413,9 +421,10 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     commit = code_commit()
-    table = load_table(args.out / f"suite_{args.mode}.json")
+    name = table_name(args.mode, args.config)
+    table = load_table(args.out / f"{name}.json")
     if args.render:
-        write_table(args.out, args.mode, table, commit)
+        write_table(args.out, name, args.mode, table, commit)
         print(markdown(table, args.mode, commit))
         return 0
 
@@ -442,10 +451,10 @@ def main(argv=None) -> int:
             row = {"run": run.name, "error": f"{type(err).__name__}: {err}".splitlines()[0]}
             failed += 1
         row.update(definition=run.definition(), commit=commit, card=card, date=datetime.now(timezone.utc).isoformat(timespec="seconds"),
-                   command=command, mode=args.mode)
-        table = load_table(args.out / f"suite_{args.mode}.json")  # another call may have added rows meanwhile
+                   command=command, mode=args.mode, config=None if args.config is None else args.config.name)
+        table = load_table(args.out / f"{name}.json")  # another call may have added rows meanwhile
         table["rows"][run.name] = row
-        write_table(args.out, args.mode, table, commit)
+        write_table(args.out, name, args.mode, table, commit)
         if "error" not in row:
             f = row["figures"]
             print(f"[{run.name}] whole {row['held_whole']} (first {row['first_whole_play_train_s']} s), skate "

@@ -42,8 +42,10 @@
 #                         from frame 0), POSK: --position-k (the re-clean's k_pos), SEED: --seed, ASTD: --action-std (every joint's action std
 #                         at the warm start), OBSK: 1 for --observe-keys (a warm start observes the keys), e.g. reclean:walk10:warm:::0.6,
 #                         reclean:demo_first:warm::::s5, reclean:walk10:warm::::s10:refined, reclean:demo_first:warm::::s5::0
-#   bash benchmarks/gpu_session.sh suite MODE [RUNS]   benchmarks/bench_suite.py (MODE full|screen), one run after the
-#       other with the card to itself; rows accumulate in /tmp/suite while the machine stays warm
+#   bash benchmarks/gpu_session.sh suite MODE [RUNS [CONFIG]]   benchmarks/bench_suite.py (MODE full|screen), one run
+#       after the other with the card to itself, optionally over benchmarks/configs/ppo_CONFIG.toml (its own table);
+#       rows accumulate in /tmp/suite while the machine stays warm. Set WARPCLEAN_COMMIT to the code commit
+#       (`git log -1 --format=%h -- src kernels assets scripts pyproject.toml`): the machine's copy has no git
 #   bash benchmarks/gpu_session.sh resume NAME TOTAL_MINUTES    continue /tmp/runs/NAME to a new total budget
 #   bash benchmarks/gpu_session.sh reclean NAME MAX_MINUTES     bench_reclean.py warm vs scratch on /tmp/runs/NAME
 #   bash benchmarks/gpu_session.sh batch CLIPS MINUTES GPUS_PER_CLIP   bench_batch.py on the one GPU (needs Ray:
@@ -246,14 +248,17 @@ print(f'$1: imports {time.monotonic() - t:.2f} s')" | tee -a "$OUT/pyc.txt"; }
       --work /tmp/batch_work --out "$OUT/batch" > "$OUT/batch.log" 2>&1 || true
     tail -8 "$OUT/batch.log"
     ;;
-  suite)  # bench_suite.py MODE [RUNS]: rows accumulate in /tmp/suite while the machine stays warm; the tables and
-          # the refined clips come back under suite/
-    mode=$2; runs=${3:-}
+  suite)  # bench_suite.py MODE [RUNS [CONFIG]]: rows accumulate in /tmp/suite while the machine stays warm; the
+          # tables and the refined clips come back under suite/
+    mode=$2; runs=${3:-}; conf=${4:-}
     [ -d .gpu/data/cmu-cc ] && export WARPCLEAN_CMU_CC_DIR=$PWD/.gpu/data/cmu-cc
     python benchmarks/bench_suite.py --mode "$mode" ${runs:+--runs "$runs"} --out /tmp/suite \
-      --run-root /tmp/runs/suite >> "$OUT/suite_$mode.log" 2>&1 || true
+      ${conf:+--config "benchmarks/configs/ppo_$conf.toml"} --run-root "/tmp/runs/suite${conf:+_$conf}" \
+      >> "$OUT/suite_$mode.log" 2>&1 || true
     mkdir -p "$OUT/suite"; cp /tmp/suite/suite_* "$OUT/suite/" 2>/dev/null || true
-    for r in /tmp/runs/suite/*/; do [ -f "$r/refined.usda" ] && cp "$r/refined.usda" "$OUT/suite/$(basename "$r")_refined.usda" || true; done
+    for r in "/tmp/runs/suite${conf:+_$conf}"/*/; do
+      [ -f "$r/refined.usda" ] && cp "$r/refined.usda" "$OUT/suite/$(basename "$r")${conf:+_$conf}_refined.usda" || true
+    done
     tr '\r' '\n' < "$OUT/suite_$mode.log" | grep -v overflow | tail -8 || true
     ;;
   resume)

@@ -58,6 +58,11 @@ def test_relative_figures_and_checks_by_hand():
     assert not c2["foot_chatter"] and not c2["mpjpe_rr"] and not c2["held_whole"]
 
 
+def test_a_config_gets_a_table_of_its_own():
+    assert bs.table_name("full", None) == "suite_full"
+    assert bs.table_name("screen", Path("benchmarks/configs/ppo_stance_hold.toml")) == "suite_screen_ppo_stance_hold"
+
+
 def test_summary_takes_medians_and_worsts():
     def row(name, skate, jitter, rr):
         f = {"skate_excess_removed": skate, "jitter_ratio_refined": jitter, "mpjpe_rr_cm": [1.0, rr]}
