@@ -311,3 +311,23 @@ def reset_coords(
     for k in range(ref_q.shape[1]):
         joint_q_out[a, 7 + k] = ref_q[row, k]
         joint_qd_out[a, 6 + k] = ref_qd[row, k]
+
+
+@wp.kernel(enable_backward=False)
+def lowpass_targets(
+    has_prev: wp.array[wp.int32],
+    keep: float,
+    # in and out
+    target_q: wp.array2d[float],
+    prev_target_q: wp.array2d[float],
+):
+    """target_q[a, k] = keep * prev + (1 - keep) * target_q[a, k] where the agent's episode has a previous step
+    (has_prev[a] != 0), else target_q as it is; then prev_target_q = target_q. A first-order low-pass of the PD
+    targets over control steps, per joint coordinate (consecutive targets are near each other and on the same Euler
+    branch, `pd_targets` picking the one nearest the reference)."""
+    a, k = wp.tid()
+    x = target_q[a, k]
+    if has_prev[a] != 0:
+        x = keep * prev_target_q[a, k] + (1.0 - keep) * x
+    target_q[a, k] = x
+    prev_target_q[a, k] = x

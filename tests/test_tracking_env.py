@@ -138,6 +138,37 @@ def test_a_world_that_blows_up_ends_and_starts_again_clean(env):
         assert torch.isfinite(rewards).all() and torch.isfinite(obs["policy"]).all() and not dones[1]
 
 
+def test_target_lowpass_blends_each_step_with_the_last_and_restarts_with_the_episode():
+    """Two envs from the same reset and actions: the first step's targets are the same (no previous step), the
+    second's with the low-pass are keep * the first's + (1 - keep) * the unfiltered second's."""
+    import dataclasses
+
+    import warp as wp
+
+    clip = make_demo_clip()
+    plain_cfg = TrackingEnvCfg(num_envs=1)
+    plain_cfg.sim.use_mujoco_cpu = True
+    smooth_cfg = dataclasses.replace(plain_cfg, action=dataclasses.replace(plain_cfg.action, target_lowpass=0.5))
+    ref = build_reference(clip, plain_cfg.sim.control_hz, "cpu")
+    envs = [TrackingEnv(ref, c, device="cpu", seed=0) for c in (plain_cfg, smooth_cfg)]
+    gen = torch.Generator().manual_seed(3)
+    actions = [0.5 * torch.randn(1, envs[0].num_actions, generator=gen) for _ in range(2)]
+    for e in envs:
+        e.reset(torch.ones(1, dtype=torch.bool), random_start=False, frame=12)
+    for e in envs:
+        e.step(actions[0])
+    first = [wp.to_torch(e.target_q).clone() for e in envs]
+    torch.testing.assert_close(first[0], first[1])
+    for e in envs:
+        e.step(actions[1])
+    plain, smooth = (wp.to_torch(e.target_q) for e in envs)
+    torch.testing.assert_close(smooth, 0.5 * first[1] + 0.5 * plain, atol=1e-5, rtol=0)
+    assert (smooth - plain).abs().max() > 1e-3  # the low-pass did something
+    envs[1].reset(torch.ones(1, dtype=torch.bool), random_start=False, frame=12)  # a new episode: no previous target
+    envs[1].step(actions[0])
+    torch.testing.assert_close(wp.to_torch(envs[1].target_q), first[0])
+
+
 def test_reset_clears_the_tracking_error(env):
     """A world put back on its reference has no error: the flag of the step that ended its last episode is gone
     (a rollout from frame 0 read it and reported tracking lost at frame 0)."""

@@ -388,3 +388,19 @@ def test_reset_coords_match_numpy(device):
     np.testing.assert_allclose(q_out.numpy(), want_q, atol=1e-6)
     np.testing.assert_allclose(qd_out.numpy(), want_qd, atol=1e-6)
     assert 0 < mask.sum() < n
+
+
+def test_lowpass_targets_against_numpy(device):
+    from warpclean.kernels import tracking as tk
+
+    rng = np.random.default_rng(11)
+    a, q, keep = 5, 7, 0.4
+    target, prev = rng.normal(size=(a, q)), rng.normal(size=(a, q))
+    has_prev = np.array([1, 0, 1, 1, 0], np.int32)
+    t_wp = wp.array(target.astype(np.float32), dtype=float, device=device)
+    p_wp = wp.array(prev.astype(np.float32), dtype=float, device=device)
+    wp.launch(tk.lowpass_targets, dim=(a, q), inputs=[wp.array(has_prev, dtype=wp.int32, device=device), keep],
+              outputs=[t_wp, p_wp], device=device)
+    ref = np.where(has_prev[:, None] != 0, keep * prev + (1.0 - keep) * target, target)
+    np.testing.assert_allclose(t_wp.numpy(), ref, atol=1e-6)
+    np.testing.assert_allclose(p_wp.numpy(), ref, atol=1e-6)

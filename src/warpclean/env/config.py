@@ -85,6 +85,11 @@ class ActionCfg:
     (benchmarks/RESULTS.md, session 3)."""
     pd_base: str = "hybrid"
     """"hybrid": SLERP(q_t, q_ref_{t+1}, alpha) (+) residual, the paper's base; "next": q_ref_{t+1} (+) residual."""
+    target_lowpass: float = 0.0
+    """Fraction of the previous PD target kept each control step: target = k * previous + (1 - k) * new, per joint
+    coordinate, restarting with each episode (`kernels.tracking.lowpass_targets`). Targets that change smoothly
+    give a smoother body where a policy's output wobbles from step to step; the servo then lags by about
+    k / (1 - k) control steps more. 0 (the paper, and what the shipped policies were trained with): off."""
     velocity_feedforward: float = 0.0
     """Times the reference's joint velocity fed into the PD targets, as the offset (kd / kp) * qd_ref that turns the
     position servo into kp (q* - q) + kd (qd* - qd) (`reference.target_offsets`). The servo alone lags a moving

@@ -95,6 +95,7 @@ class TrackingEnv(VecEnv):
         self.prop_term_wp = z(a)
         self.foot_slip_term_wp, self.action_rate_term_wp, self.end_effector_term_wp = z(a), z(a), z(a)
         self.prev_actions_wp, self.has_prev_action_wp = z((a, q + 1)), z(a, wp.int32)
+        self.prev_target_wp = z((a, q))  # the last PD targets, for `ActionCfg.target_lowpass`
         self._feet = _FootShapes(self.scene.character, dev)
         ch = self.scene.character
         self.effector_body = wp.array(np.array([ch.body_index(b) for b in ch.foot_bodies + ch.hand_bodies], np.int32),
@@ -428,6 +429,10 @@ class TrackingEnv(VecEnv):
             wp.launch(tk.add_target_offset, dim=(self.num_agents, self.q_dim),
                       inputs=[ref.target_offset, self.ref_index_wp, self.frame_wp, ref.frames, lay.lower, lay.upper],
                       outputs=[self.target_q], device=self.wp_device)
+        if self.cfg.action.target_lowpass > 0:  # has_prev_action: this episode has had a step (the reward sets it)
+            wp.launch(tk.lowpass_targets, dim=(self.num_agents, self.q_dim),
+                      inputs=[self.has_prev_action_wp, float(self.cfg.action.target_lowpass)],
+                      outputs=[self.target_q, self.prev_target_wp], device=self.wp_device)
         s = self.scene
         wp.launch(agent_kernels.scatter_joint_targets, dim=self.num_agents,
                   inputs=[self.target_q, s.coord_map, s.coords_per_world], outputs=[s.control.joint_target_q],
