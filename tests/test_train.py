@@ -116,6 +116,35 @@ def test_toml_config_overrides_defaults(tmp_path):
         load_config(p)
 
 
+@pytest.mark.parametrize("text, message", [
+    ('[ppo]\nlearning_rate = "fast"\n', "'learning_rate' must be a number, got 'fast'"),
+    ("hold_stance_feet = 1\n", "'hold_stance_feet' must be true or false, got 1"),
+    ('[ppo]\nhidden_dims = [64, "a"]\n', "'hidden_dims' must be a list, each a whole number"),
+    ("[env.obs]\nfuture_offsets = [1, 2]\n", "'future_offsets' must be a list of 3, each a whole number"),
+    ("max_iterations = 2.5\n", "'max_iterations' must be a whole number or none, got 2.5"),
+])
+def test_toml_value_of_the_wrong_type_is_one_line(tmp_path, text, message):
+    p = tmp_path / "cfg.toml"
+    p.write_text(text)
+    with pytest.raises(InputError, match=message.replace("[", "\\[")):
+        load_config(p)
+    p.write_text("max_minutes = 5\n[ppo]\nlearning_rate = 1\n")  # a whole number is a number
+    assert load_config(p).max_minutes == 5 and load_config(p).ppo.learning_rate == 1
+
+
+def test_train_py_refuses_a_wrong_type_in_one_line(demo, tmp_path):
+    clip = tmp_path / "demo.usda"
+    save_clip(demo, clip)
+    cfg = tmp_path / "cfg.toml"
+    cfg.write_text('[ppo]\nlearning_rate = "fast"\n')
+    proc = subprocess.run([sys.executable, "scripts/train.py", "--usd", str(clip), "--config", str(cfg),
+                           "--device", "cpu"], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        f"warpclean train.py: {cfg}: setting 'learning_rate' must be a number, got 'fast'"]
+    assert not (tmp_path / "demo_refined.usda").exists()
+
+
 def test_cli_cuda_without_gpu_is_refused(demo, tmp_path):
     import warp as wp
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import tomllib
+import types
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -106,8 +108,45 @@ class CleanConfig:
     (critic, optimiser). A re-clean must start from the policy that made the clip the animator keyed."""
 
 
+def _matches(value, hint) -> bool:
+    """Whether a TOML / JSON value fits a field's type hint (an int fits a float; a bool is no number)."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        return any(_matches(value, h) for h in args)
+    if hint is type(None):
+        return value is None
+    if hint is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if hint is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            return False
+        if len(args) == 2 and args[1] is Ellipsis:
+            return all(_matches(v, args[0]) for v in value)
+        return len(value) == len(args) and all(_matches(v, h) for v, h in zip(value, args))
+    if isinstance(hint, type):
+        return isinstance(value, hint)
+    return True  # an annotation kind not used here: left to the code that reads it
+
+
+def _type_text(hint) -> str:
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        return " or ".join(_type_text(h) for h in typing.get_args(hint))
+    if hint is type(None):
+        return "none"
+    if typing.get_origin(hint) is tuple:
+        args = typing.get_args(hint)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return f"a list, each {_type_text(args[0])}"
+        return f"a list of {len(args)}, each {_type_text(args[0])}"
+    return {float: "a number", int: "a whole number", bool: "true or false", str: "a string"}.get(
+        hint, getattr(hint, "__name__", str(hint)))
+
+
 def _override(obj, values: dict, where: str):
     names = {f.name: f for f in dataclasses.fields(obj)}
+    hints = typing.get_type_hints(type(obj))
     for key, value in values.items():
         if key not in names:
             raise InputError(where, f"unknown setting {key!r} (known: {', '.join(names)})")
@@ -116,6 +155,8 @@ def _override(obj, values: dict, where: str):
             if not isinstance(value, dict):
                 raise InputError(where, f"setting {key!r} must be a table")
             _override(current, value, where)
+        elif not _matches(value, hints[key]):
+            raise InputError(where, f"setting {key!r} must be {_type_text(hints[key])}, got {value!r}")
         else:
             setattr(obj, key, tuple(value) if isinstance(current, tuple) else value)
 
