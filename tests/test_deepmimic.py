@@ -120,6 +120,35 @@ def test_bad_input(tmp_path, content, problem):
     assert str(path) in str(err.value) and problem in str(err.value)
 
 
+@pytest.mark.parametrize("column, joint", [(4, "root"), (8, "chest"), (8 + 4 + 4 + 4 + 1 + 4, "right_shoulder")])
+def test_a_zero_quaternion_is_named_without_a_warning(tmp_path, column, joint):
+    rows = [rest_row() for _ in range(8)]
+    rows[5][column:column + 4] = [0.0, 0.0, 0.0, 0.0]
+    path = write(tmp_path, rows)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy's divide warning must not come before the refusal
+        with pytest.raises(InputError, match=f"frame 5: the {joint} rotation quaternion has zero length"):
+            load_deepmimic(path)
+        with pytest.raises(InputError, match="frame 5: "):
+            load_deepmimic(path, start=2)  # counted in the file, not from the trim
+
+
+def test_import_cli_refuses_a_zero_quaternion_in_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    rows = [rest_row() for _ in range(8)]
+    rows[3][4:8] = [0.0, 0.0, 0.0, 0.0]
+    path = write(tmp_path, rows)
+    proc = subprocess.run([sys.executable, "-m", "warpclean", "import", str(path), "-o", str(tmp_path / "o.usda")],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and not (tmp_path / "o.usda").exists()
+    assert proc.stderr.strip().splitlines() == [
+        f"warpclean import: {path}: frame 3: the root rotation quaternion has zero length"]
+
+
 def test_bad_frame_rates(tmp_path):
     for dts, problem in (([0.0, 0.0, 0.0], "duration of 0"), ([10.0, 10.0, 0.0], "outside")):
         path = write(tmp_path, [rest_row(dt=d) for d in dts], name="rate.txt")

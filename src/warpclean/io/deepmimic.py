@@ -102,6 +102,20 @@ def _resample(times: np.ndarray, fps: float, root_pos: np.ndarray, rots: np.ndar
     return pos, rot
 
 
+def _check_quaternions(path: Path, frames: np.ndarray, first: int) -> None:
+    """InputError on a rotation quaternion of (near) zero length, which names no rotation: the first such frame
+    (counted in the file) and joint."""
+    columns = [("root", 4)] + [(joint, width) for joint, width, _ in LAYOUT]
+    col = 4
+    for joint, width in columns:
+        if width == 4:
+            short = np.linalg.norm(frames[:, col:col + 4], axis=1) < 1e-6
+            if short.any():
+                raise InputError(path, f"frame {first + int(np.argmax(short))}: the {joint} rotation quaternion has "
+                                       "zero length")
+        col += width
+
+
 def load_deepmimic(path: str | os.PathLike, start: int | None = None, end: int | None = None,
                    name: str | None = None) -> Clip:
     """Read a DeepMimic clip as a Clip on HUMANOID (Z up, metres). `start`/`end` trim rows [start, end) before any
@@ -115,6 +129,7 @@ def load_deepmimic(path: str | os.PathLike, start: int | None = None, end: int |
     fps, varying = _frame_rate(path, dt)
 
     t = len(frames)
+    _check_quaternions(path, frames, start or 0)
     root_pos = frames[:, 1:4] @ _M.T
     rots = quat.identity((t, HUMANOID.body_count))
     rots[:, 0] = _axes(frames[:, 4:8])
