@@ -450,7 +450,8 @@ def main(argv=None) -> int:
             traceback.print_exc()
             row = {"run": run.name, "error": f"{type(err).__name__}: {err}".splitlines()[0]}
             failed += 1
-        row.update(definition=run.definition(), commit=commit, card=card, date=datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        row.update(definition=run.definition(), commit=commit, card=card,
+                   date=datetime.now(timezone.utc).isoformat(timespec="seconds"),
                    command=command, mode=args.mode, config=None if args.config is None else args.config.name)
         table = load_table(args.out / f"{name}.json")  # another call may have added rows meanwhile
         table["rows"][run.name] = row

@@ -6,11 +6,12 @@ it; with the drift taken out of the reference, it can stand on its feet and walk
 
 Where a foot is planted, the point it turns about (the slowest of its box's corners that touch the ground: the heel
 at heel strike, the toe at toe-off or in a pivot, any corner while the foot is flat) does not move in a clean
-capture, so its horizontal velocity there is the drift. Per frame the drift velocity is the mean of the planted feet's contact velocities, carried
-linearly across the frames with no planted foot (a swing, a flight), low-passed (the drift of a capture is slow;
-the low-pass also averages out joint jitter; the feet are low-passed a little before contact is read), and
-integrated into a horizontal root offset that starts at zero at frame 0. Contact is read relative to the clip's own ground level (a low percentile of its feet's lowest points), so
-a floating or sunken capture has its stances too. Heights, rotations and the pose are left as they are.
+capture, so its horizontal velocity there is the drift. Per frame the drift velocity is the mean of the planted
+feet's contact velocities, carried linearly across the frames with no planted foot (a swing, a flight), low-passed
+(the drift of a capture is slow; the low-pass also averages out joint jitter; the feet are low-passed a little
+before contact is read), and integrated into a horizontal root offset that starts at zero at frame 0. Contact is
+read relative to the clip's own ground level (a low percentile of its feet's lowest points), so a floating or sunken
+capture has its stances too. Heights, rotations and the pose are left as they are.
 """
 
 from __future__ import annotations
@@ -47,7 +48,8 @@ class StanceHoldCfg:
     velocity_denoise_s: float = 0.05
     """...and of the one on the corners the contact velocity is taken from: narrower, as a wider one blurs the
     swing's speed into a run's short stances, and wide enough that jitter carried across the swings does not add
-    up (0.05 s moved the suite's jittered inputs closest to their clean paths: benchmarks/bench_reference_passes.py), s."""
+    up (0.05 s moved the suite's jittered inputs closest to their clean paths:
+    benchmarks/bench_reference_passes.py), s."""
 
 
 def foot_corners(motion: CharacterMotion, foot: int) -> np.ndarray:
@@ -59,7 +61,8 @@ def foot_corners(motion: CharacterMotion, foot: int) -> np.ndarray:
         if b != foot:
             continue
         if shape.kind == "box":
-            local += [np.asarray(shape.p0) + np.array(c) for c in itertools.product(*[(-h, h) for h in shape.half_extents])]
+            half = [(-h, h) for h in shape.half_extents]
+            local += [np.asarray(shape.p0) + np.array(c) for c in itertools.product(*half)]
         else:
             local.append(np.asarray(shape.p0, float))
     local = np.array(local, float)  # [K, 3]

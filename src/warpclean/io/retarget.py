@@ -11,6 +11,11 @@ Steps, in order:
 2. Axes: the source's up axis is the coordinate axis nearest to hips -> head in its zero pose (all channels zero,
    OFFSETs only), its left axis the one nearest to right hip -> left hip; forward = left x up. C maps source
    vectors onto ours (Z up, X forward, Y left).
+   Rigs whose zero pose is no standing pose (`zero_pose_is_bone_aligned`: the knees above the hips, as iClone /
+   Character Creator's CC_Base_* rigs put every bone along +Y of its joint and keep the bind orientations in the
+   motion) take both axes from the motion instead (mean hips -> head, mean right hip -> left hip), which also
+   stands up a file whose root turns the whole world (iClone's Z-up RL_BoneRoot), and their offsets O_b from the
+   motion's first frames (`offsets_from_motion`) instead of step 3.
 3. Rest-pose offsets: O_b takes our rest (T-pose) frame of body b onto the source joint's zero-pose frame, matching
    bone directions (parent -> mapped child). Pelvis and torso match two directions (up to the spine/neck, left
    across the hips/shoulders), limbs and head the one bone direction by the shortest rotation (keeping the source's
@@ -317,6 +322,50 @@ def lowest_foot_point(motion: CharacterMotion) -> np.ndarray:
     return np.min(lows, axis=0)
 
 
+def zero_pose_is_bone_aligned(rest: np.ndarray, src: dict[str, int]) -> bool:
+    """True where the zero pose (all channels zero) is no standing pose: both knees above their hips along the
+    spine. Rigs whose every joint frame has its bone along one axis (iClone / Character Creator: CC_Base_*) put
+    every bone along +Y in the zero pose, legs up, and keep the bind orientations in the motion's rotations."""
+    hips = 0.5 * (rest[src["left_thigh"]] + rest[src["right_thigh"]])
+    spine = rest[src["torso"]] - hips
+    spine = spine / np.linalg.norm(spine)
+    return all(np.dot(rest[src[f"{s}_shin"]] - rest[src[f"{s}_thigh"]], spine) > 0 for s in ("left", "right"))
+
+
+def offsets_from_motion(bvh: BvhMotion, src: dict[str, int], pos_w: np.ndarray, rot_w: np.ndarray
+                        ) -> dict[str, np.ndarray]:
+    """Rest-pose offsets O_b (as `retarget` takes them) read off the motion instead of the zero pose, from world
+    joint positions and rotations in our axes [T, J, ...]: at one frame t0 our body's world rotation W_b comes from
+    the source's joint positions (the pelvis and torso by two directions, the limbs by their bone's direction, the
+    head level with the torso, each foot by its heading at the frame it is lowest, i.e. flat on the ground), and
+    O_b = G_b(t0)^-1 W_b(t0), so that G_b(t) O_b follows the source's rotations at every other frame. The limbs'
+    twist about their bones is set right afterwards by the hinge twist, as for any rig."""
+    ours = HUMANOID
+    p0, r0 = pos_w[0], rot_w[0]
+    lt, rt = src["left_thigh"], src["right_thigh"]
+    world0 = {
+        "pelvis": quat.from_matrix(_frame(p0[src["torso"]] - 0.5 * (p0[lt] + p0[rt]), p0[lt] - p0[rt], 2, 1)),
+        "torso": quat.from_matrix(_frame(p0[src["head"]] - p0[src["torso"]],
+                                         p0[src["left_upper_arm"]] - p0[src["right_upper_arm"]], 2, 1)),
+    }
+    world0["head"] = world0["torso"]
+    for side in ("left", "right"):
+        for part, child in (("upper_arm", "lower_arm"), ("lower_arm", "hand"), ("thigh", "shin"), ("shin", "foot")):
+            b, k = f"{side}_{part}", f"{side}_{child}"
+            world0[b] = _between(ours.offsets[ours.body_index(k)], p0[src[k]] - p0[src[b]])
+    offsets = {b: quat.mul(quat.conj(r0[src[b]]), w) for b, w in world0.items()}
+    for side in ("left", "right"):
+        foot = src[f"{side}_foot"]
+        kids = bvh.children(foot)
+        t0 = int(np.argmin(pos_w[:, foot, 2]))
+        toe = None if not kids else pos_w[t0, kids[0]] - pos_w[t0, foot]
+        flat = None if toe is None else np.array([toe[0], toe[1], 0.0])
+        w = (quat.identity() if flat is None or np.linalg.norm(flat) < 1e-9
+             else _between(np.array([1.0, 0, 0]), flat))
+        offsets[f"{side}_foot"] = quat.mul(quat.conj(rot_w[t0, foot]), w)
+    return offsets
+
+
 def _check_zero_pose(bvh: BvhMotion, src: dict[str, int], rest: np.ndarray) -> None:
     """InputError when two joints the rest-pose alignment takes a direction between coincide in the zero pose
     (zero OFFSETs): the directions would be 0/0, i.e. NaN rotations and numpy warnings instead of one clear line."""
@@ -345,10 +394,18 @@ def retarget(bvh: BvhMotion, units: float | None = None, joint_map: dict[str, st
     lt, rt = src["left_thigh"], src["right_thigh"]
     _check_zero_pose(bvh, src, rest_src)
 
-    # axes: source vector -> ours
-    hip_rest = 0.5 * (rest_src[lt] + rest_src[rt])
-    up = _snap_axis(rest_src[src["head"]] - hip_rest)
-    left = _snap_axis(rest_src[lt] - rest_src[rt], exclude=up)
+    pos_src, rot_src = bvh.world_transforms()
+    bone_aligned = zero_pose_is_bone_aligned(rest_src, src)
+
+    # axes: source vector -> ours, from the zero pose; from the motion itself where the zero pose is no standing pose
+    if bone_aligned:
+        hips_t = 0.5 * (pos_src[:, lt] + pos_src[:, rt])
+        up = _snap_axis((pos_src[:, src["head"]] - hips_t).mean(axis=0))
+        left = _snap_axis((pos_src[:, lt] - pos_src[:, rt]).mean(axis=0), exclude=up)
+    else:
+        hip_rest = 0.5 * (rest_src[lt] + rest_src[rt])
+        up = _snap_axis(rest_src[src["head"]] - hip_rest)
+        left = _snap_axis(rest_src[lt] - rest_src[rt], exclude=up)
     c_mat = np.stack([np.cross(left, up), left, up])  # rows: forward, left, up
     c_q = quat.from_matrix(c_mat)
     rest = rest_src @ c_mat.T
@@ -357,31 +414,36 @@ def retarget(bvh: BvhMotion, units: float | None = None, joint_map: dict[str, st
         t = _tip(bvh, src[body], rest_src)
         return None if t is None else c_mat @ (t - rest_src[src[body]])
 
-    # rest-pose offsets O_b (our frame -> the source joint's zero-pose frame, both in our axes)
-    offsets: dict[str, np.ndarray] = {}
-    offsets["pelvis"] = quat.from_matrix(_frame(rest[src["torso"]] - 0.5 * (rest[lt] + rest[rt]),
-                                                rest[lt] - rest[rt], 2, 1))
-    offsets["torso"] = quat.from_matrix(_frame(rest[src["head"]] - rest[src["torso"]],
-                                               rest[src["left_upper_arm"]] - rest[src["right_upper_arm"]], 2, 1))
-    head_dir = tip_dir("head")
-    # (a zero head End Site OFFSET gives no direction: keep the head upright rather than a NaN rotation)
-    offsets["head"] = (quat.identity() if head_dir is None or np.linalg.norm(head_dir) < 1e-9
-                       else _between(np.array([0, 0, 1.0]), head_dir))
-    for side in ("left", "right"):
-        for part, child in (("upper_arm", "lower_arm"), ("lower_arm", "hand"), ("thigh", "shin"), ("shin", "foot")):
-            b, k = f"{side}_{part}", f"{side}_{child}"
-            ours_dir = ours.offsets[ours.body_index(k)]
-            offsets[b] = _between(ours_dir, rest[src[k]] - rest[src[b]])
-        toe = tip_dir(f"{side}_foot")
-        flat = None if toe is None else np.array([toe[0], toe[1], 0.0])
-        offsets[f"{side}_foot"] = (quat.identity() if flat is None or np.linalg.norm(flat) < 1e-9
-                                   else _between(np.array([1.0, 0, 0]), flat))
-
     # per-frame source transforms in our axes
-    pos_src, rot_src = bvh.world_transforms()
     pos_w = pos_src @ c_mat.T
     rot_w = quat.mul(quat.mul(c_q, rot_src), quat.conj(c_q))
     t = bvh.frames
+
+    if bone_aligned:  # the zero pose's bone directions say nothing of a standing pose: read them off the motion
+        offsets = offsets_from_motion(bvh, src, pos_w, rot_w)
+    else:
+        # rest-pose offsets O_b (our frame -> the source joint's zero-pose frame, both in our axes)
+        offsets: dict[str, np.ndarray] = {}
+        offsets["pelvis"] = quat.from_matrix(_frame(rest[src["torso"]] - 0.5 * (rest[lt] + rest[rt]),
+                                                    rest[lt] - rest[rt], 2, 1))
+        offsets["torso"] = quat.from_matrix(_frame(rest[src["head"]] - rest[src["torso"]],
+                                                   rest[src["left_upper_arm"]] - rest[src["right_upper_arm"]], 2, 1))
+        head_dir = tip_dir("head")
+        # (a head End Site or child at the head itself, e.g. a facial bone, gives no direction: keep the head
+        # upright rather than a rotation made of rounding noise)
+        neck = np.linalg.norm(rest[src["head"]] - rest[src["torso"]])
+        offsets["head"] = (quat.identity() if head_dir is None or np.linalg.norm(head_dir) < 0.01 * neck
+                           else _between(np.array([0, 0, 1.0]), head_dir))
+        for side in ("left", "right"):
+            for part, child in (("upper_arm", "lower_arm"), ("lower_arm", "hand"), ("thigh", "shin"),
+                                ("shin", "foot")):
+                b, k = f"{side}_{part}", f"{side}_{child}"
+                ours_dir = ours.offsets[ours.body_index(k)]
+                offsets[b] = _between(ours_dir, rest[src[k]] - rest[src[b]])
+            toe = tip_dir(f"{side}_foot")
+            flat = None if toe is None else np.array([toe[0], toe[1], 0.0])
+            offsets[f"{side}_foot"] = (quat.identity() if flat is None or np.linalg.norm(flat) < 1e-9
+                                       else _between(np.array([1.0, 0, 0]), flat))
 
     world = {b: quat.mul(rot_w[:, src[b]], offsets[b]) for b in offsets}
     for body in ours.bodies:
