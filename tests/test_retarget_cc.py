@@ -155,3 +155,25 @@ def test_shared_cc_walks_import_standing_and_walking(take):
     assert 0.75 < root[:, 2].min() and root[:, 2].max() < 1.0  # standing height all through
     assert s.self_penetration_frames < 0.1 * clip.frames  # the head was in the upper arm on 80-100 % of frames
     assert s.ground_penetration_mm < 2.0 and s.floating_mm < 30.0
+
+
+def test_every_import_says_its_retarget_error(tmp_path):
+    motion = flat_footed(our_motion())
+    clip = import_motion(_write(tmp_path, cc_bvh(motion), "cc.bvh"))
+    err = clip.meta["retarget_error_cm"]
+    assert set(err) == set(NAMES) - {"pelvis"}
+    assert max(err.values()) < 0.5  # this rig's joints sit where ours do: nothing is left but rounding
+    assert any(n.startswith("retarget error: ") and "14 mapped joints" in n for n in clip.meta["notes"])
+    assert not any(n.startswith("warning:") for n in clip.meta["notes"])
+
+
+def test_a_body_inside_another_on_most_frames_is_warned_of(tmp_path):
+    motion = flat_footed(our_motion())
+    for side, s in (("left", 1.0), ("right", -1.0)):  # both arms swung 100 degrees in, through the chest
+        b = NAMES.index(f"{side}_upper_arm")
+        inward = quat.from_axis_angle(np.tile([0.0, 0.0, 1.0], (motion.frames, 1)),
+                                      np.full(motion.frames, -s * np.radians(100.0)))
+        motion.joint_rot_b[:, b] = inward
+    clip = import_motion(_write(tmp_path, cc_bvh(motion), "cc.bvh"))
+    warnings = [n for n in clip.meta["notes"] if n.startswith("warning: a body is more than 1 cm inside another")]
+    assert len(warnings) == 1 and "the rig may be mapped wrong" in warnings[0]

@@ -181,8 +181,26 @@ def import_motion(src: str | os.PathLike, units: str | float | None = None,
         meta.update(own_skeleton=False, **info.to_meta())
         notes += info.messages()
     meta["notes"] = notes
-    clip = Clip(fps, [motion], name or path.stem, os.fspath(path), meta=meta)
-    return clip.validate()
+    clip = Clip(fps, [motion], name or path.stem, os.fspath(path), meta=meta).validate()
+    if own is None:
+        notes += interpenetration_warning(clip)
+    return clip
+
+
+def interpenetration_warning(clip: Clip, most: float = 0.5) -> list[str]:
+    """A one-line warning when a retargeted clip has a body more than 1 cm inside another on more than `most` of
+    its frames: a capture's own contacts come and go, a rig mapped wrong (a head in an upper arm) stays."""
+    from ..analysis.artifacts import analyze
+
+    report = analyze(clip, "cpu")
+    share = report.summary.self_penetration_frames / clip.frames
+    if share <= most:
+        return []
+    depth = report.self_penetration_m[:, 0]
+    worst = report.pair_name(int(report.self_worst_pair[int(np.argmax(depth)), 0])) or ["", "?", "", "?"]
+    return [f"warning: a body is more than 1 cm inside another on {100 * share:.0f}% of the frames (worst "
+            f"{worst[1]} in {worst[3]}, {100 * depth.max():.1f} cm): the rig may be mapped wrong; the joint map is "
+            "in the clip's meta, --map gives another"]
 
 
 def _own_usd_clip(path: Path, start: int | None, end: int | None, name: str | None) -> Clip:

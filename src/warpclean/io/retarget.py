@@ -79,12 +79,19 @@ class RetargetInfo:
     ground_offset_m: float = 0.0
     hinge_loss_deg: dict[str, float] = field(default_factory=dict)  # mean bone-direction error a hinge left, deg
     upright_fraction: float = 1.0  # frames whose head is above the hips (hips -> head within 60° of up)
+    error_cm: dict[str, float] = field(default_factory=dict)  # per mapped body: mean |ours - source| (`joint_error`)
 
     def messages(self) -> list[str]:
         how = "given" if self.units_given else "guessed"
         out = [f"units: {self.units:.3g} m per unit ({how}; hip height {self.hip_height_units:.1f} units"
                f" = {self.hip_height_units * self.units:.2f} m)",
                f"scale: {self.scale:.4g} m per unit (leg length ratio), ground offset {self.ground_offset_m:+.3f} m"]
+        if self.error_cm:
+            worst = max(self.error_cm, key=self.error_cm.get)
+            mean = float(np.mean(list(self.error_cm.values())))
+            out.append(f"retarget error: {mean:.1f} cm mean over the {len(self.error_cm)} mapped joints (the "
+                       f"source's joint positions, scaled, against ours, relative to the hips; worst {worst} "
+                       f"{self.error_cm[worst]:.1f} cm)")
         if self.upright_fraction < 0.5:
             out.append(f"warning: the head is above the hips in only {100 * self.upright_fraction:.0f}% of the frames "
                        "(up is taken from the zero pose): the motion's world axes may differ from the skeleton's "
@@ -94,7 +101,8 @@ class RetargetInfo:
     def to_meta(self) -> dict:
         return {"units_m": self.units, "units_given": self.units_given, "hip_height_units": self.hip_height_units,
                 "scale_m_per_unit": self.scale, "joint_map": dict(self.mapping),
-                "ground_offset_m": self.ground_offset_m, "hinge_loss_deg": dict(self.hinge_loss_deg)}
+                "ground_offset_m": self.ground_offset_m, "hinge_loss_deg": dict(self.hinge_loss_deg),
+                "retarget_error_cm": dict(self.error_cm)}
 
 
 # ------------------------------------------------------------------------------------------------ joint mapping
@@ -322,6 +330,22 @@ def lowest_foot_point(motion: CharacterMotion) -> np.ndarray:
     return np.min(lows, axis=0)
 
 
+def joint_error(motion: CharacterMotion, src: dict[str, int], pos_w: np.ndarray, scale: float) -> dict[str, float]:
+    """Per mapped body but the pelvis: the mean over frames (cm) of the distance between our body origin and the
+    source's mapped joint, scaled onto our size, both relative to the hips (our pelvis origin, the source's hip
+    centre). What the rig's other proportions and the hinges leave of the source's pose."""
+    pos, _ = body_transforms(motion, "cpu")
+    ours = pos.astype(np.float64) - pos[:, :1]
+    hips = 0.5 * (pos_w[:, src["left_thigh"]] + pos_w[:, src["right_thigh"]])
+    out = {}
+    for body, j in src.items():
+        if body == "pelvis":
+            continue
+        d = np.linalg.norm(ours[:, HUMANOID.body_index(body)] - scale * (pos_w[:, j] - hips), axis=-1)
+        out[body] = round(float(d.mean()) * 100.0, 2)
+    return out
+
+
 def zero_pose_is_bone_aligned(rest: np.ndarray, src: dict[str, int]) -> bool:
     """True where the zero pose (all channels zero) is no standing pose: both knees above their hips along the
     spine. Rigs whose every joint frame has its bone along one axis (iClone / Character Creator: CC_Base_*) put
@@ -508,5 +532,5 @@ def retarget(bvh: BvhMotion, units: float | None = None, joint_map: dict[str, st
     spine = pos_w[:, src["head"]] - hip_w
     upright = float(np.mean(spine[:, 2] > 0.5 * np.linalg.norm(spine, axis=1)))
     info = RetargetInfo(units, units_given, hip_height, scale, {b: bvh.names[j] for b, j in src.items()},
-                        -ground, hinge_loss, upright)
+                        -ground, hinge_loss, upright, joint_error(motion, src, pos_w, scale))
     return motion, info
