@@ -203,7 +203,9 @@ def map_joints(bvh: BvhMotion, joint_map: dict[str, str] | None = None, map_sour
     if missing:
         raise InputError(bvh.source, f"cannot map joints onto the humanoid: nothing for {', '.join(missing)} "
                                      f"(joints in the file: {', '.join(names[:40])}"
-                                     f"{', ...' if len(names) > 40 else ''}; pass --map FILE)")
+                                     f"{', ...' if len(names) > 40 else ''}); pass --map FILE, a JSON object of "
+                                     f"our body -> their joint, e.g. {{\"{missing[0]}\": \"<their joint>\"}} "
+                                     f"(our bodies: {', '.join(HUMANOID.body_names)})")
     for body in HUMANOID.bodies[1:]:
         parent = HUMANOID.bodies[body.parent].name
         if out[body.name] not in bvh.descendants(out[parent]):
