@@ -115,6 +115,9 @@ def run_batch(clips: dict[str, Path], out_dir: str | os.PathLike, config: BatchC
     """Clean every clip not finished earlier, one Ray task each; the manifest is updated as each clip comes back.
 
     Returns all manifest entries (this run's and the skipped ones). Progress goes to `stream` (stderr)."""
+    from ..extras import require
+
+    require("ray", "batch", "Ray")  # before anything is written
     config = config or BatchConfig()
     stream = stream or sys.stderr
     out = Path(out_dir).resolve()
