@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 from pathlib import Path
 
@@ -32,5 +33,26 @@ def device(request) -> str:
     return request.param
 
 
+# WARPCLEAN_REQUIRE_SHARED=1: a test that reads ../shared/ fails where the file is missing instead of skipping (a
+# machine that has shared/ must not pass a test suite that quietly skipped its real-data tests)
+REQUIRE_SHARED = os.environ.get("WARPCLEAN_REQUIRE_SHARED") == "1"
+
+
+def skip_without_shared(path: Path) -> None:
+    """Inside a test or fixture: skip when `path` (under ../shared/) is missing, or fail with REQUIRE_SHARED."""
+    if not path.exists():
+        (pytest.fail if REQUIRE_SHARED else pytest.skip)(f"{path} not present")
+
+
 def needs_shared(path: Path):
-    return pytest.mark.skipif(not path.exists(), reason=f"{path} not present")
+    """Decorator: the test skips when `path` is missing, or fails with REQUIRE_SHARED."""
+    if path.exists():
+        return lambda test: test
+    if REQUIRE_SHARED:
+        def failing(test):
+            @functools.wraps(test)
+            def missing(*args, **kwargs):
+                pytest.fail(f"{path} not present (WARPCLEAN_REQUIRE_SHARED=1)")
+            return missing
+        return failing
+    return pytest.mark.skipif(True, reason=f"{path} not present")

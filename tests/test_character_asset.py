@@ -14,7 +14,7 @@ import newton
 import numpy as np
 import pytest
 import warp as wp
-from conftest import HUMANOID_MJCF, ROOT, needs_shared
+from conftest import HUMANOID_MJCF, ROOT, needs_shared, skip_without_shared
 from pxr import Usd, UsdGeom, UsdSkel, UsdValidation
 
 from warpclean import quat
@@ -44,8 +44,7 @@ def usd_model():
 
 @pytest.fixture(scope="module")
 def mjcf_model():
-    if not HUMANOID_MJCF.exists():
-        pytest.skip(f"{HUMANOID_MJCF} not present")
+    skip_without_shared(HUMANOID_MJCF)
     builder = newton.ModelBuilder()
     builder.add_mjcf(str(HUMANOID_MJCF))
     model = builder.finalize(device="cpu")

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import warpclean
-from conftest import DEEPMIMIC
+from conftest import DEEPMIMIC, skip_without_shared
 from warpclean import quat
 from warpclean.analysis.artifacts import analyze
 from warpclean.analysis.mpjpe import clip_mpjpe, mpjpe, per_body_error, per_body_mpjpe, per_character_mpjpe
@@ -27,8 +27,7 @@ def demo():
 
 @pytest.fixture(scope="module")
 def walk():
-    if not WALK.exists():
-        pytest.skip(f"{WALK} not present")
+    skip_without_shared(WALK)
     from warpclean.io.deepmimic import load_deepmimic
 
     return load_deepmimic(WALK)

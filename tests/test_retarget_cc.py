@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import SHARED
+from conftest import SHARED, needs_shared
 from test_retarget import _write, our_motion
 from warpclean import quat
 from warpclean.character import HUMANOID
@@ -143,7 +143,7 @@ def test_cc_rig_retargets_onto_the_motion_it_was_made_from(tmp_path, z_up_root):
     assert quat.angle(quat.mul(quat.conj(motion.root_rot_w), got.root_rot_w)).max() < np.radians(0.5)
 
 
-@pytest.mark.skipif(not (CC_TAKES / "005_01.bvh").exists(), reason="shared CMU takes of the CC rig not present")
+@needs_shared(CC_TAKES / "005_01.bvh")
 @pytest.mark.parametrize("take", ["005_01", "006_02"])  # a walk and a dribbling walk
 def test_shared_cc_walks_import_standing_and_walking(take):
     from warpclean.analysis.artifacts import analyze
