@@ -55,6 +55,14 @@ class Shape:
     def mass(self) -> float:
         return self.volume * self.density
 
+    def corners(self) -> np.ndarray:
+        """[8, 3] a box's corners in the body frame; [1, 3] the centre p0 of any other shape."""
+        c = np.asarray(self.p0, float)
+        if self.kind != "box":
+            return c[None]
+        signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+        return c + signs * np.asarray(self.half_extents, float)
+
     def capsule_fit(self) -> tuple[np.ndarray, np.ndarray, float]:
         """(p0, p1, radius) of the capsule (or sphere, p0 == p1) that stands for this shape in pair tests.
 

@@ -42,7 +42,7 @@ from .analysis import artifacts as art
 from .analysis.pops import runs_of
 from .character import REVOLUTE, SPHERICAL
 from .clip import CharacterMotion, Clip
-from .curves import smoothstep
+from .curves import fwhm_sigma_frames, gaussian_lowpass, smoothstep
 from .errors import InputError
 from .kinematics import body_transforms, body_transforms_wp
 
@@ -313,17 +313,8 @@ def _slide(motion: CharacterMotion, foot_runs: dict[str, list], fps: float, cfg:
 # -------------------------------------------------------------------------------------- root, float and jitter
 
 
-def gaussian_lowpass(x: np.ndarray, sigma_frames: float) -> np.ndarray:
-    """Gaussian filter of a [T] signal (std in frames), ends mirrored."""
-    if sigma_frames < 1e-6 or x.size < 2:
-        return x.copy()
-    r = int(math.ceil(3.0 * sigma_frames))
-    k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma_frames) ** 2)
-    return np.convolve(np.pad(x, r, mode="symmetric"), k / k.sum(), mode="valid")
-
-
 def _smooth_root(motion: CharacterMotion, fps: float, seconds: float) -> dict:
-    sigma = seconds * fps / (2.0 * math.sqrt(2.0 * math.log(2.0)))  # FWHM -> std, in frames
+    sigma = fwhm_sigma_frames(seconds, fps)
     motion.root_pos_w[:, 2] = gaussian_lowpass(motion.root_pos_w[:, 2], sigma)
     return {"fwhm_s": seconds, "sigma_frames": round(sigma, 6), "frames": [[0, motion.frames]]}
 

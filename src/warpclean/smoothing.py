@@ -14,7 +14,7 @@ import numpy as np
 
 from . import quat
 from .clip import Clip
-from .stance_hold import lowpass_frames
+from .curves import lowpass_frames
 
 
 def smooth_clip(clip: Clip, fwhm_s: float) -> Clip:

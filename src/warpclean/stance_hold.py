@@ -16,13 +16,12 @@ capture has its stances too. Heights, rotations and the pose are left as they ar
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 
 import numpy as np
 
 from .clip import CharacterMotion, Clip
-from .corrupt import gaussian_lowpass
+from .curves import lowpass_frames
 from .kinematics import body_transforms
 from . import quat
 
@@ -52,21 +51,17 @@ class StanceHoldCfg:
     benchmarks/bench_reference_passes.py), s."""
 
 
-def foot_corners(motion: CharacterMotion, foot: int) -> np.ndarray:
-    """World positions [T, K, 3] of the corners of the foot body's boxes (the centre of a non-box shape)."""
+def foot_corners(motion: CharacterMotion) -> list[np.ndarray]:
+    """Per foot body of the character (in `foot_bodies` order), the world positions [T, K, 3] of its shapes' corners
+    (`Shape.corners`), from one forward kinematics pass."""
     ch = motion.character
     pos, rot = body_transforms(motion)
-    local = []
-    for b, shape in ch.shapes:
-        if b != foot:
-            continue
-        if shape.kind == "box":
-            half = [(-h, h) for h in shape.half_extents]
-            local += [np.asarray(shape.p0) + np.array(c) for c in itertools.product(*half)]
-        else:
-            local.append(np.asarray(shape.p0, float))
-    local = np.array(local, float)  # [K, 3]
-    return pos[:, foot, None] + quat.rotate(rot[:, foot, None], local[None])
+    out = []
+    for name in ch.foot_bodies:
+        foot = ch.body_index(name)
+        local = np.concatenate([shape.corners() for b, shape in ch.shapes if b == foot])  # [K, 3]
+        out.append(pos[:, foot, None] + quat.rotate(rot[:, foot, None], local[None]))
+    return out
 
 
 def _central_velocity(corners: np.ndarray, fps: float) -> np.ndarray:
@@ -93,14 +88,6 @@ def contact_velocity(corners: np.ndarray, fps: float, near_m: float = 0.01, meas
     if measured is not None:
         vel = _central_velocity(measured, fps)
     return height, vel[np.arange(t), pick]
-
-
-def lowpass_frames(x: np.ndarray, fps: float, fwhm_s: float) -> np.ndarray:
-    """A Gaussian low-pass of full width at half maximum `fwhm_s` along the first (frame) axis of `x`, every other
-    entry filtered on its own (`corrupt.gaussian_lowpass`, ends mirrored)."""
-    sigma = fwhm_s * fps / (2.0 * np.sqrt(2.0 * np.log(2.0)))
-    flat = x.reshape(x.shape[0], -1)
-    return np.stack([gaussian_lowpass(flat[:, k], sigma) for k in range(flat.shape[1])], axis=1).reshape(x.shape)
 
 
 def _stance_mask(height: np.ndarray, ground: float, fps: float, cfg: StanceHoldCfg) -> np.ndarray:
@@ -133,13 +120,11 @@ def hold_stance_feet(clip: Clip, cfg: StanceHoldCfg = StanceHoldCfg()) -> tuple[
     fps = float(clip.fps)
     summary = {"offset_max_m": [], "drift_mean_m_s": []}
     for m in out.characters:
-        ch = m.character
-        feet = [ch.body_index(n) for n in ch.foot_bodies]
-        corners = [foot_corners(m, f) for f in feet]
+        corners = foot_corners(m)
         # contact and the turning corner read on the low-passed feet, that corner's velocity on feet low-passed less
         hv = [contact_velocity(lowpass_frames(c, fps, cfg.contact_denoise_s), fps,
                                measured=lowpass_frames(c, fps, cfg.velocity_denoise_s)) for c in corners]
-        drift = None if not feet else drift_velocity(np.stack([h for h, _ in hv], axis=1),
+        drift = None if not corners else drift_velocity(np.stack([h for h, _ in hv], axis=1),
                                                        np.stack([v for _, v in hv], axis=1), fps, cfg)
         if drift is None:
             summary["offset_max_m"].append(0.0)

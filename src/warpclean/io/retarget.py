@@ -319,8 +319,7 @@ def _foot_points() -> list[tuple[int, np.ndarray]]:
     for name in HUMANOID.foot_bodies:
         b = HUMANOID.body_index(name)
         for s in HUMANOID.bodies[b].shapes:
-            signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
-            out.append((b, np.asarray(s.p0) + signs * np.asarray(s.half_extents)))
+            out.append((b, s.corners()))
     return out
 
 
