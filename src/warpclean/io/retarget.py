@@ -357,37 +357,46 @@ def zero_pose_is_bone_aligned(rest: np.ndarray, src: dict[str, int]) -> bool:
     return all(np.dot(rest[src[f"{s}_shin"]] - rest[src[f"{s}_thigh"]], spine) > 0 for s in ("left", "right"))
 
 
+def _trunk_and_limb_frames(p: np.ndarray, src: dict[str, int]) -> dict[str, np.ndarray]:
+    """Our pelvis, torso and limbs' world rotations read off source joint positions p [J, 3] (our axes): the pelvis
+    and torso by two directions (up the spine / neck, left across the hips / shoulders), each limb by the shortest
+    rotation onto its bone (its twist is the hinge twist's to set). The zero pose's positions give the rest offsets
+    O_b (its rotations are all identity); a frame's give W_b at that frame."""
+    ours = HUMANOID
+    lt, rt = src["left_thigh"], src["right_thigh"]
+    out = {"pelvis": quat.from_matrix(_frame(p[src["torso"]] - 0.5 * (p[lt] + p[rt]), p[lt] - p[rt], 2, 1)),
+           "torso": quat.from_matrix(_frame(p[src["head"]] - p[src["torso"]],
+                                            p[src["left_upper_arm"]] - p[src["right_upper_arm"]], 2, 1))}
+    for side in ("left", "right"):
+        for part, child in (("upper_arm", "lower_arm"), ("lower_arm", "hand"), ("thigh", "shin"), ("shin", "foot")):
+            b, k = f"{side}_{part}", f"{side}_{child}"
+            out[b] = _between(ours.offsets[ours.body_index(k)], p[src[k]] - p[src[b]])
+    return out
+
+
+def _heading(toe: np.ndarray | None) -> np.ndarray:
+    """Our flat foot (+X forward) turned to the horizontal heading of an ankle -> toe direction (identity without
+    one, or where it points straight down)."""
+    flat = None if toe is None else np.array([toe[0], toe[1], 0.0])
+    return quat.identity() if flat is None or np.linalg.norm(flat) < 1e-9 else _between(np.array([1.0, 0, 0]), flat)
+
+
 def offsets_from_motion(bvh: BvhMotion, src: dict[str, int], pos_w: np.ndarray, rot_w: np.ndarray
                         ) -> dict[str, np.ndarray]:
     """Rest-pose offsets O_b (as `retarget` takes them) read off the motion instead of the zero pose, from world
     joint positions and rotations in our axes [T, J, ...]: at one frame t0 our body's world rotation W_b comes from
-    the source's joint positions (the pelvis and torso by two directions, the limbs by their bone's direction, the
-    head level with the torso, each foot by its heading at the frame it is lowest, i.e. flat on the ground), and
-    O_b = G_b(t0)^-1 W_b(t0), so that G_b(t) O_b follows the source's rotations at every other frame. The limbs'
-    twist about their bones is set right afterwards by the hinge twist, as for any rig."""
-    ours = HUMANOID
-    p0, r0 = pos_w[0], rot_w[0]
-    lt, rt = src["left_thigh"], src["right_thigh"]
-    world0 = {
-        "pelvis": quat.from_matrix(_frame(p0[src["torso"]] - 0.5 * (p0[lt] + p0[rt]), p0[lt] - p0[rt], 2, 1)),
-        "torso": quat.from_matrix(_frame(p0[src["head"]] - p0[src["torso"]],
-                                         p0[src["left_upper_arm"]] - p0[src["right_upper_arm"]], 2, 1)),
-    }
+    the source's joint positions (`_trunk_and_limb_frames`, the head level with the torso, each foot by its heading
+    at the frame it is lowest, i.e. flat on the ground), and O_b = G_b(t0)^-1 W_b(t0), so that G_b(t) O_b follows
+    the source's rotations at every other frame."""
+    world0 = _trunk_and_limb_frames(pos_w[0], src)
     world0["head"] = world0["torso"]
-    for side in ("left", "right"):
-        for part, child in (("upper_arm", "lower_arm"), ("lower_arm", "hand"), ("thigh", "shin"), ("shin", "foot")):
-            b, k = f"{side}_{part}", f"{side}_{child}"
-            world0[b] = _between(ours.offsets[ours.body_index(k)], p0[src[k]] - p0[src[b]])
-    offsets = {b: quat.mul(quat.conj(r0[src[b]]), w) for b, w in world0.items()}
+    offsets = {b: quat.mul(quat.conj(rot_w[0, src[b]]), w) for b, w in world0.items()}
     for side in ("left", "right"):
         foot = src[f"{side}_foot"]
         kids = bvh.children(foot)
         t0 = int(np.argmin(pos_w[:, foot, 2]))
         toe = None if not kids else pos_w[t0, kids[0]] - pos_w[t0, foot]
-        flat = None if toe is None else np.array([toe[0], toe[1], 0.0])
-        w = (quat.identity() if flat is None or np.linalg.norm(flat) < 1e-9
-             else _between(np.array([1.0, 0, 0]), flat))
-        offsets[f"{side}_foot"] = quat.mul(quat.conj(rot_w[t0, foot]), w)
+        offsets[f"{side}_foot"] = quat.mul(quat.conj(rot_w[t0, foot]), _heading(toe))
     return offsets
 
 
@@ -448,11 +457,7 @@ def retarget(bvh: BvhMotion, units: float | None = None, joint_map: dict[str, st
         offsets = offsets_from_motion(bvh, src, pos_w, rot_w)
     else:
         # rest-pose offsets O_b (our frame -> the source joint's zero-pose frame, both in our axes)
-        offsets: dict[str, np.ndarray] = {}
-        offsets["pelvis"] = quat.from_matrix(_frame(rest[src["torso"]] - 0.5 * (rest[lt] + rest[rt]),
-                                                    rest[lt] - rest[rt], 2, 1))
-        offsets["torso"] = quat.from_matrix(_frame(rest[src["head"]] - rest[src["torso"]],
-                                                   rest[src["left_upper_arm"]] - rest[src["right_upper_arm"]], 2, 1))
+        offsets = _trunk_and_limb_frames(rest, src)
         head_dir = tip_dir("head")
         # (a head End Site or child at the head itself, e.g. a facial bone, gives no direction: keep the head
         # upright rather than a rotation made of rounding noise)
@@ -460,15 +465,7 @@ def retarget(bvh: BvhMotion, units: float | None = None, joint_map: dict[str, st
         offsets["head"] = (quat.identity() if head_dir is None or np.linalg.norm(head_dir) < 0.01 * neck
                            else _between(np.array([0, 0, 1.0]), head_dir))
         for side in ("left", "right"):
-            for part, child in (("upper_arm", "lower_arm"), ("lower_arm", "hand"), ("thigh", "shin"),
-                                ("shin", "foot")):
-                b, k = f"{side}_{part}", f"{side}_{child}"
-                ours_dir = ours.offsets[ours.body_index(k)]
-                offsets[b] = _between(ours_dir, rest[src[k]] - rest[src[b]])
-            toe = tip_dir(f"{side}_foot")
-            flat = None if toe is None else np.array([toe[0], toe[1], 0.0])
-            offsets[f"{side}_foot"] = (quat.identity() if flat is None or np.linalg.norm(flat) < 1e-9
-                                       else _between(np.array([1.0, 0, 0]), flat))
+            offsets[f"{side}_foot"] = _heading(tip_dir(f"{side}_foot"))
 
     world = {b: quat.mul(rot_w[:, src[b]], offsets[b]) for b in offsets}
     for body in ours.bodies:
