@@ -102,18 +102,15 @@ def _resample(times: np.ndarray, fps: float, root_pos: np.ndarray, rots: np.ndar
     return pos, rot
 
 
-def _check_quaternions(path: Path, frames: np.ndarray, first: int) -> None:
-    """InputError on a rotation quaternion of (near) zero length, which names no rotation: the first such frame
-    (counted in the file) and joint."""
-    columns = [("root", 4)] + [(joint, width) for joint, width, _ in LAYOUT]
-    col = 4
-    for joint, width in columns:
-        if width == 4:
-            short = np.linalg.norm(frames[:, col:col + 4], axis=1) < 1e-6
-            if short.any():
-                raise InputError(path, f"frame {first + int(np.argmax(short))}: the {joint} rotation quaternion has "
-                                       "zero length")
-        col += width
+def _rotation(path: Path, frames: np.ndarray, col: int, joint: str, first: int) -> np.ndarray:
+    """`_axes` of the quaternion in columns col..col+3, after an InputError on one of (near) zero length, which
+    names no rotation: the first such frame (counted in the file) and the joint."""
+    q = frames[:, col:col + 4]
+    short = np.linalg.norm(q, axis=1) < 1e-6
+    if short.any():
+        raise InputError(path, f"frame {first + int(np.argmax(short))}: the {joint} rotation quaternion has zero "
+                               "length")
+    return _axes(q)
 
 
 def load_deepmimic(path: str | os.PathLike, start: int | None = None, end: int | None = None,
@@ -129,15 +126,14 @@ def load_deepmimic(path: str | os.PathLike, start: int | None = None, end: int |
     fps, varying = _frame_rate(path, dt)
 
     t = len(frames)
-    _check_quaternions(path, frames, start or 0)
     root_pos = frames[:, 1:4] @ _M.T
     rots = quat.identity((t, HUMANOID.body_count))
-    rots[:, 0] = _axes(frames[:, 4:8])
+    rots[:, 0] = _rotation(path, frames, 4, "root", start or 0)
     col = 8
     for joint, width, body in LAYOUT:
         b = HUMANOID.body_index(body)
         if width == 4:
-            q = _axes(frames[:, col:col + 4])
+            q = _rotation(path, frames, col, joint, start or 0)
             if joint.endswith("shoulder"):
                 q = quat.mul(q, _A[joint.split("_")[0]])
         elif joint.endswith("knee"):
