@@ -174,7 +174,6 @@ class TrackingEnv(VecEnv):
         self._reward_and_termination(actions_wp)
         rewards = self.rewards_agent.sum(dim=1) if self.num_characters > 1 else self.rewards_agent[:, 0].clone()
         terminated = self.terminated_agent.any(dim=1)  # synchronized: any character failing ends the world
-        blown = None
         if not self.rollout_mode:
             # a world whose simulation blew up (MuJoCo C resets such a world itself, mujoco-warp does not) ends like
             # a fall, with no reward, instead of stopping the training of all the others on its NaN
@@ -204,13 +203,16 @@ class TrackingEnv(VecEnv):
             "terminated_agents": self.terminated_agent.clone(),
         }
         self._observe()
-        if blown is not None:
-            self.obs.nan_to_num_(0.0, 0.0, 0.0)  # the blown worlds' observations (they are reset below)
-        if not self.rollout_mode and dones.any():  # a playback never resets (and reading `any` waits for the GPU)
-            # s_{t+1} of the worlds about to be reset, for value bootstrapping (MAPPO's survivors, time-outs)
-            extras["final_observations"] = self.obs.clone()
-            self.scene.clear_solver_buffers(blown)
-            self.reset(dones, random_start=True)
+        if not self.rollout_mode:  # a playback never resets
+            # one read from the device for both (each waits for the GPU)
+            any_done, any_blown = torch.stack([dones.any(), blown.any()]).tolist()
+            if any_blown:  # the blown worlds' observations, and the solver state they would carry on with
+                self.obs.nan_to_num_(0.0, 0.0, 0.0)
+                self.scene.clear_solver_buffers(blown)
+            if any_done:
+                # s_{t+1} of the worlds about to be reset, for value bootstrapping (MAPPO's survivors, time-outs)
+                extras["final_observations"] = self.obs.clone()
+                self.reset(dones, random_start=True)
         return self.get_observations(), rewards, dones.to(torch.long), extras
 
     # ---------------------------------------------------------------- internals
