@@ -54,6 +54,7 @@ def test_clean_refuses_a_negative_width(tmp_path):
 
     with pytest.raises(warpclean.InputError, match="smooth_reference_s"):
         clean(moving(60, 30.0), CleanConfig(device="cpu", smooth_reference_s=-0.1), tmp_path / "run", quiet=True)
+    assert not (tmp_path / "run").exists()  # refused before anything is written
 
 
 def test_the_config_file_turns_it_on():

@@ -169,6 +169,10 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
 
     cfg = config or CleanConfig()
     check_trainable(clip)
+    if not (0.0 <= cfg.env.action.target_lowpass < 1.0):
+        raise InputError(None, f"env.action.target_lowpass must be in [0, 1), got {cfg.env.action.target_lowpass}")
+    if not (math.isfinite(cfg.smooth_reference_s) and cfg.smooth_reference_s >= 0):
+        raise InputError(None, f"smooth_reference_s must be a finite number >= 0, got {cfg.smooth_reference_s}")
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     check_resume_signature(clip, run_dir, resume)
@@ -177,10 +181,6 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     before = analyze(clip, device=wp_device)
     analyze_s = time.monotonic() - t0
     target = repaired_reference_clip(clip, before, quiet) if cfg.repair_pops else clip
-    if not (0.0 <= cfg.env.action.target_lowpass < 1.0):
-        raise InputError(None, f"env.action.target_lowpass must be in [0, 1), got {cfg.env.action.target_lowpass}")
-    if not (math.isfinite(cfg.smooth_reference_s) and cfg.smooth_reference_s >= 0):
-        raise InputError(None, f"smooth_reference_s must be a finite number >= 0, got {cfg.smooth_reference_s}")
     if cfg.smooth_reference_s > 0:  # before the stance hold, which then reads feet without the jitter
         from ..smoothing import smooth_clip
 
