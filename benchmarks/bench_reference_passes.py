@@ -33,12 +33,10 @@ def one_run(run, widths: list[float]) -> dict:
     import bench_suite as bs
     from warpclean.analysis.artifacts import analyze
     from warpclean.analysis.mpjpe import clip_mpjpe
-    from warpclean.corrupt import CorruptConfig, corrupt_clip
     from warpclean.smoothing import smooth_clip
     from warpclean.stance_hold import hold_stance_feet
 
-    clean = bs.load_clean_clip(run.source)
-    given = corrupt_clip(clean, CorruptConfig(**run.artifacts, seed=run.seed, device="cpu"))
+    clean, given = bs.suite_input(run)
     clean_report = analyze(clean, "cpu")
     held, summary = hold_stance_feet(given)
     held_clean, summary_clean = hold_stance_feet(clean)

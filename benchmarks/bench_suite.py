@@ -139,9 +139,11 @@ def load_clean_clip(source: str, seconds: float = CLIP_SECONDS):
     if kind == "cmu-cc":
         from warpclean.io.importers import import_motion
 
+        from warpclean.io.bvh import read_bvh
+
         path = CMU_CC / f"{name}.bvh"
-        clip = import_motion(path)  # the take's own frame rate (60 fps)
-        return import_motion(path, end=min(clip.frames, int(round(seconds * clip.fps)) + 1))
+        take = read_bvh(path)  # its length and frame time, so that the retarget runs on the cut alone
+        return import_motion(path, end=min(take.frames, int(round(seconds / take.frame_time)) + 1))
     raise ValueError(f"unknown suite source {source!r}")
 
 
@@ -150,6 +152,14 @@ def load_clean_clip(source: str, seconds: float = CLIP_SECONDS):
 
 def _ratio(a, b):
     return None if a is None or b is None or b <= 0 else a / b
+
+
+def suite_input(run: SuiteRun, device: str = "cpu"):
+    """(clean clip, the run's input: the clean clip through `warpclean corrupt` with the run's artifacts and seed)."""
+    from warpclean.corrupt import CorruptConfig, corrupt_clip
+
+    clean = load_clean_clip(run.source)
+    return clean, corrupt_clip(clean, CorruptConfig(**run.artifacts, seed=run.seed, device=device))
 
 
 def relative_figures(clean: dict, given: dict, refined: dict, mpjpe_input: dict, mpjpe_refined: dict,
@@ -239,14 +249,12 @@ def one_run(run: SuiteRun, args, run_root: Path) -> dict:
     """Corrupt the run's clean clip, clean it with the main job's defaults, and measure all three clips."""
     from warpclean.analysis.artifacts import analyze
     from warpclean.analysis.mpjpe import clip_mpjpe
-    from warpclean.corrupt import CorruptConfig, corrupt_clip
     from warpclean.io.usd_clip import save_clip
     from warpclean.train.clean import clean
     from warpclean.train.config import load_config
 
     device = "cuda:0" if args.device.startswith("cuda") else "cpu"
-    clean_clip = load_clean_clip(run.source)
-    given = corrupt_clip(clean_clip, CorruptConfig(**run.artifacts, seed=run.seed, device=device))
+    clean_clip, given = suite_input(run, device)
     cfg = load_config(args.config)
     cfg.device, cfg.seed = args.device, args.seed
     if args.max_iterations is not None:
