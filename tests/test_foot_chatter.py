@@ -5,14 +5,13 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warpclean import HUMANOID, quat
+from test_ground_feet import still_motion
 from warpclean.analysis.artifacts import AnalysisConfig, analyze, chatter_lag, foot_chatter
-from warpclean.clip import CharacterMotion, Clip, identity_rotations
+from warpclean.clip import Clip
 from warpclean.kernels import feet as feet_k
 from warpclean.kernels import pose_layout as pose_k
 
 CFG = AnalysisConfig()
-FOOT_DROP = 0.881416  # m: pelvis height at which the rest pose's foot boxes touch z = 0
 
 
 def chatter_ref(low, step, fps, cfg=CFG):
@@ -102,18 +101,12 @@ def test_step_kernel_matches_numpy(device):
         np.testing.assert_allclose(out.numpy(), ref, atol=1e-5)
 
 
-def standing(t, fps):
-    root = np.zeros((t, 3))
-    root[:, 2] = FOOT_DROP
-    return CharacterMotion("a", root, quat.identity((t,)), identity_rotations(t, HUMANOID.body_count))
-
-
 def test_analyze_counts_a_shuffling_foot_and_not_a_standing_one(device):
     fps, t = 30.0, 60
-    still = analyze(Clip(fps, [standing(t, fps)]), device)
+    still = analyze(Clip(fps, [still_motion("a", t)]), device)
     assert still.summary.foot_chatter_frames == 0 and not still.foot_chatter.any()
     # the whole body hops 6 cm forward in one frame, twice, both feet planted: a shuffle after a drifting root
-    m = standing(t, fps)
+    m = still_motion("a", t)
     m.root_pos_w[20:, 0] += 0.06
     m.root_pos_w[40:, 0] += 0.06
     rep = analyze(Clip(fps, [m]), device)

@@ -5,11 +5,10 @@ import numpy as np
 import pytest
 
 from conftest import DEEPMIMIC, needs_shared
-from warpclean import HUMANOID, quat
-from warpclean.clip import CharacterMotion, Clip, identity_rotations
+from test_ground_feet import FOOT_DROP, still_motion
+from warpclean import quat
+from warpclean.clip import Clip
 from warpclean.stance_hold import StanceHoldCfg, contact_velocity, drift_velocity, hold_stance_feet
-
-FOOT_DROP = 0.881416  # m: pelvis height at which the rest pose's foot boxes touch z = 0
 
 
 def test_contact_velocity_follows_the_point_the_foot_turns_about():
@@ -43,10 +42,8 @@ def test_drift_velocity_is_read_on_planted_feet_and_carried_across_swings():
 
 
 def standing(t, fps, velocity):
-    root = np.zeros((t, 3))
-    root[:, 2] = FOOT_DROP + 0.03  # floating 3 cm: contact is read against the clip's own ground
-    root += np.arange(t)[:, None] / fps * np.asarray(velocity)
-    return CharacterMotion("a", root, quat.identity((t,)), identity_rotations(t, HUMANOID.body_count))
+    """A still stand floating 3 cm (contact is read against the clip's own ground), the root moving at velocity."""
+    return still_motion("a", t, FOOT_DROP + 0.03, velocity, fps)
 
 
 def test_a_drifting_stand_is_put_back_on_its_feet():
