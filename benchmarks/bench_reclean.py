@@ -219,10 +219,9 @@ def main() -> int:
                    help="the warm start's lowest action std on the keyed joints (RecleanCfg.key_action_std)")
     p.add_argument("--observe", choices=("previous", "refined"), default="previous", help="what the observation's "
                    "reference shows: the previous run's reference (RecleanCfg.observe_previous_reference, the "
-                   "default; the keys in from scratch or with --observe-keys) or the refined clip with the keys in "
-                   "(sessions 4-20)")
+                   "default; the keys in from scratch or with --observe-keys) or the refined clip with the keys in")
     p.add_argument("--observe-keys", action="store_true", help="a warm re-clean observes the keys too "
-                   "(RecleanCfg.observe_keys_when_warm; sessions 4-40), not the previous reference as it was")
+                   "(RecleanCfg.observe_keys_when_warm), not the previous reference as it was")
     p.add_argument("--pd-base", choices=("refined", "previous"), default=RecleanCfg.pd_base, help="what the PD "
                    "target's base follows: the previous run's reference with the keys in (the default) or the "
                    "refined clip with the keys in (RecleanCfg.pd_base)")

@@ -53,7 +53,7 @@ def main() -> int:
                    help="keyed joints' velocity not fed into their PD targets (RecleanCfg.key_velocity_feedforward)")
     p.add_argument("--sliding-m-s", type=float, help="foot speed above which a stance frame slides")
     p.add_argument("--observe-keys", action="store_true",
-                   help="the warm start observes the keys too (RecleanCfg.observe_keys_when_warm; sessions 4-40)")
+                   help="the warm start observes the keys too (RecleanCfg.observe_keys_when_warm)")
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
     args = p.parse_args()
 

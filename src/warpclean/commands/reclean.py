@@ -40,14 +40,13 @@ def register(sub) -> None:
                         "0: not clipped)")
     p.add_argument("--observe-refined", action="store_true",
                    help="show the policy the refined clip with the keys in, not the previous run's reference with "
-                        "the keys in (the previous policy knows that one; sessions 4-20's re-clean)")
+                        "the keys in (the previous policy knows that one)")
     p.add_argument("--observe-keys", action="store_true",
                    help="a warm start observes the keys too, not the previous run's reference as its policy learnt "
-                        "it (the keys reach the body through the PD base either way; sessions 4-40's re-clean)")
+                        "it (the keys reach the body through the PD base either way)")
     p.add_argument("--pd-base", choices=("previous", "refined"), default="previous",
                    help="what the PD target's base follows: the previous run's reference with the keys in, the base "
-                        "the previous policy was trained on (default), or the refined clip with the keys in "
-                        "(sessions 21-33)")
+                        "the previous policy was trained on (default), or the refined clip with the keys in")
     p.add_argument("--start-velocity", choices=("previous", "refined"), default="previous",
                    help="the velocities resets give the character: the previous run's reference's with the keys in, "
                         "so that the playback starts as the previous run's did (default), or the refined clip's")
