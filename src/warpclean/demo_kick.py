@@ -45,7 +45,7 @@ class KickConfig:
     ball_restitution: float = 0.6
     strike_restitution: float = 0.6
     """Restitution the record's launch speed is computed with. The ball's nominal 0.6, not the simulator's e^-2
-    that `kicked_ball` defaults to since session 26: the demo's shipped policy (H100 and CPU, sessions 6-7) was
+    that `kicked_ball` defaults to: the demo's shipped policy (trained on an H100 and fine-tuned on the CPU) was
     trained on this record and reaches it (18 cm from the mark), so it strikes at about 3.2 m/s where the keys move
     at 2.3; a record at the simulator's restitution needs that policy trained again."""
 

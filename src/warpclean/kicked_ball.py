@@ -8,7 +8,7 @@ Two ways to make the flight (`KickedBallCfg.flight`). "simulated", the default: 
 by the gap, strikes the ball in the training solver and the ball's simulated path is the record (`strike_sim`):
 where the foot meets the ball decides where it goes, and only a simulation gets that right for any foot path (the
 DeepMimic kick's foot rises through a grounded ball and meets it above its equator, a ground ball that no launch
-along the foot's travel describes, session 26). "impact": the analytic model below, which the kick demo keeps (its
+along the foot's travel describes). "impact": the analytic model below, which the kick demo keeps (its
 keyed foot meets the ball at the equator, and its shipped policy was trained on that record).
 
 Why the impact flight is derived from the foot and not chosen: a recorded flight faster than the foot could launch
@@ -18,7 +18,7 @@ moving at 2.3 m/s; a trained policy pushed it off at 1 m/s.) The strike is the n
 e: |v_ball| = (1 + e) M / (M + m) |v_foot|, along the foot's own direction of travel (vertical part clamped to >=
 0), or along its horizontal direction lofted by a given `loft_deg`. Why the foot's direction by default: the first
 kick demo recorded a 25 deg loft off a foot rising at 10 deg, and the simulated ball, struck by a trained policy at
-the recorded horizontal speed, left at 10.5 deg and landed 35 cm short (session 6, benchmarks/RESULTS.md): a loft
+the recorded horizontal speed, left at 10.5 deg and landed 35 cm short (benchmarks/RESULTS.md): a loft
 steeper than the foot's travel needs a strike under the ball that the clip's foot does not make, the same kind of
 target as a launch faster than the foot.
 
@@ -27,7 +27,7 @@ critically damped spring (damping ratio 1), which lets go when its force turns t
 approach speed. Measured with the foot's box striking the ball head-on at 1-8 m/s: 0.11-0.14
 (benchmarks/measure_strike_restitution.py, tests/test_kicked_ball.py). A record launched with the ball's own 0.6
 asks for a ball 1.4 times faster than the reference foot can strike in the simulator: the policy has to swing 40%
-faster than the clip (session 26, benchmarks/RESULTS.md). The ball's restitution is still written to the USD prop,
+faster than the clip (benchmarks/RESULTS.md). The ball's restitution is still written to the USD prop,
 for a DCC's physics.
 
 Which frame, simulated: of the frames where the foot reaches below the ball's centre while rising or level at a
@@ -35,9 +35,9 @@ kick's speed, the one whose simulated strike sends the ball fastest, lifting it 
 stamps on the ball). Which frame, impact: the fastest while the foot reaches below the ball's centre. A foot whose
 lowest point is above the equator of a ball on the ground strikes its upper half and drives it into the ground: the
 shared DeepMimic kick's fastest low frame (origin under 0.3 m) has the foot's sole 3 cm above the centre and rising,
-and a policy that strikes there launches flat (sessions 9, 19, 20, 25). It does not make every kick a lofting one:
-that clip's foot rises 7 cm a frame and meets a ball put 10 cm ahead of it above the equator at any frame (session
-26).
+and a policy that strikes there launches flat (benchmarks/RESULTS.md). It does not make every kick a lofting one:
+that clip's foot rises 7 cm a frame and meets a ball put 10 cm ahead of it above the equator at any frame
+(benchmarks/RESULTS.md).
 
 The impact flight is ballistic (gravity, no drag) up to the first touchdown, which is what issue 6's landing
 figure compares; after it the ball rolls on, as the simulator's ball does (measured, tests/test_kicked_ball.py): no

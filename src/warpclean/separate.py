@@ -38,7 +38,7 @@ class SeparationCfg:
     distances inside each other (the whole torso), which the relaxation alone leaves to the policy to undo."""
     tolerance_m: float = 0.01
     """Depth between two characters left to the physics (its relaxation is kappa times this), m. 1 cm: the duo
-    demo parted to 0.0 cm was played whole (session 29); at 3 cm its walkers keep a contact to get through, for
+    demo parted to 0.0 cm was played whole; at 3 cm its walkers keep a contact to get through, for
     offsets only 1% smaller (24.2 against 24.5 cm)."""
     smooth_s: float = 0.5
     """Standard deviation of the Gaussian that spreads each push over time, s: the duo demo's walkers (torsos 10.6

@@ -4,7 +4,7 @@ Why simulate and not derive the flight from the foot's velocity (`kicked_ball.la
 the ball decides where the ball goes. A foot rising through the ball's height meets a ball on the ground above its
 equator and drives it along the ground, whatever the foot's direction of travel: the shared DeepMimic kick's foot
 rises 7 cm a frame, and a record launched along its travel (22 deg up) asked for a loft that the clip's strike does
-not make (landing 58-70 cm off after training, RESULTS session 26). Here the flight is what SolverMuJoCo does with
+not make (landing 58-70 cm off after training, benchmarks/RESULTS.md). Here the flight is what SolverMuJoCo does with
 the clip's strike, so the record is one that the policy's physics can give.
 
 The striker: the kicking foot's shapes on one free body with the striking leg's mass (foot and shin, as in

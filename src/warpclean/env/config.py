@@ -24,7 +24,7 @@ class SimCfg:
     """Friction of the characters' own shapes, None: `friction`. MuJoCo takes the larger of two geoms' friction, so
     below `friction` it changes body-body contacts (an arm against the torso, two characters) and leaves the feet on
     the ground as they are (a prop's contacts take the larger of the two too). Not in the paper: made to test whether
-    arms driven into the torso stick there (the jump with the arm artifact, RESULTS session 16)."""
+    arms driven into the torso stick there (the jump with the arm artifact, benchmarks/RESULTS.md)."""
     solver: str = "newton"
     """MuJoCo constraint solver; Newton's default, as MimicKit uses it."""
     integrator: str = "implicitfast"
@@ -46,17 +46,17 @@ class SimCfg:
     """Distance (m) beyond contact at which MuJoCo still records a pair as an inactive contact, one the constraint
     solver ignores (Newton's `rigid_gap`; None keeps Newton's 0.1 m). We read no contacts, so such records are
     pure cost: at 0.1 m the demo's 32 MuJoCo C worlds held about 1000 contacts of which 120 were touching, and
-    stepped 12-20% slower than at 0, with the same motion to the bit on MuJoCo C and mujoco-warp (RESULTS, session
-    23); on mujoco-warp they also fill `nconmax_per_world`."""
+    stepped 12-20% slower than at 0, with the same motion to the bit on MuJoCo C and mujoco-warp
+    (benchmarks/RESULTS.md); on mujoco-warp they also fill `nconmax_per_world`."""
     body_contact_timeconst: float | None = 0.01
     """MuJoCo contact time constant (s, damping ratio 1) between the characters' own bodies: self-contacts and
     contacts between characters; None (or 0.02) keeps Newton's default, as every other contact. MuJoCo's soft
     contact lets a body moving at v into another sink about 0.37 v timeconst before it stops it: a swing foot at
     3 m/s into the other walker's shin, 2.5 cm at 0.02 s (duo_push), and the demo's hands 1.65 cm into the torso.
-    The same policies at 0.01 (no retraining): 0.73 and 0.71 cm, the rest of the playback unchanged (RESULTS,
-    session 14). Contacts with the ground and with props keep 0.02 s (the characters' shapes get a tiny solmix, so
-    MuJoCo takes those contacts' parameters almost wholly from the other geom). Not below 2 physics steps (8.3 ms
-    at 240 Hz): MuJoCo's refsafe clamps it there."""
+    The same policies at 0.01 (no retraining): 0.73 and 0.71 cm, the rest of the playback unchanged
+    (benchmarks/RESULTS.md). Contacts with the ground and with props keep 0.02 s (the characters' shapes get a tiny
+    solmix, so MuJoCo takes those contacts' parameters almost wholly from the other geom). Not below 2 physics steps
+    (8.3 ms at 240 Hz): MuJoCo's refsafe clamps it there."""
     use_mujoco_cpu: bool | None = None
     """MuJoCo C instead of mujoco-warp; None picks MuJoCo C on the CPU device and mujoco-warp on CUDA. On the CPU
     MuJoCo C gives about 18x the control steps/s of mujoco-warp on Warp's CPU device (1.2-1.4 k vs 60-80, 2-core
@@ -82,7 +82,7 @@ class ActionCfg:
     """rad per unit of policy output for the residual rotation: 5.7 deg at PPO's initial std of 1. With 0.25
     (14 deg of noise per joint at 30 Hz) the demo's CPU training plateaued at a mean episode of 29 steps and the
     angular-velocity reward stayed at 0; with 0.1 the deterministic playback held the whole clip after 6 minutes
-    (benchmarks/RESULTS.md, session 3)."""
+    (benchmarks/RESULTS.md)."""
     pd_base: str = "hybrid"
     """"hybrid": SLERP(q_t, q_ref_{t+1}, alpha) (+) residual, the paper's base; "next": q_ref_{t+1} (+) residual."""
     target_lowpass: float = 0.0
@@ -157,12 +157,12 @@ class TerminationCfg:
     """m/s at which the slack kappa*rho_t builds up before a penetration and fades after it (rho dilated in time,
     `reference.spread_penetration`). 0 is the paper: the slack is there only on the frames whose reference
     penetrates, so a character that stepped aside of another must be back within 0.5 m on the next frame. Not in
-    the paper; benchmarks/configs/ppo_slack_ramp.toml tried 1 m/s on the duo: no clear gain (RESULTS, session 10)."""
+    the paper; benchmarks/configs/ppo_slack_ramp.toml tried 1 m/s on the duo: no clear gain (benchmarks/RESULTS.md)."""
     float_slack: float = 0.0
     """Times the reference's unsupported height (`analysis.support`: its lowest point above the ground on frames
     where its centre of mass does not fall at g, i.e. it floats) added to the slack kappa*rho_t. A character on the
     ground must be that far under a floating reference, which the penetration slack does not forgive: the corrupted
-    jump's smoothed root leaves its crouching feet 15-20 cm up (RESULTS, session 15). 0 is the paper; 1 forgives the
+    jump's smoothed root leaves its crouching feet 15-20 cm up (benchmarks/RESULTS.md). 0 is the paper; 1 forgives the
     whole height (benchmarks/configs/ppo_float_slack.toml)."""
     rsi_max_penetration: float = 0.02
     """Reference state initialisation skips frames where the reference interpenetrates deeper than this, m:
@@ -178,8 +178,8 @@ class TerminationCfg:
     its last velocity (`reference_math.extend_past_end`); the playback still records the clip's own frames. Without
     it the clip's last frame ends every episode that reaches it, nothing after it pays for what the last steps do,
     and the critic never sees a state there: on run_all the H200's policy swung a hand 2 cm into the pelvis in the
-    last step alone, 0.8 cm at most elsewhere (RESULTS, session 32). 0 is the paper (and every run measured before
-    session 32)."""
+    last step alone, 0.8 cm at most elsewhere (benchmarks/RESULTS.md). 0 is the paper (and every figure measured
+    without the tail)."""
 
 
 @dataclass
@@ -191,10 +191,10 @@ class StartCfg:
     settled once at env construction (the playback's `settle_start`: the contacts push the limbs out of the body,
     the root held): the issue's "unless resolved first". Without it a clip whose arms are near the body all through
     leaves RSI few frames: the corrupted jump 3 of 160, none in the run-up to the take-off, and no training got past
-    it; with it the jump with the arm artifact played past the take-off within 8 CPU minutes (RESULTS, session 16).
+    it; with it the jump with the arm artifact played past the take-off within 8 CPU minutes (benchmarks/RESULTS.md).
     Frames where two characters overlap stay out (settling cannot part them); not used with the re-clean's
-    key-weighted starts. False: session 15's RSI (benchmarks/configs/ppo_plain_rsi.toml), as every run before
-    session 16 was measured."""
+    key-weighted starts. False: RSI that leaves those frames out (benchmarks/configs/ppo_plain_rsi.toml), as the oldest
+    figures in RESULTS were measured."""
     ground_rest_depth: float = 0.004
     """Resets raise the root where the reference goes deeper than this into the ground, m (`reference.start_lift`):
     a start inside the ground throws the character up. 4 mm is about where the ground's soft contact holds the

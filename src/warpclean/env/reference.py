@@ -102,7 +102,7 @@ def start_lift(lowest_m: np.ndarray, rest_depth_m: float) -> np.ndarray:
 
     A captured clip whose feet go through the floor (a misestimated ground plane; the DeepMimic roll and crawl reach
     9-11 cm under it) would start its episodes with the bodies inside the ground, and the contacts throw the
-    character up (8 cm under: 1.4 m/s up in the first control step, RESULTS session 19), as bodies started inside
+    character up (8 cm under: 1.4 m/s up in the first control step, benchmarks/RESULTS.md), as bodies started inside
     each other do. Raised, the start pose rests on the ground instead; the reference the policy tracks stays as
     captured."""
     return np.maximum(-np.asarray(lowest_m, dtype=np.float64) - rest_depth_m, 0.0)
@@ -113,7 +113,7 @@ def spread_penetration(rho: np.ndarray, drop_per_frame: float) -> np.ndarray:
 
     The relaxed error max(d - kappa*rho_t, 0) gives a character slack only while its reference interpenetrates; a
     character that stepped aside of another must leave that slack, and get it, at a speed it can move at, not within
-    one frame. Measured on the duo demo (CPU, RESULTS session 10): no clear gain there, its walkers stop at the
+    one frame. Measured on the duo demo (CPU, benchmarks/RESULTS.md): no clear gain there, its walkers stop at the
     crossing rather than fall a little behind. A forward and a backward pass give the cone exactly.
     drop_per_frame <= 0: rho unchanged."""
     rho = np.asarray(rho, dtype=np.float64)

@@ -178,7 +178,7 @@ def build_solver(model: newton.Model, cfg: SimCfg, mujoco_c: bool,
     if mujoco_c and njmax is not None:
         # Newton also builds a mujoco-warp copy of the data, which MuJoCo C does not step; its sparse Jacobian's
         # default capacity is counted over every body pair of the one simulated world (the scene build at 32
-        # copies: 6.0 s, 4.1 s with this, session 38). A row touches the dofs of one copy at most: that is enough.
+        # copies: 6.0 s, 4.1 s with this). A row touches the dofs of one copy at most: that is enough.
         njmax_nnz = njmax * max(model.joint_dof_count // per_sim_world, 1)
     solver = newton.solvers.SolverMuJoCo(
         model, use_mujoco_cpu=mujoco_c, solver=cfg.solver, integrator=cfg.integrator, cone=cfg.cone,

@@ -263,9 +263,9 @@ class TrackingEnv(VecEnv):
     def playback_env(self) -> TrackingEnv:
         """A one-world copy of this env (made at the first call) for the deterministic playbacks (`rollout`): the
         same reference, config and start poses, the settled ones included, in a scene of its own. World 0 of N
-        steps as the only world of one does (to float rounding, 1e-6 m over the demo on either backend: RESULTS,
-        session 36), so a playback costs the steps of one world, not of all the training worlds, and leaves their
-        episodes as they were. An env of one world is its own."""
+        steps as the only world of one does (to float rounding, 1e-6 m over the demo on either backend:
+        benchmarks/RESULTS.md), so a playback costs the steps of one world, not of all the training worlds, and leaves
+        their episodes as they were. An env of one world is its own."""
         if self.num_worlds == 1:
             return self
         if self._playback is None:

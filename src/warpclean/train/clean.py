@@ -300,9 +300,9 @@ def tracking_and_prop_error(clip: Clip, control_hz: float):
     """Rollout -> error (m) for a clip with props, to rank the evaluated policies: the mean relaxed joint error plus,
     per prop, its mean distance to its recorded trajectory and the horizontal distance of its touchdown to the
     recorded one (where the record lands). Ranked by joint tracking alone, a kick's fine-tune played back its
-    starting policy over later ones that sent the ball closer to the record (benchmarks/RESULTS.md, sessions 6 and
-    7): the ball is what the clip is about. The mean over the flight alone let a ball 3 cm from its record on
-    average land 24 cm from its mark (session 19), and where it lands is issue 6's figure."""
+    starting policy over later ones that sent the ball closer to the record (benchmarks/RESULTS.md): the ball is what
+    the clip is about. The mean over the flight alone let a ball 3 cm from its record on average land 24 cm from its
+    mark, and where it lands is issue 6's figure."""
     from ..analysis.props import landing_error, prop_trajectory_error
 
     recorded = {p.name: p for p in clip.props}

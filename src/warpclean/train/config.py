@@ -33,7 +33,7 @@ class PPOCfg:
     frozen, at `learning_rate`: a re-clean changes the reward (keyed frames and joints weigh more), and the previous
     run's critic then gives advantages that push a policy which already plays most of the clip off it (the H200
     re-clean's first 30 s lost 37 cm on the frames outside the keys). Measured on the CPU re-clean (20 iterations,
-    benchmarks/RESULTS.md, session 9): no faster, and the first chunk's loss stayed, so 0 (off) by default.
+    benchmarks/RESULTS.md): no faster, and the first chunk's loss stayed, so 0 (off) by default.
     rsl-rl's PPO only (one character or --shared-policy); MAPPO ignores it."""
     schedule: str = "adaptive"
     """rsl-rl's KL-adaptive learning rate (targets desired_kl): robust across clips without per-clip tuning."""
@@ -56,10 +56,10 @@ class PPOCfg:
     """Clip every normalised observation of the actor and the critic to +-this many of its normaliser's std (None:
     off). A re-clean's warm start sets it (`RecleanCfg.observation_clip`): a policy trained on a repetitive clip has
     narrow normaliser statistics, and a key takes some of its inputs far outside them. Measured on the 20-s walk
-    (session 38): the arm key's reference velocities 12-22 std out, the network's extrapolation there topples the
-    walk 7 frames after the key, and the warm re-clean was still there after 73 H100 s, when the re-clean from scratch
-    had passed. Clipped to 3, the same policy, untrained, plays the keyed walk whole. The run's config keeps it, so
-    its playbacks, a resume and a later warm start clip too."""
+    (benchmarks/RESULTS.md): the arm key's reference velocities 12-22 std out, the network's extrapolation there
+    topples the walk 7 frames after the key, and the warm re-clean was still there after 73 H100 s, when the re-clean
+    from scratch had passed. Clipped to 3, the same policy, untrained, plays the keyed walk whole. The run's config
+    keeps it, so its playbacks, a resume and a later warm start clip too."""
     hidden_dims: tuple[int, ...] = (512, 256, 128)
     """Policy and value MLPs (BeyondMimic's). DeepMimic's 1024-512 ReLU learnt slower on the CPU comparison
     (benchmarks/RESULTS.md) and its update takes a third of an H100 iteration."""

@@ -2,7 +2,7 @@
 
 A warm-started policy plays a new key only approximately: its residuals were learnt for the pose the clip had there
 before, and the drive lags and sags under load. Training closes that gap slowly (the demo's keyed elbow went from
-9.5 to 5.0 deg over 100 train s on an H100, RESULTS session 34), though the playback says exactly how far off each
+9.5 to 5.0 deg over 100 train s on an H100, benchmarks/RESULTS.md), though the playback says exactly how far off each
 key is. So after each evaluation's playback the keyed joint's remaining error at its key, in the joint's own
 coordinates (the Euler angles or the hinge angle the PD target is written in), is added, times a gain, to that
 key's correction, and the PD targets get the corrections through the reference's target offset, each spread over

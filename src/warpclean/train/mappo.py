@@ -10,7 +10,7 @@ normaliser and Gaussian distribution). The paper's rules:
   s_{t+1} the observation from before the automatic reset, and end their episode there; the failed ones get no
   bootstrap. A time-out at the clip's end bootstraps every character the same way.
 
-Three things keep the critic from running away (measured on the duo, CPU, session 10: without them the value loss
+Three things keep the critic from running away (measured on the duo, CPU: without them the value loss
 grew from 2 to 10^3-10^4 over 1100 iterations, the entropy rose and the playback fell back from frame 68 to 30):
 - s_{t+1} of a synchronised reset holds a character that just failed, a state the critic is never trained on;
   its value there is an extrapolation that the bootstrap feeds back into the targets. The rewards are bounded

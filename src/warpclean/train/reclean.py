@@ -48,15 +48,15 @@ class RecleanCfg:
     the frame weight alone left the keys 15-25 deg off: one keyed joint is a fourteenth of the pose term)."""
     key_start_weight: float = 1.0
     """RSI starts from one window width before each blend window through its end are this much likelier than
-    elsewhere (1: uniform). Measured on the CPU (benchmarks/RESULTS.md): no better than uniform within 4 minutes
-    (session 5); at 3 and 6 the warm re-clean passes one 2-minute chunk sooner (950 s against 1070 s, session 9,
-    one seed; at 6 the rest of the clip is lost for the first chunk). Off by default until a GPU run says more."""
+    elsewhere (1: uniform). Measured on the CPU (benchmarks/RESULTS.md): no better than uniform within 4 minutes;
+    at 3 and 6 the warm re-clean passes one 2-minute chunk sooner (950 s against 1070 s, one seed; at 6 the rest of
+    the clip is lost for the first chunk). Off by default until a GPU run says more."""
     key_action_std: float = 0.0
     """At a warm start, the action std of the keyed joints' residual coordinates is raised to at least this (in
     units of residual_scale, as `PPOCfg.init_std`; 0: keep the previous policy's). The previous run's policy has
     narrowed its std to 0.19-0.37 (the shipped demo policy, mean 0.29, against 1.0 fresh): it explores the keyed
-    joints, the ones the keys move, at a third of a fresh policy's noise. Measured on the CPU (benchmarks/RESULTS.md,
-    session 11): no clear gain (0.6 passed at 594 and 714 s in two runs, 0 at 714 s, 1.0 at 832 s), so 0 (off)."""
+    joints, the ones the keys move, at a third of a fresh policy's noise. Measured on the CPU (benchmarks/RESULTS.md):
+    no clear gain (0.6 passed at 594 and 714 s in two runs, 0 at 714 s, 1.0 at 832 s), so 0 (off)."""
     action_std: float = 0.0
     """At a warm start, the action std of every joint's residual coordinates is raised to at least this (units as
     `key_action_std`; 0: keep the previous policy's). PPO's KL goes with 1/std^2 (`PPOCfg.init_std`), so the
@@ -67,7 +67,7 @@ class RecleanCfg:
     """At a warm start, every normalised observation of the previous policy and critic is clipped to +-this many of
     its normaliser's std (`PPOCfg.observation_clip`; None: not clipped). The previous run's normaliser knows only its
     clip: on a repetitive one (a walk) a key takes inputs 12-22 std outside it, where the network extrapolates. The
-    20-s walk's warm re-clean (session 38) fell 7 frames after the arm key at every check for 73 H100 s and 308 CPU s
+    20-s walk's warm re-clean fell 7 frames after the arm key at every check for 73 H100 s and 308 CPU s
     (its action std raised to 1.0 on every joint: the same), while from scratch it passed at 81 H100 s; with the
     inputs clipped to 3 the previous policy, untrained, played the keyed walk whole (to 5: lost 21 frames later).
     Its own playback outside the keys stays within 3 std but for a few inputs (the walk's at most 4.6)."""
@@ -76,61 +76,61 @@ class RecleanCfg:
     learnt to observe, its `reference.usdc`; the keys in from scratch or with `observe_keys_when_warm`), while the
     reward and termination follow the refined clip with the keys in (the PD base: `pd_base`). The previous policy
     plays its own reference back exactly but, shown the refined clip, loses the whole demo (73 cm MPJPE at iteration
-    0, RESULTS session 20): the warm start then relearns everything, not only the keyed windows. False, or a run
-    without its reference: observe the refined clip with the keys in (sessions 4-20)."""
+    0, benchmarks/RESULTS.md): the warm start then relearns everything, not only the keyed windows. False, or a run
+    without its reference: observe the refined clip with the keys in."""
     observe_keys_when_warm: bool = False
-    """At a warm start, show the keys in the observation's future reference frames (True, sessions 4-40) or the
+    """At a warm start, show the keys in the observation's future reference frames (True) or the
     previous reference as the previous policy learnt it (False): the keys then reach the body through the PD base
     (`pd_base`, keyed either way), their velocity fed forward (`key_velocity_feedforward`) and the reward, and the
     policy's inputs are the ones it was trained on. Shown the keys, the previous policy reads inputs it never saw
     and answers with its whole body: untrained, with the bench's keys, it missed the checks on all three bench
     clips (the 20-s walk's planted foot dragged on 9 stance frames in the arm's window, 2.39 cm outside the windows;
     the demo's keys 5.95 deg off and its feet sliding; the 10-s walk's keys 6.31 deg off), and not shown them it
-    met every check on all three (RESULTS session 41, CPU). A fresh policy (from scratch) observes the keys: it
+    met every check on all three (benchmarks/RESULTS.md, CPU). A fresh policy (from scratch) observes the keys: it
     learns on them from its first step (not measured the other way)."""
     key_velocity_feedforward: bool = True
     """Feed the keys' velocity forward into the PD targets (`reference.edit_feedforward`): the drive servos the
     edit's velocity instead of damping it, so the keyed joints can turn as fast as the keys ask. The bench's keys
     turn the shoulder 89 deg within a quarter second; the damped drive moves it at most effort / kd = 2.5 rad/s.
-    Measured on the CPU demo (RESULTS session 21): the previous policy untrained reaches the keys within 8.8 / 6.7 /
+    Measured on the CPU demo (benchmarks/RESULTS.md): the previous policy untrained reaches the keys within 8.8 / 6.7 /
     4.5 deg instead of 11.7 / 29.5 / 16.0, and the warm re-clean passed at 234 iterations against 726 without it
-    (both observing the previous reference) and 992 for sessions 4-20's re-clean. False: the drive as trained."""
+    (both observing the previous reference) and 992 observing the refined clip. False: the drive as trained."""
     pd_base: str = "previous"
     """What the PD target's base, SLERP(q_t, q_base_t+1, alpha) + residual, reads: "previous", the previous run's
     reference with the keys in (the clip the observation shows, `observe_previous_reference`; a run without its
     reference falls back to "refined"), or "refined", the refined clip with the keys in (the clip the reward and
-    termination follow; sessions 21-33). The previous policy was trained with its reference as the base: outside the
+    termination follow). The previous policy was trained with its reference as the base: outside the
     windows it then plays its refinement back as it did. With the refined clip as the base it plays away from it
     before any key: keys that hold the clip's own rotations leave the demo 8.25 cm off outside the windows at
-    iteration 0 (0.16 cm with "previous"), the 10-s walk 4.42 cm (RESULTS sessions 33-34). Measured with the bench's
-    keys (session 34): the demo's warm re-clean passes at 123-169 train s on three CPU seeds against 169-231 s, and
+    iteration 0 (0.16 cm with "previous"), the 10-s walk 4.42 cm (benchmarks/RESULTS.md). Measured with the bench's
+    keys: the demo's warm re-clean passes at 123-169 train s on three CPU seeds against 169-231 s, and
     at 101.9 against 111.2 s on an H100; on the 10-s walk, after 144 train s on the H100, 2.05 against 3.11 cm
-    outside the windows (neither passed). Session 20 measured this base worse (12.8 against 3.9 cm at iteration 0),
+    outside the windows (neither passed). This base measured worse (12.8 against 3.9 cm at iteration 0)
     before the observation showed the previous reference and the keys' velocity was fed forward."""
     start_velocity: str = "previous"
     """What velocities resets (RSI and the playback's start) give the character, the pose always the refined clip's
     with the keys in: "previous", the previous run's reference with the keys in (needs the run's reference, else
-    "refined"), or "refined", the refined clip's (sessions 4-33). The previous run started its playback at its
+    "refined"), or "refined", the refined clip's. The previous run started its playback at its
     reference's frame 0; the refined clip has that frame's pose but not its velocities (the 10-s walk: 0.17 m/s apart
     on average over the bodies), and the previous policy, started with the refined clip's, walks 1.65 cm away from
     its own refinement before the first key (0.001 cm started with its reference's; keys holding the clip's own
-    rotations, PD base "previous", iteration 0, RESULTS session 34)."""
+    rotations, PD base "previous", iteration 0, benchmarks/RESULTS.md)."""
     replay_before_keys: bool = True
     """Play the frames before the first key's blend window as the previous run played them: every playback goes on
     from the previous playback's simulation state at the frame before that window (its `rollout.npz`), and
     training starts no episode before it. Keys cannot change what comes before them; the warm start, trained on,
-    does (the demo's CPU re-clean drifted 1.1-2.0 cm from its refinement over frames 15-35, before any key, RESULTS
-    session 35). Measured on the CPU demo (session 35, with the key correction): passed at 77.9 / 108.9 train s on
+    does (the demo's CPU re-clean drifted 1.1-2.0 cm from its refinement over frames 15-35, before any key,
+    benchmarks/RESULTS.md). Measured on the CPU demo (with the key correction): passed at 77.9 / 108.9 train s on
     two seeds against 276.4 / 216.7 s from frame 0. RSI then takes weights (0 before that frame), so it does not
     also start at frames whose reference penetrates itself (`StartCfg.resolve_penetrating` settles those for
     uniform starts only; a refined clip seldom has any). False, or a run without the state: every playback from
-    frame 0 (sessions 4-35)."""
+    frame 0."""
     key_correction_gain: float = 1.0
     """Gain of the keyed joints' PD target correction (`key_correction`): after each evaluation's playback that
     held the whole clip and did not pass, each keyed joint's remaining error at its key, in its coordinates, is
     added times this to the PD target over the key's blend window (iterative learning control; 0: off, the
-    policy alone closes the gap, sessions 4-34). Needs evaluations during training (`CleanConfig.eval_every_s`).
-    Measured on the H100 (RESULTS session 35), the demo's warm re-clean with the bench's keys passes at 53 / 45 /
+    policy alone closes the gap). Needs evaluations during training (`CleanConfig.eval_every_s`).
+    Measured on the H100 (benchmarks/RESULTS.md), the demo's warm re-clean with the bench's keys passes at 53 / 45 /
     57 train s on three seeds against 75 / 63 / 63 s without (keys 0.17 against 4.5-4.8 deg at the pass), the 10-s
     walk's at 226 against 238 s; on the CPU (32 worlds, two seeds) later, 217 / 276 against 169 / 123 s: the keys
     are met within 45 s there too, and the rest of the clip, which the fully reached keys move more, holds it; with
@@ -142,7 +142,7 @@ class RecleanCfg:
     """The re-clean's sharpness of the reward's relaxed position term (`RewardCfg.k_pos`, exp(-k mean d^2); None:
     the previous run's, 10). At 10 a body 2 cm off costs 0.4% of the term and 5 cm 2.5%, where the outside check
     asks for 2 cm: a warm start that has met its keys drifts from the refinement at a few cm with next to no
-    gradient to bring it back (RESULTS sessions 35-36). Measured on the CPU demo's warm re-clean (session 36, four
+    gradient to bring it back (benchmarks/RESULTS.md). Measured on the CPU demo's warm re-clean (four
     seeds, checks every 15 s): at 100 it passed at the same check as at 10 on two seeds and one and two checks
     sooner on the others (mean 96 against 107 train s), at 300 on two seeds 107 / 76 s: no clear gain, so off
     until a GPU run says more."""
@@ -193,7 +193,7 @@ class RecleanChecks:
     outside_ok: bool = False
     artifacts_ok: bool = False
     # Reported, not checked: the same frames with each frame's root aligned. On the 10-s walk the warm re-clean's
-    # global figure was mostly the root's drift (RESULTS, session 33), which this one leaves out.
+    # global figure was mostly the root's drift (benchmarks/RESULTS.md), which this one leaves out.
     outside_root_relative_m: float | None = None
 
     @property
