@@ -59,7 +59,7 @@ DEEPMIMIC = Path(os.environ.get("WARPCLEAN_DEEPMIMIC_DIR",
                                 ROOT.parent / "shared" / "data" / "motions" / "deepmimic"))
 ALL = dict(arm_penetration_m=0.05, slide_m_s=0.3, smooth_root_s=0.5, float_m=0.05)
 # capture faults beyond the issue's four, by name only (`--runs walk_sink,walk_pop`): the feet 8 cm under the floor
-# (the start lift, session 19) and a lost track's 0.5-m jumps (the pop repair)
+# (the start lift) and a lost track's 0.5-m jumps (the pop repair)
 EXTRA = {"sink": dict(sink_m=0.08), "pop": dict(pop_m=0.5)}
 SUMMARY = ("self_penetration_max_m", "ground_penetration_mm", "floating_mm", "floating_unsupported_mm",
            "foot_skate_m_s", "foot_skate_ratio", "jitter_m_s2", "pop_frames")
@@ -158,7 +158,7 @@ def one_run(name: str, clean_clip: Clip, kwargs: dict, args, out_dir: Path) -> d
                                           else round(summary["first_full_play_train_s"] / 60.0, 3)),
         "clean": _summary(analyze(clean_clip, device)), "before": _summary(result.before),
         "after": _summary(result.after),
-        # where the refined clip penetrates most (run_all's 2.0 cm was its last frame alone: RESULTS, session 32)
+        # where the refined clip penetrates most (run_all's 2.0 cm was its last frame alone: benchmarks/RESULTS.md)
         "self_penetration_worst_frame_after": int(np.asarray(result.after.self_penetration_m).max(axis=1).argmax()),
         "mpjpe_refined_m": {k: round(v, 4) for k, v in err.items()},
         "mpjpe_corrupted_m": {k: round(v, 4) for k, v in err_input.items()},
@@ -178,7 +178,7 @@ def _summary(report) -> dict:
 
 
 def worst_frame(row: dict) -> str:
-    """' (frame F of T)' where the refined clip penetrates itself most, when it does at all (rows since session 32)."""
+    """' (frame F of T)' where the refined clip penetrates itself most, when it does at all (rows that record it)."""
     f = row.get("self_penetration_worst_frame_after")
     return "" if f is None or row["after"]["self_penetration_max_m"] <= 0 else f" (frame {f} of {row['frames']})"
 

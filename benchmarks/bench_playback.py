@@ -4,7 +4,7 @@
         [--backend mujoco_c|mujoco_warp] [--device cpu|cuda:0] [--out DIR]
 
 Plays the policy (default: the one shipped for the demo clip) over the whole clip, once on all N worlds (world 0
-recorded, as evaluations did before session 36) and once on the one-world copy; writes the seconds each took, the
+recorded) and once on the one-world copy; writes the seconds each took, the
 env set-up times and the largest body-position gap between the two records per second of the clip to
 playback_<device>_<backend>.json in --out.
 """

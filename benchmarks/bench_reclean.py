@@ -18,7 +18,7 @@
    wall time is the re-clean's own, start to written result.
    Both modes in one process: the second finds Newton imported and Warp's kernels loaded (`wall_phases_s`'s
    `imports`), so its wall is the shorter by that; for the wall ratio run one mode per process, one after the other
-   (`--modes warm`, then `--modes scratch`), as benchmarks/RESULTS.md's session 37 did.
+   (`--modes warm`, then `--modes scratch`), as the figures in benchmarks/RESULTS.md were measured.
 JSON in --out (reclean_<device>.json). `--continue` extends that JSON to a larger --max-minutes: each mode resumes its
 run directory from the budget its recorded chunks reached, and keeps them.
 """
@@ -64,9 +64,9 @@ def mid_swing_frame(swing, near: int, after: int):
 
 def default_keys(clip, device: str = "cpu"):
     """The arm keys at 40% of the clip; the left knee in the middle of the left leg's swing nearest 60%, where an
-    animator keys a swing knee. Session 32 keyed the frame nearest 60% that moved no planted foot: on the 10-s walk
+    animator keys a swing knee. Keyed instead at the frame nearest 60% that moved no planted foot, on the 10-s walk
     that was frame 188, the left foot's last stance frame (double support), and the warm re-clean on the CPU held the
-    knee 4.5-7.5 deg off its key for 30 minutes, the foot skating where it had to lift early (RESULTS, session 33).
+    knee 4.5-7.5 deg off its key for 30 minutes, the foot skating where it had to lift early (benchmarks/RESULTS.md).
     A clip without a whole swing of that foot (standing, or the foot never lands) keeps the knee at 60%."""
     from warpclean.analysis.artifacts import analyze
 
@@ -82,7 +82,7 @@ def null_keys(layer, clip):
     """`layer` with every key's rotation replaced by `clip`'s own at that frame: the blend leaves the keyed frames
     and the frames outside the windows as they were (inside a window it holds the joint near its keyed pose). A warm
     re-clean with them measures what the re-clean's set-up alone does to the previous refinement outside the
-    windows (session 33: on the 10-s walk, 4.42 cm MPJPE there at iteration 0)."""
+    windows (on the 10-s walk, 4.42 cm MPJPE there at iteration 0)."""
     import copy
 
     from warpclean.keys import keyable_joints

@@ -22,8 +22,8 @@
 #                         /tmp/runs/demo_first: step 1 of a re-clean bench without training one
 #         playback:N      benchmarks/bench_playback.py at N worlds on mujoco-warp: a check's playback on the N
 #                         training worlds against the one-world copy (run it with the card to itself)
-#         kickft[:CONFIG] the kick demo fine-tuned from .gpu/policies/kick_h100_s6.pt (session 6's H100 policy)
-#         kickdmft[:CONFIG]   the DeepMimic kick fine-tuned from .gpu/policies/kickdm_h200_s9.pt (session 9's)
+#         kickft[:CONFIG] the kick demo fine-tuned from .gpu/policies/kick_h100_s6.pt (an H100 policy)
+#         kickdmft[:CONFIG]   the DeepMimic kick fine-tuned from .gpu/policies/kickdm_h200_s9.pt (an H200 policy)
 #         ft:NAME:CLIP:SRC[:CONFIG]   /tmp/CLIP.usda (demo, kick, kickdm, walk10...) fine-tuned from the policy that
 #                         an earlier call on this warm machine collected for run SRC, run dir /tmp/runs/NAME
 #         loop:CLIP:SECONDS   a shared DeepMimic looping clip tiled to SECONDS (benchmarks/make_loop_clip.py),
@@ -50,7 +50,7 @@
 #   bash benchmarks/gpu_session.sh reclean NAME MAX_MINUTES     bench_reclean.py warm vs scratch on /tmp/runs/NAME
 #   bash benchmarks/gpu_session.sh batch CLIPS MINUTES GPUS_PER_CLIP   bench_batch.py on the one GPU (needs Ray:
 #       .gpu/r1 + .gpu/r2, see benchmarks/RESULTS.md)
-# Run two or three jobs at a time: ten side by side (session 6) gave each a tenth of the card, too little to learn.
+# Run two or three jobs at a time: ten side by side gave each a tenth of the card, too little to learn.
 # Modes may be chained in one call: `bash gpu_session.sh resume demo 9 & bash gpu_session.sh bench; wait`.
 # Run dirs live under /tmp/runs, kept while the machine is warm (checkpoints are too big to fetch); what comes back
 # under NAME/ is the policy (best evaluated actor + last critic, with normalisers), progress, result, refined
@@ -64,7 +64,7 @@ if [ -d .gpu/data/deepmimic ]; then export WARPCLEAN_DEEPMIMIC_DIR=$PWD/.gpu/dat
 PACK_TO=${OUT:-/tmp/out}; OUT=/tmp/gpuout; mkdir -p "$OUT" "$PACK_TO" /tmp/runs
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/gpu.txt"
 # install.sh installs the stack with --no-compile and the image sets PYTHONDONTWRITEBYTECODE, so every process
-# compiled newton, warp, pxr... from source again (imports 10-11 s a re-clean, sessions 39-40): byte-compile them
+# compiled newton, warp, pxr... from source again (imports 10-11 s a re-clean): byte-compile them
 # once per machine, as a plain pip install does, and our sources every call (`pyc` times the difference;
 # NO_COMPILE=1: not yet, for a figure beside the earlier sessions')
 if [ "${1:-}" != pyc ] && [ -z "${NO_COMPILE:-}" ] && [ -d /tmp/site ]; then
@@ -145,7 +145,7 @@ print(f'$1: imports {time.monotonic() - t:.2f} s')" | tee -a "$OUT/pyc.txt"; }
     ;;
   bench)
     python benchmarks/bench_env.py --num-envs 4096 --steps 100 --out "$OUT/bench_env_4096.json"
-    # the contact gap's GPU figure: Newton's 0.1 m gap (inactive contacts recorded) beside our 0 (session 23)
+    # the contact gap's GPU figure: Newton's 0.1 m gap (inactive contacts recorded) beside our 0
     python benchmarks/bench_env.py --num-envs 4096 --steps 100 --contact-gap newton --out "$OUT/bench_env_4096_newton_gap.json"
     python benchmarks/bench_env.py --num-envs 4096 --steps 100 --policy --out "$OUT/bench_env_4096_policy.json"
     python benchmarks/bench_env.py --num-envs 2048 --characters 2 --steps 100 --out "$OUT/bench_env_2048x2.json"
@@ -162,7 +162,7 @@ print(f'$1: imports {time.monotonic() - t:.2f} s')" | tee -a "$OUT/pyc.txt"; }
   jobs)
     minutes=$2; shift 2
     # the demo clips these jobs train on, once per machine (each command pays some 10 s of imports on the GPU
-    # machine: session 38's first call made all four for a job that needed none)
+    # machine: a first call once made all four for a job that needed none)
     for clip in $(clips_for "$@"); do
       [ -f /tmp/$clip.usda ] && continue
       case $clip in
@@ -263,7 +263,7 @@ print(f'$1: imports {time.monotonic() - t:.2f} s')" | tee -a "$OUT/pyc.txt"; }
     ;;
   resume)
     name=$2; total=$3
-    # the run's own clip (result.json names it): session 7 resumed the kick fine-tune with the demo clip
+    # the run's own clip (result.json names it): a resume once took the kick fine-tune on with the demo clip
     clip=$(python3 -c "import json, sys; print(json.load(open(sys.argv[1]))['clip'])" /tmp/runs/$name/result.json \
            2>/dev/null || echo /tmp/$name.usda)
     [ -f "$clip" ] || { echo "resume $name: its clip $clip is not on this machine"; exit 2; }

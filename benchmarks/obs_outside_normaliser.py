@@ -1,5 +1,5 @@
 """How far a re-clean's keys take the previous policy's observations outside its normaliser, and whether clipping them
-lets the previous policy, untrained, play the keyed clip (session 38, RESULTS.md; `RecleanCfg.observation_clip`).
+lets the previous policy, untrained, play the keyed clip (benchmarks/RESULTS.md; `RecleanCfg.observation_clip`).
 
     python benchmarks/obs_outside_normaliser.py --first-run RUN --out DIR [--clips 0 5 3] [--device cpu]
 

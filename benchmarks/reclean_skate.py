@@ -9,8 +9,8 @@ re-clean's settings `RecleanCfg`'s defaults. The re-clean trains --seconds witho
 previous policy as a warm re-clean's first check plays it) and plays its last policy back; printed and written to
 reclean_skate.json in --out: the re-clean checks, the blend windows, and per foot of each clip the stance runs
 [start, end) and the sliding frames: inner stance frames (those the skate figures measure) where the foot moves
-faster than --sliding-m-s (default: the analysis' skate speed, the one `foot_skate_ratio` counts; session 36 used
-0.1 m/s).
+faster than --sliding-m-s (default: the analysis' skate speed, the one `foot_skate_ratio` counts;
+0.1 m/s is stricter).
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ Reads the run's `rollout.npz` (the deterministic playback from frame 0 that `cle
 corrupted reference the way bench_cleanup made it (the clean DeepMimic clip, tiled, `corrupt_clip` with the run's
 artifacts and seed) and prints, per control step: the max relaxed error the env measured, the pelvis height and
 forward position of the simulation, the corrupted reference and the clean original, the feet heights, and the
-three bodies furthest from the reference. Made to find why a playback is lost (RESULTS, sessions 16 and 17: the
+three bodies furthest from the reference. Made to find why a playback is lost (benchmarks/RESULTS.md: the
 corrupted jump's crouch held 20 cm up while the simulated one crouches like the clean clip).
 """
 

@@ -40,5 +40,5 @@ def test_markdown_names_the_worst_frame_of_the_refined_clip():
     assert "| 5.0 / 2.0 (frame 120 of 121) |" in markdown([row], "h")
     row["after"] = dict(row["after"], self_penetration_max_m=0.0)
     assert "| 5.0 / 0.0 |" in markdown([row], "h")  # nothing penetrates: no frame to name
-    del row["self_penetration_worst_frame_after"]  # a row from before session 32
+    del row["self_penetration_worst_frame_after"]  # an older row, without the worst frame
     assert "| 5.0 / 0.0 |" in markdown([row], "h")

@@ -363,7 +363,7 @@ def test_pd_base_and_start_velocity_from_the_previous_reference_play_the_refinem
     rotation at its frame (the blend leaves the rest of the clip as it was), the previous policy, untrained,
     observing its own reference, PD-based on it and started with its velocities, plays its refinement back; started
     with the refined clip's velocities it comes off a little, and with the refined clip as its PD base it plays away
-    from it (the walk's 4.4 cm outside the windows, RESULTS session 33)."""
+    from it (the walk's 4.4 cm outside the windows, benchmarks/RESULTS.md)."""
     from warpclean.analysis.mpjpe import mpjpe
     from warpclean.keys import JointKeys, KeyLayer, inside_windows
     from warpclean.kinematics import body_transforms
