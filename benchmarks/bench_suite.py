@@ -369,7 +369,7 @@ def markdown(table: dict, mode: str, commit: str) -> str:
     if failed := [r["run"] for r in rows if is_fresh(r, commit) and "error" in r]:
         lines += ["", f"Runs that failed at this commit (no figures, retried by --skip-done): {', '.join(failed)}"]
     lines += ["", "Per run (clean / input / refined where three; MPJPE input / refined; ✓ ✗ the per-clip target):",
-              "", "| run | whole (first s) | self-pen cm | ground mm | held-up float mm | skate m/s | excess "
+              "", "| run | held whole (training s to the first whole play) | self-pen cm | ground mm | held-up float mm | skate m/s | excess "
               "removed | chatter frames | jitter x clean in / out | MPJPE rr cm | MPJPE global cm | train min "
               "| card, date, commit |", "|" + "---|" * 13]
     for r in rows:
@@ -380,9 +380,10 @@ def markdown(table: dict, mode: str, commit: str) -> str:
             continue
         f, c = r["figures"], r["checks"]
         three = lambda v, spec=".2f": " / ".join(_fmt(x, spec) for x in v)  # noqa: E731
-        first = _fmt(r["first_whole_play_train_s"], ".0f")
+        whole = (f"yes, first at {_fmt(r['first_whole_play_train_s'], '.0f')} s" if r["held_whole"]
+                 else f"no, lost at frame {r['lost_at_frame']}")
         lines.append(
-            f"| {r['run']}{stale} | {'yes' if r['held_whole'] else 'no (%s)' % r['lost_at_frame']} ({first})"
+            f"| {r['run']}{stale} | {whole}"
             f"{_mark(c['held_whole'])} | {three(f['self_penetration_max_cm'])}{_mark(c['self_penetration'])} | "
             f"{three(f['ground_penetration_mm'], '.1f')}{_mark(c['ground_penetration'])} | "
             f"{three(f['held_up_floating_mm'], '.1f')}{_mark(c['held_up_floating'])} | "
