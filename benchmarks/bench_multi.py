@@ -130,9 +130,9 @@ def main(argv=None) -> int:
             cfg = load_config(args.config, CleanConfig(device=args.device, max_minutes=args.max_minutes,
                                                        shared_policy=(algo == "shared")))
             if dev == "cpu":  # what `warpclean clean` runs on the CPU
-                from warpclean.commands.clean import use_cpu_size
+                from warpclean.train.file_job import size_for_device
 
-                use_cpu_size(cfg)
+                size_for_device(cfg, None)
             else:
                 cfg.env.num_envs = 2048
             if args.num_envs:

@@ -262,9 +262,9 @@ def one_run(run: SuiteRun, args, run_root: Path) -> dict:
     else:
         cfg.max_minutes, cfg.max_iterations = args.max_minutes, None
     if device == "cpu":  # what `warpclean clean` runs on the CPU
-        from warpclean.commands.clean import use_cpu_size
+        from warpclean.train.file_job import size_for_device
 
-        use_cpu_size(cfg)
+        size_for_device(cfg, None)
     if args.num_envs:
         cfg.env.num_envs = args.num_envs
     run_dir = run_root / run.name

@@ -16,7 +16,7 @@ from .analysis.artifacts import analyze  # noqa: E402
 
 __all__ = ["quat", "HUMANOID", "Character", "CharacterMotion", "Clip", "InputError", "load_clip", "save_clip", "analyze"]
 
-__all__ += ["clean", "CleanConfig"]
+__all__ += ["clean", "CleanConfig", "clean_file", "reclean_file"]
 
 
 def __getattr__(name):
@@ -25,6 +25,10 @@ def __getattr__(name):
         from .train.clean import clean
 
         return clean
+    if name in ("clean_file", "reclean_file"):
+        from .train import file_job
+
+        return getattr(file_job, name)
     if name == "CleanConfig":
         from .train.config import CleanConfig
 

@@ -15,3 +15,11 @@ class InputError(Exception):
         self.path = None if path is None else os.fspath(path)
         self.problem = problem
         super().__init__(f"{self.path}: {problem}" if self.path else problem)
+
+
+class SettingError(InputError, ValueError):
+    """A setting out of its range, found by a config's own check (`__post_init__`): one line and exit code 2 at the
+    command line, and a ValueError to a caller of the API."""
+
+    def __init__(self, problem: str):
+        super().__init__(None, problem)

@@ -74,51 +74,43 @@ def _install_crash_hook(job: ClipJob) -> None:
 def clean_one(job: ClipJob) -> dict:
     """One clip: load, clean (resuming a checkpoint left by an earlier attempt), write the refined clip, the review
     stage and the report. Returns the manifest entry; raises TrainingFailed for a failure worth retrying."""
-    from ..io.usd_clip import load_clip, save_clip
-    from ..train.clean import check_trainable, clean
+    from ..train.file_job import prepare_clean, run_clean
 
     out = Path(job.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     attempt, first = _start_attempt(job)
     entry = {"source": job.source, "attempts": attempt, "host": socket.gethostname()}
-    try:
-        clip = load_clip(job.source)
-        check_trainable(clip)
-    except InputError as err:  # bad input: no retry can help
-        return dict(entry, status="failed", error=str(err), wall_seconds=round(time.time() - first, 2))
-    cfg = copy.deepcopy(job.config)
-    if cfg.init_policy is None and job.shipped_policies:
-        from ..train.shipped import use_shipped_policy
-
-        use_shipped_policy(cfg, clip)
-    preview = not cfg.device.startswith("cuda") and cfg.init_policy is None
     run_dir = out / "run"
     resume = (run_dir / "checkpoints" / "latest.pt").is_file()
+    cfg = copy.deepcopy(job.config)
+    try:
+        # decided as for a fresh run (the start policy's networks included) whether or not it resumes: the
+        # checkpoint was made under this job's config, not a run directory's own
+        prepared = prepare_clean(job.source, out / f"{job.name}_refined.usda", cfg, run_dir=run_dir,
+                                 device=cfg.device, num_envs=cfg.env.num_envs,
+                                 shipped_policies=job.shipped_policies, review=out / "review.usda", force=True)
+    except InputError as err:  # bad input: no retry can help
+        return dict(entry, status="failed", error=str(err), wall_seconds=round(time.time() - first, 2))
+    prepared.resume = resume
     _install_crash_hook(job)
     try:
-        result = clean(clip, cfg, run_dir, resume=resume, quiet=True, preview=preview)
+        done = run_clean(prepared, quiet=True)
     except (InputError, RuntimeError) as err:
         # the non-finite guard's InputError, a CUDA out-of-memory or launch error: retry from the last checkpoint
         raise TrainingFailed(str(err) if isinstance(err, InputError) else f"{type(err).__name__}: {err}") from None
-    refined = out / f"{job.name}_refined.usda"
-    save_clip(result.refined, refined, force=True)
-    files = {"refined": refined, "result": run_dir / "result.json", "run_dir": run_dir}
+    result = done.result
+    files = {"refined": done.output, "result": run_dir / "result.json", "run_dir": run_dir, "review": done.review}
     device = "cuda:0" if cfg.device.startswith("cuda") else "cpu"
-    reports = (result.before, result.after)
-    from ..review.stage import write_review_stage
-
-    files["review"] = write_review_stage(clip, result.refined, out / "review.usda", force=True, device=device,
-                                         reports=reports)
     try:
         from ..review.report import write_report
     except ImportError:  # matplotlib (the `plots` extra) is missing: no report pages
         write_report = None
     if write_report is not None:
-        rep = write_report(clip, result.refined, out / "report", force=True, device=device, reports=reports,
-                           pictures=job.pictures)
+        rep = write_report(prepared.clip, result.refined, out / "report", force=True, device=device,
+                           reports=(result.before, result.after), pictures=job.pictures)
         files["report"] = rep.files["report.html"]
     base = Path(job.out_dir).parent
-    return dict(entry, status="done", error=None, resumed=resume, preview=preview,
+    return dict(entry, status="done", error=None, resumed=resume, preview=done.preview,
                 wall_seconds=round(time.time() - first, 2), iterations=result.iterations,
                 train_seconds=round(result.train_seconds, 2), lost_at_frame=result.lost_at_frame,
                 before=result.before.to_json()["summary"], after=result.after.to_json()["summary"],

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .clean import CPU_NUM_ENVS
+from ..train.file_job import CPU_NUM_ENVS
 
 
 def register(sub) -> None:
@@ -53,11 +53,13 @@ def run(args) -> int:
     from ..batch import BatchConfig, find_clips, run_batch, summary_table
     from ..errors import InputError
     from ..train.config import CleanConfig, load_config
+    from ..train.file_job import size_for_device
     from .clean import apply_run_arguments
 
     clips = find_clips(args.clips)
     cfg = load_config(args.config, CleanConfig())
-    apply_run_arguments(cfg, args, _on_cpu(args))
+    size_for_device(cfg, args.num_envs, cpu=_on_cpu(args))
+    apply_run_arguments(cfg, args)
     if args.retries < 0:
         raise InputError(None, "--retries must be 0 or more")
     config = BatchConfig(clean=cfg, gpus_per_clip=args.gpus_per_clip, cpus_per_clip=args.cpus_per_clip,

@@ -5,10 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-# Settings for a CPU run: MuJoCo C steps some 1.2-1.4 k control steps/s on two cores whatever the world count
-# (16-64 measured), so a moderate world count keeps PPO's batches varied without slowing the rollout.
-CPU_NUM_ENVS = 32
-CPU_STEPS_PER_ENV = 24
+from ..train.file_job import CPU_NUM_ENVS
 
 
 def apply_budget(cfg, args) -> None:
@@ -19,21 +16,9 @@ def apply_budget(cfg, args) -> None:
         cfg.max_minutes = args.max_minutes
 
 
-def use_cpu_size(cfg) -> None:
-    """The env and rollout size a CPU run trains with (MuJoCo C): few worlds, longer rollouts."""
-    cfg.env.num_envs, cfg.ppo.num_steps_per_env = CPU_NUM_ENVS, CPU_STEPS_PER_ENV
-
-
-def apply_run_arguments(cfg, args, on_cpu: bool) -> None:
-    """--num-envs (the CPU-sized env when absent on a CPU), the budget and --seed: what clean and batch share."""
-    from ..errors import InputError
-
-    if args.num_envs is not None:
-        if args.num_envs < 1:
-            raise InputError(None, "--num-envs must be at least 1")
-        cfg.env.num_envs = args.num_envs
-    elif on_cpu:
-        use_cpu_size(cfg)
+def apply_run_arguments(cfg, args) -> None:
+    """The budget and --seed over the config: what clean and batch share (--num-envs goes to the job, which sizes
+    a CPU run itself)."""
     apply_budget(cfg, args)
     if args.seed is not None:
         cfg.seed = args.seed
@@ -79,78 +64,44 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _cuda_available() -> bool:
-    """Asked of torch, so that Warp's own CUDA probe (and its warning on stderr) is not triggered just to refuse."""
-    import torch
-
-    return torch.cuda.is_available()
-
-
-def run(args) -> int:
-    from ..atomic import check_output_path
-    from ..compose import check_characters
+def config_for(args):
+    """The cleanup's config: a resumed run's own (the budget the new total), else the TOML over the defaults with
+    the command's settings."""
     from ..errors import InputError
-    from ..io.usd_clip import load_clip, save_clip
-    from ..review.stage import write_review_stage
-    from ..train.clean import before_after_table, check_trainable, clean, props_table
-    from ..train.config import CleanConfig, load_config
-    from ..train.runner import eprint
-    from ..train.shipped import use_shipped_policy
-
-    clip_path = Path(args.clip)
-    out = Path(args.output) if args.output else clip_path.with_name(f"{clip_path.stem}_refined.usda")
-    check_output_path(out, args.force)
-    review = out.with_name(f"{out.stem}_review.usda")  # raw and refined side by side, for usdview or a DCC
-    check_output_path(review, args.force)
-    clip = load_clip(clip_path)
-    check_characters(clip, args.max_characters, args.force)
-    check_trainable(clip)  # before anything is printed: bad input gets its one line only
+    from ..train.config import CleanConfig, config_from_json, load_config
 
     if args.resume:
         run_dir = Path(args.resume)
         if not (run_dir / "config.json").is_file():
             raise InputError(run_dir, "not a warpclean run directory (no config.json)")
-        from ..train.config import config_from_json
         cfg = config_from_json(run_dir / "config.json")
         apply_budget(cfg, args)  # with --resume the new total: training time and iterations are summed over calls
-    else:
-        run_dir = Path(args.run_dir) if args.run_dir else Path("runs") / clip_path.stem
-        cfg = load_config(args.config, CleanConfig())
-    gpu = _cuda_available()
-    if args.device:
-        cfg.device = args.device
-    elif not args.resume:
-        cfg.device = "cuda:0" if gpu else "cpu"
-    if cfg.device.startswith("cuda") and not gpu:
-        raise InputError(clip_path, f"--device {cfg.device} asked for, but no CUDA GPU is available")
-    on_cpu = not cfg.device.startswith("cuda")
-    if not args.resume:
-        apply_run_arguments(cfg, args, on_cpu)
-        if args.pd_base:
-            cfg.env.action.pd_base = args.pd_base
-        if args.shared_policy:
-            cfg.shared_policy = True
-        if args.separate_characters:
-            cfg.separation.enabled = True
-        cfg.init_policy = args.init_policy or cfg.init_policy
-        if cfg.init_policy is None and not args.from_scratch:
-            use_shipped_policy(cfg, clip)
-        if args.init_policy and not Path(args.init_policy).is_file():
-            raise InputError(args.init_policy, "policy checkpoint not found")
-    preview = on_cpu and cfg.init_policy is None
-    if preview:
-        eprint("warpclean: no GPU and no trained policy for this clip: this CPU run is a PREVIEW (a short training "
-               "from scratch may not learn the clip: check the tracking line and the table before using the result)")
-    elif on_cpu:
-        which = "the policy" if args.init_policy or args.resume else "the shipped policy"
-        eprint(f"warpclean: CPU run fine-tuning {which} {cfg.init_policy}")
+        return cfg
+    cfg = load_config(args.config, CleanConfig())
+    apply_run_arguments(cfg, args)
+    if args.pd_base:
+        cfg.env.action.pd_base = args.pd_base
+    if args.shared_policy:
+        cfg.shared_policy = True
+    if args.separate_characters:
+        cfg.separation.enabled = True
+    return cfg
 
-    result = clean(clip, cfg, run_dir, resume=bool(args.resume), quiet=args.quiet, preview=preview,
-                   profile=args.profile)
-    save_clip(result.refined, out, force=args.force)
-    write_review_stage(clip, result.refined, review, force=True)
-    print(f"refined clip: {out}  (run dir {result.run_dir}, {result.iterations} iterations, "
-          f"{result.train_seconds / 60:.1f} min of training{', PREVIEW' if preview else ''})")
+
+def run(args) -> int:
+    from ..train.clean import before_after_table, props_table
+    from ..train.file_job import clean_file
+
+    clip_path = Path(args.clip)
+    run_dir = args.resume or args.run_dir or Path("runs") / clip_path.stem
+    cfg = config_for(args)
+    done = clean_file(clip_path, args.output, cfg, run_dir=run_dir, resume=bool(args.resume), device=args.device,
+                      num_envs=args.num_envs, init_policy=args.init_policy, from_scratch=args.from_scratch,
+                      max_characters=args.max_characters, force=args.force, quiet=args.quiet,
+                      profile=args.profile)
+    result = done.result
+    print(f"refined clip: {done.output}  (run dir {result.run_dir}, {result.iterations} iterations, "
+          f"{result.train_seconds / 60:.1f} min of training{', PREVIEW' if done.preview else ''})")
     if result.lost_at_frame is None:
         print(f"tracking held over the whole clip (max relaxed joint error {result.max_relaxed_error_m:.3f} m)")
     else:

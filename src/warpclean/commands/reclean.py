@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-DEFAULT_MAX_MINUTES = 3.0  # a warm start is meant to need a fraction of the 10-minute cleanup (target >= 3x faster)
+from ..train.reclean import DEFAULT_MAX_MINUTES
 
 
 def register(sub) -> None:
@@ -77,23 +77,10 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..atomic import check_output_path
-    from ..errors import InputError
-    from ..io.usd_clip import load_clip, save_clip
-    from ..keys import check_keys, load_keys
     from ..train.clean import before_after_table
-    from ..train.reclean import RecleanCfg, reclean, warm_start_config
-    from .clean import _cuda_available
+    from ..train.file_job import reclean_file
+    from ..train.reclean import RecleanCfg
 
-    out = check_output_path(args.output, args.force)
-    clip = load_clip(args.clip)
-    layer = load_keys(args.keys)
-    check_keys(layer, clip)  # before the run directory: bad keys are the likelier mistake
-    if not 0 <= args.key_correction_gain <= 2:  # above 2 the correction overshoots by more than the error it fixes
-        raise InputError(None, "--key-correction-gain must be between 0 and 2")
-    if args.position_k is not None and not 0 < args.position_k <= 10000:  # past that a 1-cm miss pays nothing
-        raise InputError(None, "--position-k must be above 0 and at most 10000")
-    previous = Path(args.previous_run)
     cfg = RecleanCfg(window_s=args.window, key_weight=args.key_weight, key_joint_weight=args.key_joint_weight,
                      key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,
                      action_std=args.action_std, observation_clip=args.observation_clip or None,
@@ -103,39 +90,13 @@ def run(args) -> int:
                      pd_base=args.pd_base, start_velocity=args.start_velocity,
                      key_correction_gain=args.key_correction_gain, replay_before_keys=not args.from_frame_0,
                      **({} if args.position_k is None else {"position_k": args.position_k}))
-    clean_cfg = warm_start_config(previous, cfg.warm_start)
-    gpu = _cuda_available()
-    if args.device:
-        clean_cfg.device = args.device
-    elif clean_cfg.device.startswith("cuda") and not gpu:
-        clean_cfg.device = "cpu"
-    if clean_cfg.device.startswith("cuda") and not gpu:
-        raise InputError(None, f"--device {clean_cfg.device} asked for, but no CUDA GPU is available")
-    if args.max_iterations is not None:
-        clean_cfg.max_iterations, clean_cfg.max_minutes = args.max_iterations, None
-    else:
-        clean_cfg.max_iterations = None
-        clean_cfg.max_minutes = args.max_minutes if args.max_minutes is not None else DEFAULT_MAX_MINUTES
-    if args.check_every is not None:
-        if not 1 <= args.check_every <= 3600:
-            raise InputError(None, "--check-every must be between 1 and 3600 seconds")
-        clean_cfg.eval_every_s = args.check_every
-    if args.window < 0:
-        raise InputError(None, "--window must be >= 0")
-    for flag, value in (("--key-weight", args.key_weight), ("--key-joint-weight", args.key_joint_weight),
-                        ("--key-start-weight", args.key_start_weight)):
-        if not value >= 1:
-            raise InputError(None, f"{flag} must be >= 1")
-    for flag, value in (("--key-action-std", args.key_action_std), ("--action-std", args.action_std),
-                        ("--observation-clip", args.observation_clip)):
-        if not 0 <= value <= 10:
-            raise InputError(None, f"{flag} must be between 0 and 10")
-    run_dir = Path(args.run_dir) if args.run_dir else previous.with_name(f"{previous.name}_reclean")
-    result = reclean(clip, layer, previous, run_dir, cfg, clean_cfg, quiet=args.quiet)
-    save_clip(result.refined, out, force=args.force)
-    print(f"re-refined clip: {out}  (run dir {result.run_dir}, {result.iterations} iterations, "
+    done = reclean_file(args.clip, args.keys, args.previous_run, args.output, cfg, run_dir=args.run_dir,
+                        device=args.device, max_iterations=args.max_iterations, max_minutes=args.max_minutes,
+                        check_every_s=args.check_every, force=args.force, quiet=args.quiet)
+    result = done.result
+    print(f"re-refined clip: {done.output}  (run dir {result.run_dir}, {result.iterations} iterations, "
           f"{result.train_seconds / 60:.1f} min of training, "
-          f"{'warm-started from ' + str(clean_cfg.init_policy) if cfg.warm_start else 'from scratch'})")
+          f"{'warm-started from ' + str(done.config.init_policy) if cfg.warm_start else 'from scratch'})")
     if cfg.until_pass:
         at = result.passed_at
         print(f"checks passed at {at['train_seconds'] / 60:.2f} min of training (iteration {at['iteration']})" if at

@@ -25,11 +25,12 @@ import numpy as np
 
 from ..atomic import write_text_atomic
 from ..clip import Clip
-from ..errors import InputError
+from ..errors import InputError, SettingError
 from ..keys import (KeyLayer, blend_keys, check_keys, displaced_stance_feet, inside_windows, key_errors_deg,
                     key_frame_weight, key_pose_weight, key_start_weight)
 from .config import CleanConfig, config_from_json
 
+DEFAULT_MAX_MINUTES = 3.0  # a warm start is meant to need a fraction of the 10-minute cleanup (target >= 3x faster)
 RUN_PD_BASE = "pd_base.usdc"  # in a re-clean's run directory: the clip its PD base read, the keys in (a plain
 # clean's is its reference.usdc)
 
@@ -159,14 +160,32 @@ class RecleanCfg:
     on physics-step samples at the end, so the final checks can differ slightly.)"""
 
     def __post_init__(self):
+        # each setting with the flag `warpclean reclean` sets it by, for the one line a bad value gets
         for name in ("pd_base", "start_velocity"):
             if getattr(self, name) not in ("previous", "refined"):
-                raise ValueError(f"RecleanCfg.{name} must be 'previous' or 'refined', not {getattr(self, name)!r}")
-        for name in ("key_correction_gain", "key_correction_max_deg"):
-            if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
-                raise ValueError(f"RecleanCfg.{name} must be a number >= 0, not {getattr(self, name)!r}")
-        if self.position_k is not None and not (np.isfinite(self.position_k) and self.position_k > 0):
-            raise ValueError(f"RecleanCfg.position_k must be a number > 0 or None, not {self.position_k!r}")
+                raise SettingError(f"RecleanCfg.{name} (--{name.replace('_', '-')}) must be 'previous' or "
+                                   f"'refined', not {getattr(self, name)!r}")
+        ranges = {"window_s": ("--window", 0.0, None), "key_weight": ("--key-weight", 1.0, None),
+                  "key_joint_weight": ("--key-joint-weight", 1.0, None),
+                  "key_start_weight": ("--key-start-weight", 1.0, None),
+                  "key_action_std": ("--key-action-std", 0.0, 10.0), "action_std": ("--action-std", 0.0, 10.0),
+                  # above 2 the correction overshoots by more than the error it fixes
+                  "key_correction_gain": ("--key-correction-gain", 0.0, 2.0),
+                  "key_correction_max_deg": (None, 0.0, None)}
+        for name, (flag, low, high) in ranges.items():
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= low
+                    and (high is None or value <= high)):
+                bound = f">= {low:g}" if high is None else f"between {low:g} and {high:g}"
+                raise SettingError(f"RecleanCfg.{name}{f' ({flag})' if flag else ''} must be {bound}, not {value!r}")
+        if self.observation_clip is not None and not (np.isfinite(self.observation_clip)
+                                                      and 0 < self.observation_clip <= 10):
+            raise SettingError(f"RecleanCfg.observation_clip (--observation-clip) must be above 0 and at most 10, "
+                               f"or None (0 at the command line), not {self.observation_clip!r}")
+        # past 10000 a 1-cm miss pays nothing
+        if self.position_k is not None and not (np.isfinite(self.position_k) and 0 < self.position_k <= 10000):
+            raise SettingError(f"RecleanCfg.position_k (--position-k) must be above 0 and at most 10000, or None, "
+                               f"not {self.position_k!r}")
 
 
 # Artifact summary figures that are better when lower, and how much worse than before still counts as "not worse":
