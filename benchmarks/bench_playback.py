@@ -44,7 +44,8 @@ def main() -> int:
     from warpclean.env.tracking_env import TrackingEnv
     from warpclean.io.usd_clip import load_clip
     from warpclean.train.config import CleanConfig
-    from warpclean.train.runner import rollout, train_policy
+    from warpclean.train.rollout import rollout
+    from warpclean.train.runner import train_policy
 
     clip = make_demo_clip() if args.clip == "demo" else load_clip(args.clip)
     cfg = CleanConfig(device=args.device, max_iterations=0, max_minutes=None, eval_every_s=None)

@@ -32,7 +32,7 @@ LRS = (1e-5, 1e-4, 1e-3)
 
 def update_kl(env, hidden, activation, std, lr, steps) -> float:
     from warpclean.train.config import CleanConfig
-    from warpclean.train.runner import _make_runner_class, rsl_rl_train_cfg
+    from warpclean.train.budgeted import make_runner_class as _make_runner_class, rsl_rl_train_cfg
 
     cfg = CleanConfig().ppo
     cfg.num_steps_per_env, cfg.hidden_dims, cfg.activation, cfg.init_std = steps, hidden, activation, std

@@ -22,7 +22,7 @@ import numpy as np
 from bench_cleanup import corrupted, every_run, load_clean_clip  # also puts src/ on the path
 
 from warpclean.clip import Clip
-from warpclean.env.reference_math import resample
+from warpclean.retime import resample
 from warpclean.kinematics import body_transforms
 
 

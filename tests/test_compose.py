@@ -18,7 +18,7 @@ from warpclean.compose import (Placement, check_characters, compose_clips, impor
                                place_motion, placements_from_args, unique_names, yaw_quaternion)
 from warpclean.demo import DemoConfig, make_demo_clip
 from warpclean.demo_duo import NAMES, CleanDuoConfig, DuoConfig, make_duo_clip
-from warpclean.env.reference_math import resample
+from warpclean.retime import resample
 from warpclean.errors import InputError
 from warpclean.io.importers import export_bvh, import_motion
 from warpclean.io.usd_clip import load_clip, save_clip

@@ -12,10 +12,10 @@ import warp as wp
 from warpclean.demo import DemoConfig, make_demo_clip
 from warpclean.env.config import TrackingEnvCfg
 from warpclean.env.reference import build_reference
-from warpclean.env.reference_math import resample
+from warpclean.retime import resample
 from warpclean.env.tracking_env import TrackingEnv
 from warpclean.kinematics import body_transforms
-from warpclean.train.runner import refined_clip_from_rollout, rollout
+from warpclean.train.rollout import refined_clip_from_rollout, rollout
 
 
 def _policy(env):

@@ -18,7 +18,7 @@ from warpclean.cli import main
 from warpclean.clip import CharacterMotion, Clip, Prop
 from warpclean.demo import make_demo_clip
 from warpclean.demo_kick import make_kick_clip
-from warpclean.env.reference_math import resample
+from warpclean.retime import resample
 from warpclean.io.importers import export_bvh
 from warpclean.io.props import load_prop
 from warpclean.io.usd_clip import load_clip, save_clip

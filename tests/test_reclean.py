@@ -241,7 +241,7 @@ def test_warm_start_raises_the_keyed_joints_action_std_only(first_run, tmp_path)
         if k != std_key:
             torch.testing.assert_close(got[k], v, rtol=0, atol=0)
     # a floor below the policy's std leaves it as it is
-    from warpclean.train.runner import raise_action_std
+    from warpclean.train.checkpoints import raise_action_std
 
     class Actor(torch.nn.Module):
         def __init__(self, log_std):
@@ -491,7 +491,7 @@ def test_checks_on_hand_made_results(first_run):
 
 
 def test_evaluations_rank_by_the_playback_score_where_given():
-    from warpclean.train.runner import evaluation_score
+    from warpclean.train.evaluation import evaluation_score
 
     a = {"lost_at_step": None, "mean_relaxed_d": 0.05, "train_seconds": 10.0, "playback_score": 3.0}
     b = {"lost_at_step": None, "mean_relaxed_d": 0.09, "train_seconds": 20.0, "playback_score": 1.5}
@@ -690,7 +690,7 @@ def test_observation_clip_clamps_every_normaliser_and_keeps_the_state_dicts():
 
     from rsl_rl.modules import EmpiricalNormalization
 
-    from warpclean.train.runner import clip_normalized_observations
+    from warpclean.train.checkpoints import clip_normalized_observations
 
     def model():
         m = torch.nn.Module()

@@ -7,7 +7,8 @@ from warpclean import HUMANOID, quat
 from warpclean.clip import CharacterMotion, Clip, identity_rotations
 from warpclean.env.layout import JointLayout
 from warpclean.env.reference_math import (body_com_offsets, body_velocities, coord_velocities, joint_coords,
-                                          reference_arrays, resample, stack_references)
+                                          reference_arrays, stack_references)
+from warpclean.retime import resample
 
 LAYOUT = JointLayout.from_character(HUMANOID)
 B, Q = HUMANOID.body_count, LAYOUT.num_coords

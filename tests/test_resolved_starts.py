@@ -30,7 +30,7 @@ def test_resolvable_frames_are_the_self_penetrating_ones(arms_in_torso):
     assert resolvable.max() < ref.frames - 4  # an episode needs frames to play
     duo = build_reference(make_duo_clip(), 30.0, "cpu")
     from warpclean.analysis.artifacts import analyze
-    from warpclean.env.reference_math import resample
+    from warpclean.retime import resample
 
     inter = np.asarray(analyze(resample(make_duo_clip(), 30.0), device="cpu").inter_penetration_m)
     assert (inter > 0.02).any()

@@ -10,7 +10,7 @@ from warpclean.demo import DemoConfig, make_demo_clip
 from warpclean.env.config import TrackingEnvCfg
 from warpclean.env.reference import build_reference
 from warpclean.env.tracking_env import TrackingEnv
-from warpclean.train.runner import refined_clip_from_rollout, rollout
+from warpclean.train.rollout import refined_clip_from_rollout, rollout
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ from warpclean import HUMANOID, quat
 from warpclean.clip import CharacterMotion, Clip, Prop
 from warpclean.demo import DemoConfig, make_demo_clip
 from warpclean.env.reference import build_reference
-from warpclean.env.reference_math import extend_past_end, resample
+from warpclean.retime import extend_past_end, resample
 from warpclean.train.clean import clean
 from warpclean.train.config import CleanConfig
 

@@ -358,7 +358,7 @@ def test_the_playback_env_plays_as_world_0_of_the_training_env(env):
     """`playback_env`: a one-world copy, made once, on which a policy's deterministic playback is what world 0 of
     the training env plays (both backends, to float rounding), and playing on it leaves the training worlds'
     episodes where they were."""
-    from warpclean.train.runner import rollout
+    from warpclean.train.rollout import rollout
 
     gen = torch.Generator().manual_seed(3)
     w = 0.2 * torch.randn(env.get_observations()["policy"].shape[1], env.num_actions, generator=gen)

@@ -8,7 +8,7 @@ A placement moves each character of one input clip rigidly in the world and in t
   starts earlier). Shifts are relative: the output starts at the earliest shifted start ("union" span, the default)
   and every character holds its first pose before it starts and its last pose after it ends; the "overlap" span
   trims the output to the frames where every input has motion of its own (refused when there are none).
-- rate: every input is resampled to the first input's fps (`env.reference_math.resample`: linear / SLERP).
+- rate: every input is resampled to the first input's fps (`retime.resample`: linear / SLERP).
 - names: explicit names are kept (and must be unique); a name that appears more than once otherwise gets a suffix
   _1, _2, ... in input order, so the characters of two copies of one clip stay apart.
 - props (`clip.Prop`) move and wait with their input's characters; their names are made unique the same way.
@@ -150,7 +150,7 @@ def compose_clips(clips: list[Clip], placements: list[Placement] | None = None, 
     if span not in SPANS:
         raise InputError(None, f"span {span!r}: expected one of {', '.join(SPANS)}")
     fps = float(clips[0].fps)
-    from .env.reference_math import resample  # the env package is heavy-ish; only its host maths is needed
+    from .retime import resample
 
     ready = []
     for clip, pl in zip(clips, placements):

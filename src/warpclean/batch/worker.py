@@ -59,16 +59,16 @@ def _install_crash_hook(job: ClipJob) -> None:
     marker = Path(job.out_dir) / ".crash_hook_fired"
     if os.environ.get(CRASH_HOOK_ENV) != job.name or marker.exists():
         return
-    from ..train import runner
+    from ..train import checkpoints
 
-    save = runner._save_checkpoint
+    save = checkpoints.save_checkpoint
 
     def save_then_die(*args, **kwargs):
         save(*args, **kwargs)
         marker.write_text("1")
         os._exit(1)
 
-    runner._save_checkpoint = save_then_die
+    checkpoints.save_checkpoint = save_then_die
 
 
 def clean_one(job: ClipJob) -> dict:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from ..train.reclean import DEFAULT_MAX_MINUTES
 
 

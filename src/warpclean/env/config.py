@@ -175,7 +175,7 @@ class TerminationCfg:
     """Control steps the settling takes (root held at its reference pose, joints driven to the reference)."""
     tail_s: float = 0.0
     """Seconds training episodes run on past the clip's last frame, into a reference that carries every track on at
-    its last velocity (`reference_math.extend_past_end`); the playback still records the clip's own frames. Without
+    its last velocity (`retime.extend_past_end`); the playback still records the clip's own frames. Without
     it the clip's last frame ends every episode that reaches it, nothing after it pays for what the last steps do,
     and the critic never sees a state there: on run_all the H200's policy swung a hand 2 cm into the pelvis in the
     last step alone, 0.8 cm at most elsewhere (benchmarks/RESULTS.md). 0 is the paper (and every figure measured

@@ -16,8 +16,8 @@ import warp as wp
 from .. import quat
 from ..clip import Clip
 from .layout import JointLayout
-from .reference_math import (ReferenceArrays, extend_past_end, reference_arrays, resample, resampled_frame_count,
-                             stack_references)
+from ..retime import extend_past_end, resample, resampled_frame_count
+from .reference_math import ReferenceArrays, reference_arrays, stack_references
 
 
 @dataclass

@@ -19,7 +19,9 @@ from ..atomic import write_text_atomic
 from ..clip import Clip
 from ..errors import InputError
 from .config import CleanConfig, config_to_dict
-from .runner import eprint, first_lost_frame, refined_clip_from_rollout, rollout, save_rollout, train_policy
+from ..console import eprint
+from .rollout import first_lost_frame, refined_clip_from_rollout, rollout, save_rollout
+from .runner import train_policy
 
 MIN_SECONDS = 1.0  # shorter clips give too few frames to learn a tracking policy from
 

@@ -152,7 +152,7 @@ def run_clean(job: PreparedClean, quiet: bool = False, profile: bool = False,
     from ..io.usd_clip import save_clip
     from ..review.stage import write_review_stage
     from .clean import clean
-    from .runner import eprint
+    from ..console import eprint
 
     cfg = job.config
     if job.preview:

@@ -251,7 +251,7 @@ class MAPPORunner:
     def learn_budget(self, max_iterations, deadline_s, on_iteration) -> None:
         import time
 
-        from .runner import NonFiniteTraining
+        from .budgeted import NonFiniteTraining
 
         if self.log_dir is not None and self.writer is None:
             from torch.utils.tensorboard import SummaryWriter

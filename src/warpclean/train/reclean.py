@@ -372,9 +372,9 @@ def previous_playback_start(previous_run: Path, refined: Clip, layer: KeyLayer, 
     """(`runner.PlaybackStart` at the control step before the first key's window, from the previous run's playback,
     or None, with the reason when there is none): the previous run's `rollout.npz` must hold its simulation state
     and be `refined`'s playback (same steps, the same bodies before the window)."""
-    from ..env.reference_math import resampled_frame_count
+    from ..retime import resampled_frame_count
     from ..kinematics import body_transforms
-    from .runner import PlaybackStart, playback_prefix
+    from .rollout import PlaybackStart, playback_prefix
 
     path = previous_run / "rollout.npz"
     if not path.is_file():
@@ -455,7 +455,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     blended = blend_keys(refined, layer, cfg.window_s)
     displaced = displaced_stance_feet(blended, refined, layer, before.stance_by_foot())
     if displaced:  # said even when quiet (that only drops the progress bar): the animator should know
-        from .runner import eprint
+        from ..console import eprint
         for d in displaced:
             eprint(f"warpclean reclean: the keys at frame {d['frame']} move {d['character']}'s {d['foot']}, its "
                    f"stance foot there, {d['lift_m'] * 100:+.1f} cm up and {d['slide_m'] * 100:.1f} cm along the "
@@ -474,14 +474,14 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
             # previous policy learnt on (`observe_keys_when_warm`)
             keyed, why = previous_reference(previous_run, refined, RUN_PD_BASE)
             if keyed is None and (previous_run / RUN_PD_BASE).is_file() and not quiet:
-                from .runner import eprint
+                from ..console import eprint
                 eprint(f"warpclean reclean: {previous_run}: {why}; the PD base reads its {RUN_REFERENCE} with the "
                        "new keys in, without the keys of the re-clean that made it")
             keyed_base = blend_keys(base if keyed is None else keyed, layer, cfg.window_s)
             keys_observed = cfg.observe_keys_when_warm or not clean_cfg.init_policy
             observed = keyed_base if keys_observed else base
         elif not quiet:
-            from .runner import eprint
+            from ..console import eprint
             eprint(f"warpclean reclean: {previous_run}: {reason}; the policy observes the refined clip with the keys "
                    "in, and its PD base and start velocities follow it (a warm start then relearns the whole clip)")
     start = None
@@ -489,7 +489,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
         start, why = previous_playback_start(previous_run, refined, layer, cfg.window_s,
                                              clean_cfg.env.sim.control_hz)
         if start is None and not quiet:
-            from .runner import eprint
+            from ..console import eprint
             eprint(f"warpclean reclean: {previous_run}: {why}; every playback starts at frame 0")
         if start is not None:
             start_weight = no_starts_before(start.frame / clean_cfg.env.sim.control_hz, refined, start_weight)
