@@ -43,7 +43,7 @@ CLIPS = "walk,run,jog,jump,kick,spinkick,punch,dance_a"
 
 
 def make_clips(names: list[str], work: Path, loop_seconds: float, device: str, seed: int) -> dict[str, Path]:
-    from warpclean.corrupt import CorruptConfig, corrupt_clip
+    from warpclean.edit.corrupt import CorruptConfig, corrupt_clip
     from warpclean.io.deepmimic import load_deepmimic
     from warpclean.io.usd_clip import save_clip
 

@@ -50,9 +50,9 @@ import warp as wp  # noqa: E402
 wp.config.log_level = wp.LOG_WARNING
 
 from warpclean.clip import Clip  # noqa: E402
-from warpclean.corrupt import CorruptConfig, corrupt_clip  # noqa: E402
+from warpclean.edit.corrupt import CorruptConfig, corrupt_clip  # noqa: E402
 from warpclean.io.deepmimic import load_deepmimic  # noqa: E402
-from warpclean.loop import loop_clip  # noqa: E402
+from warpclean.edit.loop import loop_clip  # noqa: E402
 
 # ../shared beside the checkout; WARPCLEAN_DEEPMIMIC_DIR where it is elsewhere (the GPU machine gets a carried copy)
 DEEPMIMIC = Path(os.environ.get("WARPCLEAN_DEEPMIMIC_DIR",

@@ -47,7 +47,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
 
-    from warpclean.demo import make_demo_clip
+    from warpclean.demos.step_reach import make_demo_clip
     from warpclean.env.config import TrackingEnvCfg
     from warpclean.env.reference import build_reference
     from warpclean.env.tracking_env import TrackingEnv

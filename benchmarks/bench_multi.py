@@ -45,8 +45,8 @@ CROSS_SIDEWAYS_M = {"cross": 0.05, "cross_near": 0.4}
 
 def make_clips(names: list[str]):
     """(name, clip with the artifact, clean reference) per requested clip."""
-    from warpclean.compose import Placement, compose_clips
-    from warpclean.demo_duo import CleanDuoConfig, DuoConfig, make_duo_clip
+    from warpclean.edit.compose import Placement, compose_clips
+    from warpclean.demos.duo import CleanDuoConfig, DuoConfig, make_duo_clip
     from warpclean.io.deepmimic import load_deepmimic
 
     out = []

@@ -39,7 +39,7 @@ def main() -> int:
 
     import warp as wp
 
-    from warpclean.demo import make_demo_clip
+    from warpclean.demos.step_reach import make_demo_clip
     from warpclean.env.reference import build_reference
     from warpclean.env.tracking_env import TrackingEnv
     from warpclean.io.usd_clip import load_clip

@@ -60,7 +60,7 @@ def update_kl(env, hidden, activation, std, lr, steps) -> float:
 
 
 def main(argv=None) -> int:
-    from warpclean.demo import make_demo_clip
+    from warpclean.demos.step_reach import make_demo_clip
     from warpclean.env.reference import build_reference
     from warpclean.env.tracking_env import TrackingEnv
     from warpclean.io.usd_clip import load_clip

@@ -47,7 +47,7 @@ from warpclean.atomic import write_text_atomic  # noqa: E402
 from warpclean.keys import keys_from_values  # noqa: E402
 from warpclean.train.clean import clean  # noqa: E402
 from warpclean.train.config import CleanConfig  # noqa: E402
-from warpclean.train.reclean import RecleanCfg, reclean, warm_start_config  # noqa: E402
+from warpclean.keys.reclean import RecleanCfg, reclean, warm_start_config  # noqa: E402
 
 
 def mid_swing_frame(swing, near: int, after: int):
@@ -99,7 +99,7 @@ def null_keys(layer, clip):
 
 def load(clip_arg: str):
     if clip_arg == "demo":
-        from warpclean.demo import make_demo_clip
+        from warpclean.demos.step_reach import make_demo_clip
 
         return make_demo_clip()
     from warpclean.io.usd_clip import load_clip
@@ -258,7 +258,7 @@ def main() -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     work = out / "reclean_runs"
-    if args.first_run:  # a run trained elsewhere (e.g. the GPU session's demo run) is step 1
+    if args.first_run:  # a run trained elsewhere (e.g. a GPU call's demo run) is step 1
         from warpclean.io.usd_clip import load_clip
 
         first_dir = args.first_run

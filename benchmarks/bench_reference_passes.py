@@ -1,11 +1,11 @@
 """The reference passes a cleanup can run before training, on the suite's inputs, kinematically (no training).
 
-Stance hold (`warpclean.stance_hold`, `CleanConfig.hold_stance_feet`): how far it moves each input's root back
+Stance hold (`warpclean.edit.stance_hold`, `CleanConfig.hold_stance_feet`): how far it moves each input's root back
 towards the clean clip's path, and how far it moves the clean clip itself (the drift a capture has of its own):
 global MPJPE to the clean clip of the input, the held input and the held clean clip, and each one's skate on the
 clean clip's stances.
 
-Reference low-pass (`warpclean.smoothing`, `CleanConfig.smooth_reference_s`) at each `--widths` FWHM: jitter of the
+Reference low-pass (`warpclean.edit.smoothing`, `CleanConfig.smooth_reference_s`) at each `--widths` FWHM: jitter of the
 low-passed input and of the low-passed clean clip over the clean clip's, and their root-relative MPJPE to it.
 
 Training figures with either pass come from bench_suite.py --config benchmarks/configs/ppo_stance_hold.toml /
@@ -33,8 +33,8 @@ def one_run(run, widths: list[float]) -> dict:
     import bench_suite as bs
     from warpclean.analysis.artifacts import analyze
     from warpclean.analysis.mpjpe import clip_mpjpe
-    from warpclean.smoothing import smooth_clip
-    from warpclean.stance_hold import hold_stance_feet
+    from warpclean.edit.smoothing import smooth_clip
+    from warpclean.edit.stance_hold import hold_stance_feet
 
     clean, given = bs.suite_input(run)
     clean_report = analyze(clean, "cpu")

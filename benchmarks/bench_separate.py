@@ -1,4 +1,4 @@
-"""The separation pre-pass (`warpclean.separate`, `clean --separate-characters`) on the multi-character clips.
+"""The separation pre-pass (`warpclean.edit.separate`, `clean --separate-characters`) on the multi-character clips.
 
 Per clip and tolerance: the worst inter-character depth before and after, the rounds it took, how far each character
 was moved and how fast the offset changes (a change of path the physics must walk), and what it does to the
@@ -26,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 def measure(clip, before, cfg, device) -> dict:
     """One setting on `clip`, whose own analysis summary is `before`."""
     from warpclean.analysis.artifacts import analyze, summarize
-    from warpclean.separate import separate_characters
+    from warpclean.edit.separate import separate_characters
 
     t0 = time.perf_counter()
     moved, report = separate_characters(clip, cfg, device)
@@ -45,7 +45,7 @@ def measure(clip, before, cfg, device) -> dict:
 def main(argv=None) -> int:
     from bench_multi import make_clips
     from warpclean.analysis.artifacts import analyze, summarize
-    from warpclean.separate import SeparationCfg
+    from warpclean.edit.separate import SeparationCfg
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--clips", default="duo,duo_push,cross,cross_near,punch,punch_torso")

@@ -133,7 +133,7 @@ def load_clean_clip(source: str, seconds: float = CLIP_SECONDS):
     kind, name = source.split(":", 1)
     if kind == "deepmimic":
         from warpclean.io.deepmimic import load_deepmimic
-        from warpclean.loop import loop_clip
+        from warpclean.edit.loop import loop_clip
 
         return loop_clip(load_deepmimic(DEEPMIMIC / f"humanoid3d_{name}.txt"), seconds)
     if kind == "cmu-cc":
@@ -156,7 +156,7 @@ def _ratio(a, b):
 
 def suite_input(run: SuiteRun, device: str = "cpu"):
     """(clean clip, the run's input: the clean clip through `warpclean corrupt` with the run's artifacts and seed)."""
-    from warpclean.corrupt import CorruptConfig, corrupt_clip
+    from warpclean.edit.corrupt import CorruptConfig, corrupt_clip
 
     clean = load_clean_clip(run.source)
     return clean, corrupt_clip(clean, CorruptConfig(**run.artifacts, seed=run.seed, device=device))

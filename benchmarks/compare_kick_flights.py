@@ -17,10 +17,10 @@ import numpy as np
 from warpclean import quat
 from warpclean.character import HUMANOID
 from warpclean.clip import Prop
-from warpclean.demo_kick import make_kick_clip
+from warpclean.demos.kick import make_kick_clip
 from warpclean.io.deepmimic import load_deepmimic
-from warpclean.kicked_ball import KickedBallCfg, add_kicked_ball, launch_velocity
-from warpclean.strike_sim import simulate_strike
+from warpclean.edit.kicked_ball import KickedBallCfg, add_kicked_ball, launch_velocity
+from warpclean.edit.strike_sim import simulate_strike
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
 DEEPMIMIC_KICK = SHARED / "data" / "motions" / "deepmimic" / "humanoid3d_kick.txt"

@@ -2,7 +2,7 @@
 
     PYTHONPATH=src python benchmarks/make_loop_clip.py walk 10 -o /tmp/walk10.usda
 
-Tiles with `warpclean.loop.loop_clip` (cycle after cycle, root displacement and turn carried on, seams blended), as
+Tiles with `warpclean.edit.loop.loop_clip` (cycle after cycle, root displacement and turn carried on, seams blended), as
 the cleanup bench does, only longer. Reads `$WARPCLEAN_DEEPMIMIC_DIR` or ../shared.
 """
 
@@ -15,7 +15,7 @@ from bench_cleanup import DEEPMIMIC  # also puts src/ on the path
 
 from warpclean.io.deepmimic import load_deepmimic
 from warpclean.io.usd_clip import save_clip
-from warpclean.loop import loop_clip
+from warpclean.edit.loop import loop_clip
 
 
 def main() -> int:

@@ -1,6 +1,6 @@
 """The restitution SolverMuJoCo's contact gives a kick: the humanoid's foot box, with the striking leg's mass and no
 gravity, flies head-on into the football at rest at 1-8 m/s (the training scene's solver, contact settings and
-rate); e = (v_ball - v_foot after) / v_foot before. `warpclean.kicked_ball` launches its records at e^-2 = 0.135.
+rate); e = (v_ball - v_foot after) / v_foot before. `warpclean.edit.kicked_ball` launches its records at e^-2 = 0.135.
 
     python benchmarks/measure_strike_restitution.py --out benchmarks/results/strike_restitution.json
 """
@@ -19,7 +19,7 @@ from warpclean.character import HUMANOID
 from warpclean.clip import Prop
 from warpclean.env.config import SimCfg
 from warpclean.env.scene import add_prop_body, build_solver, set_contact_gap
-from warpclean.kicked_ball import KickedBallCfg
+from warpclean.edit.kicked_ball import KickedBallCfg
 
 
 def strike(speed: float, striking_mass: float, cfg: SimCfg, ball_cfg: KickedBallCfg) -> tuple[float, float]:

@@ -26,7 +26,7 @@ import bench_reclean as br  # noqa: E402
 import warpclean.train.clean as clean_module  # noqa: E402
 from warpclean.atomic import write_text_atomic  # noqa: E402
 from warpclean.train import runner  # noqa: E402
-from warpclean.train.reclean import RecleanCfg, reclean, warm_start_config  # noqa: E402
+from warpclean.keys.reclean import RecleanCfg, reclean, warm_start_config  # noqa: E402
 
 EPS = 1e-2  # rsl-rl's EmpiricalNormalization
 

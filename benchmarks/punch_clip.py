@@ -19,7 +19,7 @@ import numpy as np
 
 from warpclean import quat
 from warpclean.clip import CharacterMotion, Clip
-from warpclean.compose import place_motion
+from warpclean.edit.compose import place_motion
 from warpclean.curves import smoothstep
 from warpclean.kinematics import body_transforms
 

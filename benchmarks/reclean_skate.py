@@ -63,7 +63,7 @@ def main() -> int:
     from warpclean.atomic import write_text_atomic
     from warpclean.io.usd_clip import load_clip
     from warpclean.keys import inside_windows
-    from warpclean.train.reclean import RecleanCfg, reclean, warm_start_config
+    from warpclean.keys.reclean import RecleanCfg, reclean, warm_start_config
 
     first = Path(args.first_run)
     refined = load_clip(first / "refined.usda")

@@ -56,7 +56,7 @@ def test_failure_counts_are_a_moving_average():
 @pytest.mark.parametrize("adaptive", [False, True])
 def test_env_starts_where_episodes_failed(adaptive):
     """After failures recorded at one frame, RSI starts gather in the run-up to it (uniform without adaptation)."""
-    from warpclean.demo import DemoConfig, make_demo_clip
+    from warpclean.demos.step_reach import DemoConfig, make_demo_clip
     from warpclean.env.config import TrackingEnvCfg
     from warpclean.env.reference import build_reference
     from warpclean.env.tracking_env import TrackingEnv
@@ -82,7 +82,7 @@ def test_env_starts_where_episodes_failed(adaptive):
 
 
 def test_env_records_the_frames_where_episodes_end():
-    from warpclean.demo import DemoConfig, make_demo_clip
+    from warpclean.demos.step_reach import DemoConfig, make_demo_clip
     from warpclean.env.config import TrackingEnvCfg
     from warpclean.env.reference import build_reference
     from warpclean.env.tracking_env import TrackingEnv

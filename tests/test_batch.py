@@ -23,7 +23,7 @@ from warpclean.batch import (  # noqa: E402
     summary_table,
 )
 from warpclean.cli import main  # noqa: E402
-from warpclean.demo import DemoConfig, make_demo_clip  # noqa: E402
+from warpclean.demos.step_reach import DemoConfig, make_demo_clip  # noqa: E402
 from warpclean.errors import InputError  # noqa: E402
 from warpclean.io.usd_clip import load_clip, save_clip  # noqa: E402
 from warpclean.train.config import CleanConfig  # noqa: E402

@@ -10,8 +10,8 @@ from conftest import DEEPMIMIC, needs_shared
 from warpclean.analysis.artifacts import analyze
 from warpclean.io.deepmimic import load_deepmimic
 from warpclean.keys import blend_keys, displaced_stance_feet, keys_from_values
-from warpclean.loop import loop_clip
-from warpclean.train.reclean import RecleanCfg
+from warpclean.edit.loop import loop_clip
+from warpclean.keys.reclean import RecleanCfg
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from bench_reclean import default_keys, mid_swing_frame, null_keys, reward_overrides  # noqa: E402
@@ -59,7 +59,7 @@ def test_null_keys_hold_the_clips_own_rotations():
     blend then leaves the keyed frames and every frame outside the windows as they were; inside a window it holds
     the joint near its keyed pose, far less than the bench's keys move it."""
     from warpclean import quat
-    from warpclean.demo import make_demo_clip
+    from warpclean.demos.step_reach import make_demo_clip
     from warpclean.keys import inside_windows, key_errors_deg
 
     clip = make_demo_clip()

@@ -14,10 +14,10 @@ from warpclean.analysis.artifacts import analyze
 from warpclean.character import HUMANOID
 from warpclean.cli import main
 from warpclean.clip import CharacterMotion, Clip, Prop
-from warpclean.compose import (Placement, check_characters, compose_clips, import_sources, parse_shift,
+from warpclean.edit.compose import (Placement, check_characters, compose_clips, import_sources, parse_shift,
                                place_motion, placements_from_args, unique_names, yaw_quaternion)
-from warpclean.demo import DemoConfig, make_demo_clip
-from warpclean.demo_duo import NAMES, CleanDuoConfig, DuoConfig, make_duo_clip
+from warpclean.demos.step_reach import DemoConfig, make_demo_clip
+from warpclean.demos.duo import NAMES, CleanDuoConfig, DuoConfig, make_duo_clip
 from warpclean.retime import resample
 from warpclean.errors import InputError
 from warpclean.io.importers import export_bvh, import_motion

@@ -89,7 +89,7 @@ def test_env_action_rate_and_slip_terms():
     the demo's standing start has both feet down and still."""
     import torch
 
-    from warpclean.demo import DemoConfig, make_demo_clip
+    from warpclean.demos.step_reach import DemoConfig, make_demo_clip
     from warpclean.env.config import TrackingEnvCfg
     from warpclean.env.reference import build_reference
     from warpclean.env.tracking_env import TrackingEnv

@@ -13,8 +13,8 @@ from conftest import DEEPMIMIC, skip_without_shared
 from warpclean import quat
 from warpclean.analysis.artifacts import analyze
 from warpclean.analysis.mpjpe import clip_mpjpe, mpjpe, per_body_error, per_body_mpjpe, per_character_mpjpe
-from warpclean.corrupt import CorruptConfig, corrupt_clip, gaussian_lowpass, leg_ik
-from warpclean.demo import DemoConfig, make_demo_clip
+from warpclean.edit.corrupt import CorruptConfig, corrupt_clip, gaussian_lowpass, leg_ik
+from warpclean.demos.step_reach import DemoConfig, make_demo_clip
 from warpclean.kinematics import body_transforms
 
 WALK = DEEPMIMIC / "humanoid3d_walk.txt"
@@ -330,7 +330,7 @@ def test_per_body_mpjpe_names_the_moved_limb(demo):
 
 
 def test_per_character_mpjpe_keeps_the_characters_apart():
-    from warpclean.demo_duo import make_duo_clip
+    from warpclean.demos.duo import make_duo_clip
 
     duo = make_duo_clip()
     moved = duo.copy()

@@ -4,12 +4,12 @@ outputs written once the cleanup is done, bad input refused before anything is w
 import pytest
 
 import warpclean
-from warpclean.demo import make_demo_clip
+from warpclean.demos.step_reach import make_demo_clip
 from warpclean.errors import InputError, SettingError
 from warpclean.io.usd_clip import load_clip, save_clip
 from warpclean.train import file_job
 from warpclean.train.config import CleanConfig
-from warpclean.train.reclean import RecleanCfg
+from warpclean.keys.reclean import RecleanCfg
 
 
 def tiny(iterations: int = 1) -> CleanConfig:

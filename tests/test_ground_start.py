@@ -6,7 +6,7 @@ import torch
 import warp as wp
 
 from warpclean.analysis.artifacts import analyze
-from warpclean.demo import DemoConfig, make_demo_clip
+from warpclean.demos.step_reach import DemoConfig, make_demo_clip
 from warpclean.env.config import TrackingEnvCfg
 from warpclean.env.reference import build_reference, start_lift
 from warpclean.env.tracking_env import TrackingEnv

@@ -1,4 +1,4 @@
-"""The keyed joints' PD target correction of a re-clean (`train.key_correction`), against float64 NumPy."""
+"""The keyed joints' PD target correction of a re-clean (`keys.key_correction`), against float64 NumPy."""
 
 import json
 
@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from warpclean import quat
-from warpclean.demo import DemoConfig, make_demo_clip
+from warpclean.demos.step_reach import DemoConfig, make_demo_clip
 from warpclean.env.layout import JointLayout
 from warpclean.keys import blend_keys, keyable_joints, keys_from_values
-from warpclean.train.key_correction import KeyCorrection
+from warpclean.keys.key_correction import KeyCorrection
 
 WINDOW_S = 0.4
 
@@ -136,7 +136,7 @@ def test_on_device_each_evaluation_keeps_its_corrections_and_a_resume_goes_back_
 
     import warp as wp
 
-    from warpclean.train.key_correction import KeyCorrectionOnDevice
+    from warpclean.keys.key_correction import KeyCorrectionOnDevice
 
     layer, clip = keyed
     hz, frames = 30.0, clip.frames

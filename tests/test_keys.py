@@ -9,7 +9,7 @@ from warpclean import quat
 from warpclean.character import HUMANOID
 from warpclean.cli import main
 from warpclean.clip import CharacterMotion, Clip
-from warpclean.demo import make_demo_clip
+from warpclean.demos.step_reach import make_demo_clip
 from warpclean.errors import InputError
 from warpclean.io.usd_clip import save_clip
 from warpclean.keys import (JointKeys, KeyLayer, blend_keys, check_keys, displaced_stance_feet, inside_windows,

@@ -12,10 +12,10 @@ import pytest
 from warpclean import InputError
 from warpclean.analysis.artifacts import analyze
 from warpclean.cli import main
-from warpclean.demo import make_demo_clip
-from warpclean.demo_kick import make_kick_clip
+from warpclean.demos.step_reach import make_demo_clip
+from warpclean.demos.kick import make_kick_clip
 from warpclean.io.usd_clip import load_clip, save_clip
-from warpclean.kicked_ball import (
+from warpclean.edit.kicked_ball import (
     GRAVITY,
     KickedBallCfg,
     add_kicked_ball,

@@ -1,11 +1,11 @@
-"""Tiling a looping clip (`warpclean.loop.loop_clip`): length, continuity at the seams, the cycles' own motion kept."""
+"""Tiling a looping clip (`warpclean.edit.loop.loop_clip`): length, continuity at the seams, the cycles' own motion kept."""
 
 import numpy as np
 
 from warpclean import quat
 from warpclean.character import HUMANOID
 from warpclean.clip import CharacterMotion, Clip
-from warpclean.loop import loop_clip
+from warpclean.edit.loop import loop_clip
 
 
 def _cycle(frames=31, fps=30.0, turn_deg=20.0, seed=0) -> Clip:

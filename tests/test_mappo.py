@@ -126,7 +126,7 @@ def test_update_runs_and_shapes(m):
 
 def _crowd(m: int):
     """m copies of the demo performer, 1.5 m apart sideways (a clip with m characters)."""
-    from warpclean.demo import make_demo_clip
+    from warpclean.demos.step_reach import make_demo_clip
 
     clip = make_demo_clip()
     base = clip.characters[0]

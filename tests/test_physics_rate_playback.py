@@ -9,7 +9,7 @@ import pytest
 import torch
 import warp as wp
 
-from warpclean.demo import DemoConfig, make_demo_clip
+from warpclean.demos.step_reach import DemoConfig, make_demo_clip
 from warpclean.env.config import TrackingEnvCfg
 from warpclean.env.reference import build_reference
 from warpclean.retime import resample
@@ -150,7 +150,7 @@ def test_mujoco_warp_samples_the_physics_steps_too():
 def test_the_record_kept_on_the_device_is_what_each_step_reads_back():
     """`rollout` keeps its record on the device and copies it once at the end: the same arrays as reading the
     bodies, the prop, the relaxed error and the world state back after every step (a clip with a ball)."""
-    from warpclean.demo_kick import make_kick_clip
+    from warpclean.demos.kick import make_kick_clip
 
     clip = make_kick_clip()
     env = _env(clip)

@@ -16,8 +16,8 @@ from warpclean.analysis.props import (compare_props, landing_error, landing_fram
                                       prop_trajectory_error, sphere_shape_distance_np, touchdown_point)
 from warpclean.cli import main
 from warpclean.clip import CharacterMotion, Clip, Prop
-from warpclean.demo import make_demo_clip
-from warpclean.demo_kick import make_kick_clip
+from warpclean.demos.step_reach import make_demo_clip
+from warpclean.demos.kick import make_kick_clip
 from warpclean.retime import resample
 from warpclean.io.importers import export_bvh
 from warpclean.io.props import load_prop

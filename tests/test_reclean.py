@@ -9,13 +9,13 @@ import pytest
 import torch
 
 from warpclean.cli import main
-from warpclean.demo import DemoConfig, make_demo_clip
+from warpclean.demos.step_reach import DemoConfig, make_demo_clip
 from warpclean.errors import InputError
 from warpclean.io.usd_clip import load_clip, save_clip
 from warpclean.keys import keys_from_values
 from warpclean.train.clean import clean
 from warpclean.train.config import CleanConfig
-from warpclean.train.reclean import (RecleanCfg, distance_to_checks, keyed_action_std, reclean, reclean_checks,
+from warpclean.keys.reclean import (RecleanCfg, distance_to_checks, keyed_action_std, reclean, reclean_checks,
                                      warm_start_config, worse_artifacts)
 
 
@@ -328,7 +328,7 @@ def test_a_reclean_of_a_reclean_keeps_the_first_keys_in_its_pd_base(first_run, t
     `pd_base.usdc` that cannot be read is said, and the PD base falls back to the reference."""
     import shutil
 
-    from warpclean.train.reclean import RUN_PD_BASE
+    from warpclean.keys.reclean import RUN_PD_BASE
 
     clip, refined, run_dir = first_run
     first = keys_from_values(refined, [(None, 10, "right_elbow", (60.0,))])
@@ -408,7 +408,7 @@ def test_a_copied_run_directory_keeps_its_reference(first_run, tmp_path):
 
     from warpclean.paths import humanoid_asset
     from warpclean.train.clean import RUN_REFERENCE, save_run_reference
-    from warpclean.train.reclean import previous_reference
+    from warpclean.keys.reclean import previous_reference
 
     clip, refined, _ = first_run
     asset = tmp_path / "assets" / "humanoid.usda"
@@ -563,7 +563,7 @@ def test_training_stops_at_the_first_evaluation_that_meets_the_goal(tmp_path):
 def test_reclean_until_pass_stops_where_the_checks_pass(first_run, tmp_path, monkeypatch):
     _, refined, run_dir = first_run
     # the artifact check has its own test (test_checks_on_hand_made_results); here only where training stops
-    monkeypatch.setattr("warpclean.train.reclean.worse_artifacts", lambda before, after, keyed=None: {})
+    monkeypatch.setattr("warpclean.keys.reclean.worse_artifacts", lambda before, after, keyed=None: {})
     layer = keys_from_values(refined, [(None, 20, "right_elbow", (60.0,))])
     cfg = warm_start_config(run_dir)
     cfg.max_iterations, cfg.eval_every_s = 3, 1e-9
@@ -596,10 +596,10 @@ def test_key_correction_brings_the_keyed_joint_closer_and_plays_back_what_was_ev
     (learning rate 0: the policy changes little between them, its observation normaliser still learns). The run
     plays back its best evaluation with that evaluation's corrections (its checks are the evaluation's); the run
     directory keeps the latest, for a resume."""
-    from warpclean.train.key_correction import KEY_CORRECTION_FILE
+    from warpclean.keys.key_correction import KEY_CORRECTION_FILE
 
     _, refined, run_dir = first_run
-    monkeypatch.setattr("warpclean.train.reclean.worse_artifacts", lambda before, after, keyed=None: {})
+    monkeypatch.setattr("warpclean.keys.reclean.worse_artifacts", lambda before, after, keyed=None: {})
     layer = keys_from_values(refined, [(None, 20, "right_elbow", (60.0,))])
     cfg = warm_start_config(run_dir)
     cfg.max_iterations, cfg.eval_every_s = 3, 1e-9
@@ -639,7 +639,7 @@ def test_replay_before_keys_keeps_the_previous_playback_before_the_first_window(
     import shutil
 
     from warpclean.kinematics import body_transforms
-    from warpclean.train.reclean import no_starts_before, previous_playback_start
+    from warpclean.keys.reclean import no_starts_before, previous_playback_start
 
     _, refined, run_dir = first_run
     layer = keys_from_values(refined, [(None, 30, "right_elbow", (60.0,))])  # window 0.4 s: opens at frame 24

@@ -15,7 +15,7 @@ from PIL import Image
 from warpclean.analysis.artifacts import analyze
 from warpclean.analysis.report import SUMMARY_KEYS
 from warpclean.cli import main
-from warpclean.demo import DemoConfig, make_demo_clip
+from warpclean.demos.step_reach import DemoConfig, make_demo_clip
 from warpclean.errors import InputError
 from warpclean.io.usd_clip import save_clip
 from warpclean.review.render import _ffmpeg, render_clip
@@ -74,7 +74,7 @@ def test_report_files_and_json(report_dir):
 
 def test_report_compares_the_ball(tmp_path):
     """A kick whose refined ball flies 0.4 m further: the props section of report.json and report.html."""
-    from warpclean.demo_kick import make_kick_clip
+    from warpclean.demos.kick import make_kick_clip
 
     raw = make_kick_clip()
     refined = raw.copy()

@@ -6,9 +6,9 @@ import pytest
 import torch
 
 from warpclean.analysis.artifacts import pose_self_penetration
-from warpclean.corrupt import CorruptConfig, corrupt_clip
-from warpclean.demo import DemoConfig, make_demo_clip
-from warpclean.demo_duo import make_duo_clip
+from warpclean.edit.corrupt import CorruptConfig, corrupt_clip
+from warpclean.demos.step_reach import DemoConfig, make_demo_clip
+from warpclean.demos.duo import make_duo_clip
 from warpclean.env.config import TrackingEnvCfg
 from warpclean.env.reference import build_reference
 from warpclean.env.tracking_env import TrackingEnv

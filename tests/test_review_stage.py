@@ -17,7 +17,7 @@ from warpclean import HUMANOID, quat
 from warpclean.analysis.artifacts import analyze
 from warpclean.cli import main
 from warpclean.clip import Clip
-from warpclean.demo import DemoConfig, make_demo_clip
+from warpclean.demos.step_reach import DemoConfig, make_demo_clip
 from warpclean.errors import InputError
 from warpclean.io.usd_clip import load_clip, save_clip
 from warpclean.kinematics import body_transforms

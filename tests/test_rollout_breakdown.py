@@ -9,7 +9,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 from rollout_breakdown import breakdown  # noqa: E402
 
-from warpclean.demo import make_demo_clip  # noqa: E402
+from warpclean.demos.step_reach import make_demo_clip  # noqa: E402
 from warpclean.retime import resample  # noqa: E402
 from warpclean.kinematics import body_transforms  # noqa: E402
 

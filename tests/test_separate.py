@@ -1,4 +1,4 @@
-"""The pre-pass that moves characters apart where they overlap (`warpclean.separate`)."""
+"""The pre-pass that moves characters apart where they overlap (`warpclean.edit.separate`)."""
 
 import json
 
@@ -8,8 +8,8 @@ import pytest
 from test_penetration import segment_distance_ref
 from warpclean.analysis.artifacts import analyze
 from warpclean.clip import Clip
-from warpclean.demo_duo import CleanDuoConfig, make_duo_clip
-from warpclean.separate import SeparationCfg, _InterDepths, gaussian_smooth, separate_characters
+from warpclean.demos.duo import CleanDuoConfig, make_duo_clip
+from warpclean.edit.separate import SeparationCfg, _InterDepths, gaussian_smooth, separate_characters
 
 DEVICE = "cpu"
 FLOAT32_M = 2e-5  # m: what float32 kernels may differ by on coordinates of a few metres

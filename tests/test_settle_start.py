@@ -5,8 +5,8 @@ import pytest
 import torch
 
 from warpclean.analysis.artifacts import analyze
-from warpclean.corrupt import CorruptConfig, corrupt_clip
-from warpclean.demo import DemoConfig, make_demo_clip
+from warpclean.edit.corrupt import CorruptConfig, corrupt_clip
+from warpclean.demos.step_reach import DemoConfig, make_demo_clip
 from warpclean.env.config import TrackingEnvCfg
 from warpclean.env.reference import build_reference
 from warpclean.env.tracking_env import TrackingEnv

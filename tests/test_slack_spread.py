@@ -3,7 +3,7 @@ float64 brute-force max over all frames, and wired into the reference the kernel
 import numpy as np
 import pytest
 
-from warpclean.demo_duo import make_duo_clip
+from warpclean.demos.duo import make_duo_clip
 from warpclean.env.reference import build_reference, spread_penetration
 
 

@@ -7,7 +7,7 @@ import pytest
 import warpclean
 from warpclean import HUMANOID, quat
 from warpclean.clip import CharacterMotion, Clip, identity_rotations
-from warpclean.smoothing import smooth_clip
+from warpclean.edit.smoothing import smooth_clip
 
 
 def moving(t: int, fps: float) -> Clip:

@@ -8,7 +8,7 @@ from conftest import DEEPMIMIC, needs_shared
 from test_ground_feet import FOOT_DROP, still_motion
 from warpclean import quat
 from warpclean.clip import Clip
-from warpclean.stance_hold import StanceHoldCfg, contact_velocity, drift_velocity, hold_stance_feet
+from warpclean.edit.stance_hold import StanceHoldCfg, contact_velocity, drift_velocity, hold_stance_feet
 
 
 def test_contact_velocity_follows_the_point_the_foot_turns_about():
@@ -63,9 +63,9 @@ def test_a_drifting_stand_is_put_back_on_its_feet():
 @needs_shared(DEEPMIMIC / "humanoid3d_walk.txt")
 def test_the_walk_with_a_drifting_root_comes_back_to_the_capture():
     from warpclean.analysis.mpjpe import clip_mpjpe
-    from warpclean.corrupt import CorruptConfig, corrupt_clip
+    from warpclean.edit.corrupt import CorruptConfig, corrupt_clip
     from warpclean.io.deepmimic import load_deepmimic
-    from warpclean.loop import loop_clip
+    from warpclean.edit.loop import loop_clip
 
     walk = loop_clip(load_deepmimic(DEEPMIMIC / "humanoid3d_walk.txt"), 4.0)
     drifting = corrupt_clip(walk, CorruptConfig(root_drift_m_s=0.3, device="cpu"))

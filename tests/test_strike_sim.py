@@ -10,8 +10,8 @@ from conftest import DEEPMIMIC, needs_shared
 from warpclean import quat
 from warpclean.character import Shape
 from warpclean.clip import Prop
-from warpclean.kicked_ball import KickedBallCfg, add_kicked_ball, launch_velocity
-from warpclean.strike_sim import path_pose, simulate_strike
+from warpclean.edit.kicked_ball import KickedBallCfg, add_kicked_ball, launch_velocity
+from warpclean.edit.strike_sim import path_pose, simulate_strike
 
 FPS, FRAMES, STRIKE, MASS = 30.0, 16, 5, 4.0
 BOX = Shape("foot", "box", (0.0, 0.0, 0.0), radius=0.05, half_extents=(0.09, 0.045, 0.03))

@@ -7,7 +7,7 @@ import pytest
 from warpclean import quat
 from warpclean.analysis.support import GRAVITY, centre_of_mass, unsupported_height, vertical_acceleration
 from warpclean.character import HUMANOID
-from warpclean.demo import DemoConfig, make_demo_clip
+from warpclean.demos.step_reach import DemoConfig, make_demo_clip
 from warpclean.env.reference import build_reference
 
 

@@ -5,7 +5,7 @@ import numpy as np
 
 from warpclean import HUMANOID, quat
 from warpclean.clip import CharacterMotion, Clip, Prop
-from warpclean.demo import DemoConfig, make_demo_clip
+from warpclean.demos.step_reach import DemoConfig, make_demo_clip
 from warpclean.env.reference import build_reference
 from warpclean.retime import extend_past_end, resample
 from warpclean.train.clean import clean

@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from warpclean import quat
-from warpclean.demo import make_demo_clip
+from warpclean.demos.step_reach import make_demo_clip
 from warpclean.env.config import TrackingEnvCfg
 from warpclean.env.reference import build_reference
 from warpclean.env.tracking_env import TrackingEnv

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from warpclean.analysis.artifacts import analyze
-from warpclean.demo import make_demo_clip
+from warpclean.demos.step_reach import make_demo_clip
 from warpclean.errors import InputError
 from warpclean.io.usd_clip import load_clip, save_clip
 from warpclean.train.clean import clean
@@ -66,7 +66,7 @@ def test_resume_continues_from_checkpoint(first_run, demo):
 def test_resume_with_another_clip_is_refused(first_run, demo):
     """A run resumed with another clip (here: the kick demo, a ball more in the observation) is refused with one
     line naming the run, before anything is built or written."""
-    from warpclean.demo_kick import make_kick_clip
+    from warpclean.demos.kick import make_kick_clip
 
     _, run_dir = first_run
     progress = (run_dir / "progress.json").read_text()
@@ -161,7 +161,7 @@ def test_cli_cuda_without_gpu_is_refused(demo, tmp_path):
 
 def test_periodic_evaluation_records_full_play(tmp_path):
     """eval_every_s = 0 plays the clip from frame 0 after every iteration and records the outcome."""
-    from warpclean.demo import DemoConfig
+    from warpclean.demos.step_reach import DemoConfig
 
     clip = make_demo_clip(DemoConfig(seconds=1.2))
     cfg = small_config(iterations=1)
@@ -199,7 +199,7 @@ def test_final_playback_is_the_best_evaluations_own(demo, tmp_path):
     """The final playback keeps the best evaluation's rollout instead of playing that policy again: the same as
     playing best_actor.pt afresh, which a resumed call with nothing left to train does (its best evaluation is the
     earlier call's, so it has no rollout of it)."""
-    from warpclean.demo import DemoConfig
+    from warpclean.demos.step_reach import DemoConfig
 
     clip = make_demo_clip(DemoConfig(seconds=1.2))
     cfg = small_config(iterations=4)  # evaluated after each: here the third is the best, neither first nor last
@@ -264,7 +264,7 @@ def test_unfit_init_policy_is_one_clear_error(first_run, demo, tmp_path, case):
 
 
 def test_profile_writes_phase_table(tmp_path):
-    from warpclean.demo import DemoConfig
+    from warpclean.demos.step_reach import DemoConfig
 
     cfg = small_config(iterations=1)
     cfg.eval_every_s = None
@@ -284,7 +284,7 @@ def test_shipped_policy_is_found_by_fingerprint_and_fine_tuned(first_run, demo, 
     import torch
 
     from warpclean.cli import main
-    from warpclean.demo import DemoConfig
+    from warpclean.demos.step_reach import DemoConfig
     from warpclean.train import shipped
 
     result, first_dir = first_run
@@ -343,7 +343,7 @@ def test_shipped_policy_is_found_by_fingerprint_and_fine_tuned(first_run, demo, 
 def test_each_shipped_policy_is_found_for_the_demo_it_was_trained_on():
     """The policies under assets/policies/ are found for the clips `warpclean demo` and `demo --kick` write today
     (a change to a demo's motion would silently un-ship its policy) and carry the networks to build."""
-    from warpclean.demo_kick import make_kick_clip
+    from warpclean.demos.kick import make_kick_clip
     from warpclean.train.config import CleanConfig
     from warpclean.train.shipped import shipped_policy_info, use_shipped_policy
 
@@ -360,7 +360,7 @@ def test_each_shipped_policy_is_found_for_the_demo_it_was_trained_on():
 @pytest.mark.parametrize("path", sorted((Path(__file__).parents[1] / "benchmarks" / "configs").glob("*.toml")),
                          ids=lambda p: p.stem)
 def test_benchmark_configs_load(path):
-    """Every config the benchmarks and gpu_session.sh name loads over the defaults and changes something."""
+    """Every config the benchmarks and gpu_jobs.sh name loads over the defaults and changes something."""
     from warpclean.train.config import config_to_dict
 
     assert config_to_dict(load_config(path)) != config_to_dict(CleanConfig())

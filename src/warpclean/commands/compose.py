@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..compose import DEFAULT_MAX_CHARACTERS, SPANS
+from ..edit.compose import DEFAULT_MAX_CHARACTERS, SPANS
 
 
 def register(sub) -> None:
@@ -35,7 +35,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..compose import compose_files, placements_from_args
+    from ..edit.compose import compose_files, placements_from_args
 
     placements = placements_from_args(len(args.inputs), args.offset, args.yaw, args.shift, args.name)
     clip = compose_files(args.inputs, args.output, placements, args.span, args.max_characters, args.force,

@@ -35,7 +35,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..corrupt import CorruptConfig, corrupt_file
+    from ..edit.corrupt import CorruptConfig, corrupt_file
 
     cfg = CorruptConfig(arm_penetration_m=args.arm_penetration, slide_m_s=args.slide, root_drift_m_s=args.root_drift,
                         smooth_root_s=args.smooth_root,

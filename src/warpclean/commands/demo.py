@@ -22,12 +22,12 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from ..atomic import check_output_path
-    from ..demo import DemoConfig, make_demo_clip
+    from ..demos.step_reach import DemoConfig, make_demo_clip
     from ..io.usd_clip import save_clip
 
     check_output_path(args.output, args.force)
     if args.kick:
-        from ..demo_kick import KickConfig, make_kick_clip
+        from ..demos.kick import KickConfig, make_kick_clip
 
         clip = make_kick_clip(KickConfig(fps=args.fps))
         save_clip(clip, args.output, force=args.force)
@@ -36,7 +36,7 @@ def run(args) -> int:
               f"at frame {k['launch_frame']} with the foot {k['foot_gap_m'] * 100:.0f} cm short of it")
         return 0
     if args.duo:
-        from ..demo_duo import CleanDuoConfig, DuoConfig, make_duo_clip
+        from ..demos.duo import CleanDuoConfig, DuoConfig, make_duo_clip
 
         clip = make_duo_clip((CleanDuoConfig if args.clean else DuoConfig)(fps=args.fps))
         save_clip(clip, args.output, force=args.force)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..compose import DEFAULT_MAX_CHARACTERS
+from ..edit.compose import DEFAULT_MAX_CHARACTERS
 
 
 def register(sub) -> None:
@@ -53,7 +53,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from ..atomic import check_output_path
-    from ..compose import import_sources, placements_from_args
+    from ..edit.compose import import_sources, placements_from_args
     from ..io.props import attach_prop
     from ..io.usd_clip import save_clip
 

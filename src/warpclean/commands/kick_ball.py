@@ -1,4 +1,4 @@
-"""`warpclean kick-ball`: put a ball into a clip with a kick, a phantom contact on purpose (`warpclean.kicked_ball`)."""
+"""`warpclean kick-ball`: put a ball into a clip with a kick, a phantom contact on purpose (`warpclean.edit.kicked_ball`)."""
 
 from __future__ import annotations
 
@@ -40,7 +40,7 @@ def run(args) -> int:
     from ..atomic import check_output_path
     from ..errors import InputError
     from ..io.usd_clip import load_clip, save_clip
-    from ..kicked_ball import KickedBallCfg, add_kicked_ball
+    from ..edit.kicked_ball import KickedBallCfg, add_kicked_ball
 
     check_output_path(args.output, args.force)
     clip = load_clip(args.clip)

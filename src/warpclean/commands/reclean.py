@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..train.reclean import DEFAULT_MAX_MINUTES
+from ..keys.reclean import DEFAULT_MAX_MINUTES
 
 
 def register(sub) -> None:
@@ -77,7 +77,7 @@ def register(sub) -> None:
 def run(args) -> int:
     from ..train.clean import before_after_table
     from ..train.file_job import reclean_file
-    from ..train.reclean import RecleanCfg
+    from ..keys.reclean import RecleanCfg
 
     cfg = RecleanCfg(window_s=args.window, key_weight=args.key_weight, key_joint_weight=args.key_joint_weight,
                      key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,

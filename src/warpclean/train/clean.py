@@ -67,8 +67,8 @@ def repaired_reference_clip(clip: Clip, report, quiet: bool) -> Clip:
 
 
 def separated_reference_clip(clip: Clip, cfg, device, quiet: bool) -> tuple[Clip, dict]:
-    """`clip` with its characters moved apart where they overlap (`warpclean.separate`), saying how far."""
-    from ..separate import separate_characters
+    """`clip` with its characters moved apart where they overlap (`warpclean.edit.separate`), saying how far."""
+    from ..edit.separate import separate_characters
 
     out, report = separate_characters(clip, cfg, device)
     summary = report.to_json()
@@ -184,12 +184,12 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     analyze_s = time.monotonic() - t0
     target = repaired_reference_clip(clip, before, quiet) if cfg.repair_pops else clip
     if cfg.smooth_reference_s > 0:  # before the stance hold, which then reads feet without the jitter
-        from ..smoothing import smooth_clip
+        from ..edit.smoothing import smooth_clip
 
         target = smooth_clip(target, cfg.smooth_reference_s)
     stance_hold = None
     if cfg.hold_stance_feet:
-        from ..stance_hold import hold_stance_feet
+        from ..edit.stance_hold import hold_stance_feet
 
         target, stance_hold = hold_stance_feet(target)
         if not quiet:
@@ -214,7 +214,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
                f"{reference.start_frames.numel()} start frames for RSI, max rho {reference.rho_host.max():.3f} m")
     keys_on_device = None
     if key_correction is not None:  # before the env: its step may capture the offset array in a CUDA graph
-        from .key_correction import KeyCorrectionOnDevice
+        from ..keys.key_correction import KeyCorrectionOnDevice
 
         keys_on_device = KeyCorrectionOnDevice(key_correction, reference, run_dir, resume)
     t_env = time.monotonic()

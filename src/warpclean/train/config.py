@@ -11,7 +11,7 @@ from pathlib import Path
 
 from ..env.config import TrackingEnvCfg
 from ..errors import InputError
-from ..separate import SeparationCfg
+from ..edit.separate import SeparationCfg
 
 
 @dataclass
@@ -87,16 +87,16 @@ class CleanConfig:
     table still measures the input as it is."""
     smooth_reference_s: float = 0.0
     """Low-pass the reference's root path and joint rotations over time by a Gaussian of this full width at half
-    maximum before training (`warpclean.smoothing`): a capture's joint jitter then does not reach the PD targets.
+    maximum before training (`warpclean.edit.smoothing`): a capture's joint jitter then does not reach the PD targets.
     0: off (the default, the paper's; `benchmarks/configs/ppo_smooth_reference.toml`). The before table still
     measures the input, s."""
     hold_stance_feet: bool = False
-    """Take out of the reference's root the drift that makes its planted feet slide (`warpclean.stance_hold`) before
+    """Take out of the reference's root the drift that makes its planted feet slide (`warpclean.edit.stance_hold`) before
     training, so the character walks the captured steps instead of shuffling after a drifting root. Off by default
     and not the paper's (`benchmarks/configs/ppo_stance_hold.toml`); the before table still measures the input."""
     separation: SeparationCfg = field(default_factory=SeparationCfg)
     """With several characters: move them apart sideways before training where the capture put them through each
-    other (`warpclean.separate`; off by default, `--separate-characters`)."""
+    other (`warpclean.edit.separate`; off by default, `--separate-characters`)."""
     shared_policy: bool = False
     """With several characters: one policy for all of them (PPO on the joint state and action, the paper's
     baseline) instead of MAPPO's policy per character and central critic."""

@@ -120,7 +120,7 @@ def prepare_clean(source, output=None, config: CleanConfig | None = None, *, run
     (its device unless `device` is given, its world count). review: True for <output>_review.usda, a path, or False.
     """
     from ..atomic import check_output_path
-    from ..compose import check_characters
+    from ..edit.compose import check_characters
     from ..io.usd_clip import load_clip
     from .clean import check_trainable
 
@@ -177,7 +177,7 @@ def clean_file(source, output=None, config: CleanConfig | None = None, *, quiet:
 
 @dataclass
 class RecleanedFile:
-    """What `reclean_file` wrote, the re-clean's result (`train.reclean.RecleanResult`) and the cleanup config it
+    """What `reclean_file` wrote, the re-clean's result (`keys.reclean.RecleanResult`) and the cleanup config it
     ran with (the previous run's, warm-started)."""
 
     output: Path
@@ -192,12 +192,12 @@ def reclean_file(refined, keys, previous_run, output, settings=None, *, run_dir=
 
     settings: a `RecleanCfg` (its own check has refused bad values). device: as `choose_device`, the previous run's
     by default (the CPU where it was CUDA and there is no GPU). The budget: `max_iterations`, else `max_minutes`
-    (default `train.reclean.DEFAULT_MAX_MINUTES`). run_dir: default <previous_run>_reclean beside it.
+    (default `keys.reclean.DEFAULT_MAX_MINUTES`). run_dir: default <previous_run>_reclean beside it.
     """
     from ..atomic import check_output_path
     from ..io.usd_clip import load_clip, save_clip
     from ..keys import check_keys, load_keys
-    from .reclean import DEFAULT_MAX_MINUTES, RecleanCfg, reclean, warm_start_config
+    from ..keys.reclean import DEFAULT_MAX_MINUTES, RecleanCfg, reclean, warm_start_config
 
     settings = settings if settings is not None else RecleanCfg()
     out = check_output_path(output, force)

@@ -26,7 +26,7 @@ from ..atomic import write_text_atomic
 from ..clip import Clip
 from ..env.layout import KIND_SPHERICAL, JointLayout
 from ..env.reference_math import _wrap, euler_xyz_near, joint_coords
-from ..keys import KeyLayer, keyable_joints
+from . import KeyLayer, keyable_joints
 
 
 @dataclass

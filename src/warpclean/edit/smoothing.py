@@ -10,11 +10,9 @@ average turns about it too.
 
 from __future__ import annotations
 
-import numpy as np
-
-from . import quat
-from .clip import Clip
-from .curves import lowpass_frames
+from .. import quat
+from ..clip import Clip
+from ..curves import lowpass_frames
 
 
 def smooth_clip(clip: Clip, fwhm_s: float) -> Clip:

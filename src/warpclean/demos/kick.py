@@ -1,6 +1,6 @@
 """The kick demo: our own keyframed kick with a ball whose recorded flight starts before the foot gets there.
 
-The motion (legs by `demo.leg_ik`, keys by `demo.keyed`, the pelvis upright facing +X): stand, the right foot
+The motion (legs by `step_reach.leg_ik`, keys by `step_reach.keyed`, the pelvis upright facing +X): stand, the right foot
 swings back, then forward through the ball's place and up into a follow-through, and comes back beside the left
 foot; the arms counter-swing. The ball (a football: 0.11 m, 0.43 kg) is put in by `kicked_ball` as on any kicking
 clip: at rest on the ground in front of the right foot until the launch frame, where the foot's box is `foot_gap_m`
@@ -16,11 +16,11 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from . import quat
-from .character import HUMANOID
-from .clip import CharacterMotion, Clip
-from .demo import ANKLE_HEIGHT, STAND_HEIGHT, keyed, leg_ik
-from .kicked_ball import KickedBallCfg, add_kicked_ball
+from .. import quat
+from ..character import HUMANOID
+from ..clip import CharacterMotion, Clip
+from .step_reach import ANKLE_HEIGHT, STAND_HEIGHT, keyed, leg_ik
+from ..edit.kicked_ball import KickedBallCfg, add_kicked_ball
 
 
 @dataclass

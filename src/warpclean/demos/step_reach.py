@@ -14,10 +14,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from . import quat
-from .character import HUMANOID
-from .clip import CharacterMotion, Clip
-from .curves import smoothstep
+from .. import quat
+from ..character import HUMANOID
+from ..clip import CharacterMotion, Clip
+from ..curves import smoothstep
 
 THIGH = 0.421546  # hip -> knee, m (HUMANOID right_shin offset)
 SHIN = 0.409870  # knee -> ankle, m

@@ -27,9 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import quat
-from .clip import CharacterMotion, Clip, Prop
-from .errors import InputError
+from .. import quat
+from ..clip import CharacterMotion, Clip, Prop
+from ..errors import InputError
 
 DEFAULT_MAX_CHARACTERS = 8
 START_OVERLAP_LIMIT_M = 0.10  # characters deeper inside each other than this at frame 0 are refused
@@ -150,7 +150,7 @@ def compose_clips(clips: list[Clip], placements: list[Placement] | None = None, 
     if span not in SPANS:
         raise InputError(None, f"span {span!r}: expected one of {', '.join(SPANS)}")
     fps = float(clips[0].fps)
-    from .retime import resample
+    from ..retime import resample
 
     ready = []
     for clip, pl in zip(clips, placements):
@@ -209,7 +209,7 @@ def check_characters(clip: Clip, max_characters: int = DEFAULT_MAX_CHARACTERS, f
         raise InputError(clip.source, f"{n} characters ({names}), more than --max-characters {max_characters}")
     if n < 2:
         return 0.0
-    from .analysis.artifacts import analyze
+    from ..analysis.artifacts import analyze
 
     first = Clip(clip.fps, [CharacterMotion(m.name, m.root_pos_w[:1], m.root_rot_w[:1], m.joint_rot_b[:1],
                                             m.character) for m in clip.characters], clip.name, clip.source)
@@ -286,8 +286,8 @@ def compose_files(inputs: list[str | os.PathLike], output: str | os.PathLike, pl
                   name: str | None = None, device: str | None = None) -> Clip:
     """What `warpclean compose` does: load USD clips, compose, check, write `output` (atomic). `force` overwrites
     an existing output and accepts characters that start inside each other."""
-    from .atomic import check_output_path
-    from .io.usd_clip import load_clip, save_clip
+    from ..atomic import check_output_path
+    from ..io.usd_clip import load_clip, save_clip
 
     check_output_path(output, force)
     clips = [load_clip(p) for p in inputs]
@@ -304,7 +304,7 @@ def import_sources(sources: list[str | os.PathLike], placements: list[Placement]
     """Import motion files (`io.importers.import_motion`, each with `import_args`) into one clip, resampled to the
     first source's fps and placed like `compose_clips`; checked by `check_characters`. One source without
     placement comes back as `import_motion` gives it. Notes for the user are in meta["notes"]."""
-    from .io.importers import import_motion
+    from ..io.importers import import_motion
 
     clips = [import_motion(src, **import_args) for src in sources]
     if len(clips) == 1:  # as import_motion gives it, placed and renamed if asked (a lone shift means nothing)

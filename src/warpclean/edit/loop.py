@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import quat
-from .clip import CharacterMotion, Clip
-from .curves import smoothstep
+from .. import quat
+from ..clip import CharacterMotion, Clip
+from ..curves import smoothstep
 
 SEAM_BLEND_S = 0.1
 """Blend over the last 0.1 s of each cycle: three frames at 30 fps, short enough to leave the cycle's own motion."""

@@ -53,10 +53,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from . import quat
-from .clip import CharacterMotion, Clip, Prop
-from .errors import InputError
-from .kinematics import body_transforms
+from .. import quat
+from ..clip import CharacterMotion, Clip, Prop
+from ..errors import InputError
+from ..kinematics import body_transforms
 
 GRAVITY = 9.81  # m/s^2, -Z
 
@@ -156,8 +156,8 @@ def lowest_point(motion: CharacterMotion, pos: np.ndarray, rot: np.ndarray, body
 def _gap_to_foot(motion: CharacterMotion, pos: np.ndarray, rot: np.ndarray, frame: int, body: int,
                  centre: np.ndarray, radius: float) -> float:
     """Gap (m) between a ball at `centre` and the foot's shapes at `frame`, by the analysis' distance."""
-    from .analysis.props import sphere_shape_distance_np
-    from .kernels.ground import SHAPE_BOX
+    from ..analysis.props import sphere_shape_distance_np
+    from ..kernels.ground import SHAPE_BOX
 
     gaps = []
     for s in motion.character.bodies[body].shapes:
@@ -212,7 +212,7 @@ def find_simulated_strike_frame(motion: CharacterMotion, pos: np.ndarray, rot: n
     """Of the frames where the foot reaches below the ball's centre while rising or level and moving at least
     `min_foot_speed_m_s`, the one whose simulated strike sends the ball fastest, lifting it if any does (a foot on
     its way down stamps on the ball rather than kicking it); None without such a frame."""
-    from .analysis.props import on_ground
+    from ..analysis.props import on_ground
 
     v = foot_velocity(pos[:, body], fps)
     speed = np.linalg.norm(v[:, :2], axis=1)
@@ -232,7 +232,7 @@ def add_kicked_ball(clip: Clip, cfg: KickedBallCfg = KickedBallCfg(), character:
     """A copy of `clip` with a ball prop kicked by `cfg.foot` of character `character` (see the module); the kick's
     record (strike frame, gap, launch velocity, landing frame and point) in `meta["kick"]`. Raises InputError
     (naming `source`) for a bad ball or gap, or when the clip has no such foot or no kick."""
-    from .analysis.props import landing_frame, on_ground, touchdown_point
+    from ..analysis.props import landing_frame, on_ground, touchdown_point
 
     if not (cfg.radius > 0 and cfg.mass > 0):
         raise InputError(source, f"the ball needs a positive radius and mass (got {cfg.radius}, {cfg.mass})")

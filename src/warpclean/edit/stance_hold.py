@@ -20,10 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .clip import CharacterMotion, Clip
-from .curves import lowpass_frames
-from .kinematics import body_transforms
-from . import quat
+from ..clip import CharacterMotion, Clip
+from ..curves import lowpass_frames
+from ..kinematics import body_transforms
+from .. import quat
 
 
 @dataclass(frozen=True)
@@ -91,7 +91,7 @@ def contact_velocity(corners: np.ndarray, fps: float, near_m: float = 0.01, meas
 
 
 def _stance_mask(height: np.ndarray, ground: float, fps: float, cfg: StanceHoldCfg) -> np.ndarray:
-    from .analysis.artifacts import inner_frames, stance_runs
+    from ..analysis.artifacts import inner_frames, stance_runs
 
     runs = stance_runs(height - ground, fps, cfg.contact_height_m, cfg.min_stance_s)
     return inner_frames(runs, height.size, cfg.stance_trim)

@@ -22,10 +22,10 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from .analysis.artifacts import (AnalysisConfig, DeviceShapes, build_pairs, build_shape_table, device_poses,
+from ..analysis.artifacts import (AnalysisConfig, DeviceShapes, build_pairs, build_shape_table, device_poses,
                                  shape_segments)
-from .clip import Clip
-from .kernels import penetration as pen_k
+from ..clip import Clip
+from ..kernels import penetration as pen_k
 
 
 @dataclass

@@ -37,14 +37,14 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import warp as wp
 
-from . import quat
-from .analysis import artifacts as art
-from .analysis.pops import runs_of
-from .character import REVOLUTE, SPHERICAL
-from .clip import CharacterMotion, Clip
-from .curves import fwhm_sigma_frames, gaussian_lowpass, smoothstep
-from .errors import InputError
-from .kinematics import body_transforms, body_transforms_wp
+from .. import quat
+from ..analysis import artifacts as art
+from ..analysis.pops import runs_of
+from ..character import REVOLUTE, SPHERICAL
+from ..clip import CharacterMotion, Clip
+from ..curves import fwhm_sigma_frames, gaussian_lowpass, smoothstep
+from ..errors import InputError
+from ..kinematics import body_transforms, body_transforms_wp
 
 ORDER = ("arm_penetration", "slide", "root_drift", "smooth_root", "float", "sink", "jitter", "pops")
 FLAGS = {"arm_penetration_m": "--arm-penetration", "slide_m_s": "--slide", "root_drift_m_s": "--root-drift",
@@ -445,8 +445,8 @@ def corrupt_clip(clip: Clip, cfg: CorruptConfig) -> Clip:
 
 def corrupt_file(src, dst, cfg: CorruptConfig, force: bool = False) -> Clip:
     """Load a USD clip, corrupt it and write it atomically (what `warpclean corrupt` does); returns the result."""
-    from .atomic import check_output_path
-    from .io.usd_clip import load_clip, save_clip
+    from ..atomic import check_output_path
+    from ..io.usd_clip import load_clip, save_clip
 
     check_output_path(dst, force)
     cfg.validate(src)

@@ -26,11 +26,11 @@ import newton
 import numpy as np
 import warp as wp
 
-from . import quat
-from .character import Shape
-from .clip import Prop
-from .env.config import SimCfg
-from .env.scene import add_prop_body, build_solver, set_contact_gap
+from .. import quat
+from ..character import Shape
+from ..clip import Prop
+from ..env.config import SimCfg
+from ..env.scene import add_prop_body, build_solver, set_contact_gap
 
 PARKED_M = (0.0, 0.0, 100.0)
 """Where the striker waits outside its strike window: far above anything it could touch."""

@@ -26,9 +26,9 @@ import numpy as np
 from ..atomic import write_text_atomic
 from ..clip import Clip
 from ..errors import InputError, SettingError
-from ..keys import (KeyLayer, blend_keys, check_keys, displaced_stance_feet, inside_windows, key_errors_deg,
+from . import (KeyLayer, blend_keys, check_keys, displaced_stance_feet, inside_windows, key_errors_deg,
                     key_frame_weight, key_pose_weight, key_start_weight)
-from .config import CleanConfig, config_from_json
+from ..train.config import CleanConfig, config_from_json
 
 DEFAULT_MAX_MINUTES = 3.0  # a warm start is meant to need a fraction of the 10-minute cleanup (target >= 3x faster)
 RUN_PD_BASE = "pd_base.usdc"  # in a re-clean's run directory: the clip its PD base read, the keys in (a plain
@@ -336,7 +336,7 @@ def previous_reference(previous_run: Path, refined: Clip, name: str | None = Non
     `name` RUN_PD_BASE, the one a re-clean's PD base read), or None with the reason when it has none or it does not
     match `refined` frame for frame."""
     from ..io.usd_clip import load_clip
-    from .clean import RUN_REFERENCE
+    from ..train.clean import RUN_REFERENCE
 
     name = name or RUN_REFERENCE
     path = previous_run / name
@@ -374,7 +374,7 @@ def previous_playback_start(previous_run: Path, refined: Clip, layer: KeyLayer, 
     and be `refined`'s playback (same steps, the same bodies before the window)."""
     from ..retime import resampled_frame_count
     from ..kinematics import body_transforms
-    from .rollout import PlaybackStart, playback_prefix
+    from ..train.rollout import PlaybackStart, playback_prefix
 
     path = previous_run / "rollout.npz"
     if not path.is_file():
@@ -432,7 +432,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     import time
 
     from ..analysis.artifacts import analyze
-    from .clean import RUN_REFERENCE, clean, save_run_clip
+    from ..train.clean import RUN_REFERENCE, clean, save_run_clip
 
     cfg = cfg or RecleanCfg()
     previous_run, run_dir = Path(previous_run), Path(run_dir)
