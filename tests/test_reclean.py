@@ -13,7 +13,7 @@ from warpclean.demos.step_reach import DemoConfig, make_demo_clip
 from warpclean.errors import InputError
 from warpclean.io.usd_clip import load_clip, save_clip
 from warpclean.keys import keys_from_values
-from warpclean.train.clean import clean
+from warpclean.train.clean import TrainingHooks, clean
 from warpclean.train.config import CleanConfig
 from warpclean.keys.reclean import (RecleanCfg, distance_to_checks, keyed_action_std, reclean, reclean_checks,
                                      warm_start_config, worse_artifacts)
@@ -548,8 +548,9 @@ def test_training_stops_at_the_first_evaluation_that_meets_the_goal(tmp_path):
         seen.append(played)
         return len(seen) == 3
 
-    result = clean(clip, cfg, tmp_path / "run", quiet=True, stop_when=stop_when,
-                   playback_score=lambda played: -float(len(seen)) if len(seen) < 3 else 1e9)  # 3rd ranks last
+    hooks = TrainingHooks(stop_when=stop_when,  # the 3rd ranks last
+                          playback_score=lambda played: -float(len(seen)) if len(seen) < 3 else 1e9)
+    result = clean(clip, cfg, tmp_path / "run", quiet=True, hooks=hooks)
     assert result.iterations == 3 and len(seen) == 3
     assert result.goal_reached["iteration"] == 3 and result.goal_reached["goal_reached"]
     progress = json.loads((tmp_path / "run" / "progress.json").read_text())

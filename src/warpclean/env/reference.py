@@ -139,6 +139,41 @@ def control_frame_weight(weight: np.ndarray, clip_fps: float, control_hz: float,
     return out
 
 
+@dataclass
+class ReferenceOverrides:
+    """What a caller changes about the reference built from a clip, each None for the clip's own (a re-clean sets
+    them; see `build_reference` for each one's meaning)."""
+
+    frame_weight: np.ndarray | None = None
+    """Reward multiplier per character and clip frame [M, T]."""
+    pose_weight: np.ndarray | None = None
+    """Weight of each body's pose error per character, clip frame and body [M, T, B]."""
+    start_weight: np.ndarray | None = None
+    """Relative chance [T] that RSI starts an episode at each clip frame."""
+    observed: Clip | None = None
+    """The clip the observation's future frames show."""
+    feedforward_base: Clip | None = None
+    """The clip whose edit by the reference clip has its velocity fed forward into the PD targets."""
+    pd_base: Clip | None = None
+    """The clip whose joint coordinates the PD target's base reads."""
+    start_velocity: Clip | None = None
+    """The clip whose root velocities and joint rates resets give."""
+
+
+def reference_for(clip: Clip, env_cfg, device, overrides: ReferenceOverrides | None = None) -> Reference:
+    """`build_reference` with the settings a `TrackingEnvCfg` holds (control rate, termination's slack and tail,
+    start's ground rest depth, action's velocity feed-forward), the config passed whole."""
+    o = overrides or ReferenceOverrides()
+    term = env_cfg.termination
+    return build_reference(clip, env_cfg.sim.control_hz, device, term.rsi_max_penetration,
+                           frame_weight=o.frame_weight, pose_weight=o.pose_weight, start_weight=o.start_weight,
+                           slack_speed=term.slack_speed, kappa=term.kappa, float_slack=term.float_slack,
+                           ground_rest_depth=env_cfg.start.ground_rest_depth, observed=o.observed,
+                           feedforward_base=o.feedforward_base,
+                           velocity_feedforward_gain=env_cfg.action.velocity_feedforward, tail_s=term.tail_s,
+                           pd_base=o.pd_base, start_velocity=o.start_velocity)
+
+
 def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: float = 0.02,
                     min_frames_left: int = 4, frame_weight: np.ndarray | None = None,
                     pose_weight: np.ndarray | None = None, start_weight: np.ndarray | None = None,

@@ -432,7 +432,8 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     import time
 
     from ..analysis.artifacts import analyze
-    from ..train.clean import RUN_REFERENCE, clean, save_run_clip
+    from ..env.reference import ReferenceOverrides
+    from ..train.clean import RUN_REFERENCE, TrainingHooks, clean, save_run_clip
 
     cfg = cfg or RecleanCfg()
     previous_run, run_dir = Path(previous_run), Path(run_dir)
@@ -516,12 +517,14 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     run_dir.mkdir(parents=True, exist_ok=True)
     save_run_clip(blended if pd_base is None else pd_base, run_dir / RUN_PD_BASE)
     t_clean = time.monotonic()
-    result = clean(blended, clean_cfg, run_dir, resume=resume, quiet=quiet, frame_weight=weight,
-                   pose_weight=pose_weight, start_weight=start_weight, action_std_floor=std_floor,
-                   observed_clip=observed, feedforward_base=refined if cfg.key_velocity_feedforward else None,
-                   pd_base_clip=pd_base, start_velocity_clip=start_velocity,
-                   playback_score=lambda clip: distance_to_checks(clip, refined, layer, outside, cfg),
-                   stop_when=passes, key_correction=correction, playback_start=start)
+    overrides = ReferenceOverrides(frame_weight=weight, pose_weight=pose_weight, start_weight=start_weight,
+                                   observed=observed,
+                                   feedforward_base=refined if cfg.key_velocity_feedforward else None,
+                                   pd_base=pd_base, start_velocity=start_velocity)
+    hooks = TrainingHooks(playback_score=lambda clip: distance_to_checks(clip, refined, layer, outside, cfg),
+                          action_std_floor=std_floor, stop_when=passes, key_correction=correction,
+                          playback_start=start)
+    result = clean(blended, clean_cfg, run_dir, resume=resume, quiet=quiet, overrides=overrides, hooks=hooks)
     t_checks = time.monotonic()
     out = result.refined
     out.name = refined.name

@@ -9,9 +9,10 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -22,6 +23,9 @@ from .config import CleanConfig, config_to_dict
 from ..console import eprint
 from .rollout import first_lost_frame, refined_clip_from_rollout, rollout, save_rollout
 from .runner import train_policy
+
+if TYPE_CHECKING:
+    from ..env.reference import ReferenceOverrides
 
 MIN_SECONDS = 1.0  # shorter clips give too few frames to learn a tracking policy from
 
@@ -123,51 +127,53 @@ def save_run_reference(observed: Clip, run_dir: Path) -> None:
     save_run_clip(observed, run_dir / RUN_REFERENCE)
 
 
+@dataclass
+class TrainingHooks:
+    """What a caller (the re-clean) adds to `clean`'s training and playback, each None for none."""
+
+    playback_score: Callable | None = None
+    """(refined clip of an evaluation's playback) -> error, lower is better, that picks the evaluated policy to
+    play back (`train_policy`); None: the mean relaxed joint error."""
+    action_std_floor: np.ndarray | None = None
+    """Lowest action std per action dimension [M * (Q + 1)] (0: leave) for a policy that starts from
+    `config.init_policy` (the keyed joints of a warm re-clean); not applied when resuming a run."""
+    stop_when: Callable | None = None
+    """(refined clip of an evaluation's playback) -> bool, or a mapping with "passed" (kept with the evaluation):
+    training ends at the first evaluation that meets it, and its policy is played back (`reclean --until-pass`)."""
+    key_correction: object | None = None
+    """A `KeyCorrection` (`reclean`): every evaluation's playback that held the whole clip and did not meet
+    `stop_when` corrects the keyed joints' PD targets by their remaining error at the keys (`keys.key_correction`);
+    the final playback has the corrections the evaluation it plays back had."""
+    playback_start: object | None = None
+    """A `rollout.PlaybackStart`: every playback (evaluations and the final one) goes on from an earlier playback's
+    state at its frame, keeping that playback's record before it (`reclean`: the previous run's, from the frame
+    before the first key's window)."""
+
+
 def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "runs/clean", resume: bool = False,
           quiet: bool = False, preview: bool = False, profile: bool = False,
-          frame_weight: np.ndarray | None = None, pose_weight: np.ndarray | None = None,
-          start_weight: np.ndarray | None = None, playback_score=None,
-          action_std_floor: np.ndarray | None = None, observed_clip: Clip | None = None,
-          feedforward_base: Clip | None = None, pd_base_clip: Clip | None = None,
-          start_velocity_clip: Clip | None = None, stop_when=None, key_correction=None,
-          playback_start=None) -> CleanResult:
+          overrides: ReferenceOverrides | None = None, hooks: TrainingHooks | None = None) -> CleanResult:
     """Clean `clip` under physics; returns the refined clip (input fps and frame count) and both analyses.
 
-    frame_weight: optional reward multiplier per character and frame [M, T] (keyed frames, `warpclean reclean`).
-    pose_weight: optional weight of each body's pose error per character, frame and body [M, T, B] (keyed joints).
-    start_weight: optional relative chance [T] of an RSI start at each frame (the lead-up to keys).
-    playback_score: optional (refined clip of an evaluation's playback) -> error, lower is better, that picks the
-    evaluated policy to play back (`train_policy`); default: the mean relaxed joint error.
-    action_std_floor: optional lowest action std per action dimension [M * (Q + 1)] (0: leave) for a policy that
-    starts from `config.init_policy` (the keyed joints of a warm re-clean); not applied when resuming a run.
-    observed_clip: optional clip (same frames and characters) the observation's future reference frames show
-    instead of `clip`, which the PD base, reward and termination still follow (`reclean`: the previous run's
-    reference with the keys in).
-    feedforward_base: optional clip (same frames and characters) whose difference to `clip` has its velocity fed
-    forward into the PD targets (`reference.edit_feedforward`; `reclean`: the refined clip without the keys).
-    pd_base_clip: optional clip (same frames and characters) whose joint rotations the PD target's base reads instead
-    of `clip`'s (`reclean` with `RecleanCfg.pd_base` "previous": the previous run's reference with the keys in).
-    start_velocity_clip: optional clip (same frames and characters) whose root velocities and joint rates resets
-    give, the pose still `clip`'s (`reclean` with `RecleanCfg.start_velocity` "previous").
-    stop_when: optional (refined clip of an evaluation's playback) -> bool, or a mapping with "passed" (kept with the
-    evaluation): training ends at the first evaluation that meets it, and its policy is played back (`reclean
-    --until-pass`).
-    key_correction: optional `KeyCorrection` (`reclean`): every evaluation's playback that held the whole clip and
-    did not meet `stop_when` corrects the keyed joints' PD targets by their remaining error at the keys
-    (`key_correction` module); the final playback has the corrections the evaluation it plays back had.
-    playback_start: optional `runner.PlaybackStart`: every playback (evaluations and the final one) goes on from an
-    earlier playback's state at its frame, keeping that playback's record before it (`reclean`: the previous run's,
-    from the frame before the first key's window).
+    overrides: what the reference takes from other clips or weights than `clip` (`env.reference.ReferenceOverrides`:
+    a re-clean's keyed frames and joints, the clip its policy observes, its PD base, its start velocities).
+    hooks: what training and playback add (`TrainingHooks`: a re-clean's ranking of evaluations, its stop, its key
+    correction, where its playbacks start).
     """
     t_imports = time.monotonic()  # the first clean of a process imports Newton, mujoco-warp and the env here
     import warp as wp
 
     from ..analysis.artifacts import analyze
     from ..analysis.props import compare_props
-    from ..env.reference import build_reference
+    from ..env.reference import ReferenceOverrides, reference_for
     from ..env.tracking_env import TrackingEnv
 
     imports_s = time.monotonic() - t_imports
+    overrides = overrides or ReferenceOverrides()
+    hooks = hooks or TrainingHooks()
+    playback_score, action_std_floor, stop_when = hooks.playback_score, hooks.action_std_floor, hooks.stop_when
+    key_correction, playback_start = hooks.key_correction, hooks.playback_start
+    observed_clip = overrides.observed
 
     cfg = config or CleanConfig()
     check_trainable(clip)
@@ -200,15 +206,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     if cfg.separation.enabled and len(clip.characters) > 1:
         target, separation = separated_reference_clip(target, cfg.separation, wp_device, quiet)
     save_run_reference(target if observed_clip is None else observed_clip, run_dir)
-    reference = build_reference(target, cfg.env.sim.control_hz, wp_device, cfg.env.termination.rsi_max_penetration,
-                                frame_weight=frame_weight, pose_weight=pose_weight, start_weight=start_weight,
-                                slack_speed=cfg.env.termination.slack_speed, kappa=cfg.env.termination.kappa,
-                                float_slack=cfg.env.termination.float_slack,
-                                ground_rest_depth=cfg.env.start.ground_rest_depth, observed=observed_clip,
-                                feedforward_base=feedforward_base,
-                                velocity_feedforward_gain=cfg.env.action.velocity_feedforward,
-                                tail_s=cfg.env.termination.tail_s, pd_base=pd_base_clip,
-                                start_velocity=start_velocity_clip)
+    reference = reference_for(target, cfg.env, wp_device, overrides)
     if not quiet:
         eprint(f"reference: {reference.frames} control frames at {reference.fps:g} Hz, "
                f"{reference.start_frames.numel()} start frames for RSI, max rho {reference.rho_host.max():.3f} m")
