@@ -53,6 +53,7 @@ def test_failure_counts_are_a_moving_average():
     np.testing.assert_allclose(p[0].item(), 0.03)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("adaptive", [False, True])
 def test_env_starts_where_episodes_failed(adaptive):
     """After failures recorded at one frame, RSI starts gather in the run-up to it (uniform without adaptation)."""

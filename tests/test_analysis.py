@@ -139,6 +139,7 @@ def test_json_has_exactly_the_issue_keys(tmp_path):
     assert one["per_frame"]["worst_pair"]["inter"] is None
 
 
+@pytest.mark.slow
 def test_peaks_and_plots(tmp_path):
     y = np.zeros(100)
     y[[10, 12, 50, 80]] = [0.05, 0.04, 0.02, 0.005]
@@ -153,6 +154,7 @@ def test_peaks_and_plots(tmp_path):
     write_plots(rep, tmp_path / "plots", force=True)
 
 
+@pytest.mark.slow
 def test_analyze_command(tmp_path, capsys, monkeypatch):
     usd_clip = pytest.importorskip("warpclean.io.usd_clip")
     from warpclean import cli

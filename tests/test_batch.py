@@ -62,6 +62,7 @@ def first_batch(clips_dir, tmp_path_factory):
     return result, stream.getvalue()
 
 
+@pytest.mark.slow
 def test_three_clips_cleaned_and_broken_one_reported(first_batch, clips_dir):
     result, log = first_batch
     entries = result.entries
@@ -83,6 +84,7 @@ def test_three_clips_cleaned_and_broken_one_reported(first_batch, clips_dir):
     assert "ETA" in log
 
 
+@pytest.mark.slow
 def test_killed_worker_is_retried_and_resumes_from_its_checkpoint(first_batch):
     result, log = first_batch
     e = result.entries["crashy"]
@@ -92,6 +94,7 @@ def test_killed_worker_is_retried_and_resumes_from_its_checkpoint(first_batch):
     assert result.entries["step"]["attempts"] == 1 and result.entries["step"]["resumed"] is False
 
 
+@pytest.mark.slow
 def test_summary_table_and_batch_report(first_batch):
     result, _ = first_batch
     table = summary_table(result.entries)
@@ -105,6 +108,7 @@ def test_summary_table_and_batch_report(first_batch):
     assert '<tr class="failed">' in page and "not a readable USD layer" in page
 
 
+@pytest.mark.slow
 def test_second_run_skips_finished_clips(first_batch, clips_dir):
     result, _ = first_batch
     refined = result.out_dir / result.entries["step"]["refined"]
@@ -118,6 +122,7 @@ def test_second_run_skips_finished_clips(first_batch, clips_dir):
     assert again.entries["broken"]["status"] == "failed"  # tried again, and still broken
 
 
+@pytest.mark.slow
 def test_cli_on_a_finished_list_runs_nothing(first_batch, clips_dir, tmp_path, capsys):
     result, _ = first_batch
     listing = tmp_path / "clips.txt"
@@ -175,6 +180,7 @@ def test_device_and_resources_are_checked():
         _resolve(BatchConfig(gpus_per_clip=1.5), {"CPU": 2.0, "GPU": 4.0})
 
 
+@pytest.mark.slow
 def test_is_finished_needs_the_outputs(first_batch):
     result, _ = first_batch
     e = result.entries["nofloat"]

@@ -76,6 +76,7 @@ def test_summary_takes_medians_and_worsts():
     assert s["misses"]["skate_excess_removed"] == ["b"] and s["held_whole"] == "3 of 3"
 
 
+@pytest.mark.slow
 @needs_shared(DEEPMIMIC / "humanoid3d_walk.txt")
 def test_one_run_end_to_end_on_the_cpu_and_stale_rows(tmp_path, monkeypatch):
     monkeypatch.setenv("WARPCLEAN_COMMIT", "abc1234")

@@ -40,7 +40,9 @@ def contact_solrefs(timeconst, mujoco_c=True):
     return body[0], ground[0]
 
 
-BACKENDS = pytest.mark.parametrize("mujoco_c", [True, False], ids=["mujoco_c", "mujoco_warp"])
+# mujoco-warp on a CPU: over a second a scene, the first one of the run about 2.5 s
+BACKENDS = pytest.mark.parametrize("mujoco_c", [True, pytest.param(False, marks=pytest.mark.slow)],
+                                   ids=["mujoco_c", "mujoco_warp"])
 
 
 @BACKENDS

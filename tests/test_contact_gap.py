@@ -9,7 +9,9 @@ from warpclean.clip import Prop
 from warpclean.env.config import SimCfg
 from warpclean.env.scene import build_scene
 
-BACKENDS = pytest.mark.parametrize("mujoco_c", [True, False], ids=["mujoco_c", "mujoco_warp"])
+# mujoco-warp on a CPU: over a second a scene, the first one of the run about 2.5 s
+BACKENDS = pytest.mark.parametrize("mujoco_c", [True, pytest.param(False, marks=pytest.mark.slow)],
+                                   ids=["mujoco_c", "mujoco_warp"])
 
 
 def run(gap, mujoco_c, control_steps=6):

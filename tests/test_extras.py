@@ -1,5 +1,9 @@
 """Optional dependencies: a command whose extra is not installed says which pip install brings it, in one line."""
 
+import pytest
+
+pytestmark = pytest.mark.slow  # the whole module: a CLI run in a subprocess
+
 
 def test_batch_without_ray_says_which_install_brings_it(tmp_path):
     """In an install without the `batch` extra: one line naming the pip install, exit 2, no output folder."""

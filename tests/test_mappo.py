@@ -140,6 +140,7 @@ def _crowd(m: int):
     return clip.validate()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mujoco_c", [False, True], ids=["mujoco_warp", "mujoco_c"])
 @pytest.mark.parametrize("m", [2, 3])
 def test_env_shapes_with_several_characters(m, mujoco_c):
@@ -160,6 +161,7 @@ def test_env_shapes_with_several_characters(m, mujoco_c):
     assert abs(float(o[1]) + 1.5) < 0.1
 
 
+@pytest.mark.slow
 def test_mappo_smoke_training_on_two_characters(tmp_path):
     from warpclean.analysis.artifacts import analyze
     from warpclean.train.clean import clean

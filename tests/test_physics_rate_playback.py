@@ -120,6 +120,7 @@ def test_a_25_fps_clip_interpolates_between_the_two_nearest_physics_steps(played
     np.testing.assert_allclose(out.characters[0].root_pos_w[ok], expected, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_clean_plays_a_60_fps_clip_back_from_the_physics_steps(clip60, tmp_path):
     from warpclean.train.clean import clean
     from warpclean.train.config import CleanConfig
@@ -135,6 +136,7 @@ def test_clean_plays_a_60_fps_clip_back_from_the_physics_steps(clip60, tmp_path)
     np.testing.assert_allclose(result.refined.characters[0].root_pos_w[:frames], simulated[: frames * 4: 4], atol=1e-9)
 
 
+@pytest.mark.slow
 def test_mujoco_warp_samples_the_physics_steps_too():
     """The GPU's backend (mujoco-warp, here on Warp's CPU device): the same sampling, two control steps."""
     clip = resample(make_demo_clip(DemoConfig(seconds=0.3)), 60.0)
@@ -147,6 +149,7 @@ def test_mujoco_warp_samples_the_physics_steps_too():
                                atol=1e-5)
 
 
+@pytest.mark.slow
 def test_the_record_kept_on_the_device_is_what_each_step_reads_back():
     """`rollout` keeps its record on the device and copies it once at the end: the same arrays as reading the
     bodies, the prop, the relaxed error and the world state back after every step (a clip with a ball)."""

@@ -22,7 +22,9 @@ def clip_with_ball(roll_speed: float = 0.0):
 
 
 # both physics backends: MuJoCo C places its world copies apart, and the ball's reset and gather must undo that
-@pytest.fixture(scope="module", params=[False, True], ids=["mujoco_warp", "mujoco_c"])
+# building the mujoco-warp env takes 10-20 s on a CPU: its tests are slow
+@pytest.fixture(scope="module", params=[pytest.param(False, marks=pytest.mark.slow), True],
+                ids=["mujoco_warp", "mujoco_c"])
 def env(request):
     cfg = TrackingEnvCfg(num_envs=2)
     cfg.sim.use_mujoco_cpu = request.param
@@ -63,6 +65,7 @@ def test_ball_away_from_its_record_lowers_the_object_term():
     assert terms[-1] < terms[0] + 1e-6
 
 
+@pytest.mark.slow
 def test_refined_clip_carries_the_simulated_ball(tmp_path):
     from warpclean.train.clean import clean
     from warpclean.train.config import CleanConfig
@@ -101,6 +104,7 @@ def test_evaluations_of_a_clip_with_props_are_ranked_by_the_ball_too():
     assert score(at_rest) == pytest.approx(0.2 + gap.mean() + gap[-1], abs=1e-9)
 
 
+@pytest.mark.slow
 def test_clean_ranks_its_evaluations_with_the_ball(tmp_path):
     import json
 

@@ -105,6 +105,7 @@ def test_weighted_rsi_starts_where_the_weights_are():
         build_reference(clip, 30.0, "cpu", start_weight=np.zeros(clip.frames))
 
 
+@pytest.mark.slow
 def test_warm_start_loads_the_previous_policy_and_continues(first_run, tmp_path):
     clip, refined, run_dir = first_run
     layer = keys_from_values(refined, [(None, 20, "right_elbow", (60.0,)), (None, 25, "left_knee", (40.0,))])
@@ -173,6 +174,7 @@ def test_warm_start_loads_the_previous_policy_and_continues(first_run, tmp_path)
         reclean(refined, layer, run_dir, run_dir, RecleanCfg(), cfg1, quiet=True)
 
 
+@pytest.mark.slow
 def test_warm_start_plays_from_the_actor_that_made_the_refined_clip(first_run, tmp_path):
     """A run that evaluated during training played its refined clip with best_actor.pt, which need not be the
     latest checkpoint's actor: the re-clean starts from best_actor.pt (critic and optimiser from the latest)."""
@@ -198,6 +200,7 @@ def test_warm_start_plays_from_the_actor_that_made_the_refined_clip(first_run, t
     assert warm_start_config(prev, warm=False).init_actor is None
 
 
+@pytest.mark.slow
 def test_keyed_action_std_marks_the_keyed_joints_residual_dims(first_run):
     from warpclean.env.layout import JointLayout
 
@@ -220,6 +223,7 @@ def test_keyed_action_std_marks_the_keyed_joints_residual_dims(first_run):
     np.testing.assert_array_equal(keyed_action_std(layer, refined, 0.2, every_joint=0.4)[:-1], 0.4)
 
 
+@pytest.mark.slow
 def test_warm_start_raises_the_keyed_joints_action_std_only(first_run, tmp_path):
     """`key_action_std`: the warm-started policy's std on the keyed joints' dims is raised to the floor (never
     lowered), every other dim and every weight is the previous policy's."""
@@ -257,6 +261,7 @@ def test_warm_start_raises_the_keyed_joints_action_std_only(first_run, tmp_path)
         raise_action_std([a], [0.5, 0.5, 0.5])
 
 
+@pytest.mark.slow
 def test_the_policy_observes_the_previous_runs_reference(first_run, tmp_path, capsys):
     """The run directory keeps the clip its policy observes (`reference.usdc`). The re-clean's reward and termination
     follow the refined clip with the keys in; a warm start's observation shows the kept reference as it is, the
@@ -322,6 +327,7 @@ def test_the_policy_observes_the_previous_runs_reference(first_run, tmp_path, ca
     assert "no reference.usdc" in capsys.readouterr().err and seen == "refined with keys"
 
 
+@pytest.mark.slow
 def test_a_reclean_of_a_reclean_keeps_the_first_keys_in_its_pd_base(first_run, tmp_path, capsys):
     """The second re-clean's PD base reads the first's `pd_base.usdc` (its keys in) with its own keys blended in,
     and its observation the first's `reference.usdc`, the reference the policy learnt on, with no keys in. A
@@ -358,6 +364,7 @@ def test_a_reclean_of_a_reclean_keeps_the_first_keys_in_its_pd_base(first_run, t
     np.testing.assert_allclose(base3.joint_rot_b[10, right], motion.joint_rot_b[10, right], atol=1e-6)
 
 
+@pytest.mark.slow
 def test_pd_base_and_start_velocity_from_the_previous_reference_play_the_refinement_back(first_run, tmp_path):
     """`RecleanCfg.pd_base` and `start_velocity` "previous" (the defaults): with a key holding the refined clip's own
     rotation at its frame (the blend leaves the rest of the clip as it was), the previous policy, untrained,
@@ -400,6 +407,7 @@ def test_pd_base_and_start_velocity_from_the_previous_reference_play_the_refinem
         RecleanCfg(pd_base="next")
 
 
+@pytest.mark.slow
 def test_a_copied_run_directory_keeps_its_reference(first_run, tmp_path):
     """A run directory copied elsewhere (another depth, away from the character asset) still gives the re-clean its
     reference: `reference.usdc` names the asset by an absolute path, unlike clips, which keep theirs relative (here
@@ -427,6 +435,7 @@ def test_a_copied_run_directory_keeps_its_reference(first_run, tmp_path):
     assert (moved / RUN_REFERENCE).is_file()
 
 
+@pytest.mark.slow
 def test_key_velocity_feedforward_brings_the_keyed_joint_closer(first_run, tmp_path):
     """`key_velocity_feedforward`: the previous policy, played back untrained, reaches a fast key closer with the
     keys' velocity fed into its PD targets (a position servo lags a moving target by kd / kp times its speed); the
@@ -446,6 +455,7 @@ def test_key_velocity_feedforward_brings_the_keyed_joint_closer(first_run, tmp_p
     assert errors[True] < 0.5 * errors[False]
 
 
+@pytest.mark.slow
 def test_checks_on_hand_made_results(first_run):
     _, refined, _ = first_run
     layer = keys_from_values(refined, [(None, 20, "right_elbow", (60.0,))])
@@ -501,6 +511,7 @@ def test_evaluations_rank_by_the_playback_score_where_given():
     assert evaluation_score(plain[0], 100) > evaluation_score(plain[1], 100)
 
 
+@pytest.mark.slow
 def test_cli_reclean(first_run, tmp_path):
     _, refined, run_dir = first_run
     src = tmp_path / "refined.usda"
@@ -536,6 +547,7 @@ def test_cli_reclean(first_run, tmp_path):
     assert json.loads((tmp_path / "re2" / "config.json").read_text())["eval_every_s"] == 5.0
 
 
+@pytest.mark.slow
 def test_training_stops_at_the_first_evaluation_that_meets_the_goal(tmp_path):
     """`stop_when` ends training at the evaluation that met it and plays that policy back, even where an earlier
     evaluation ranks higher (the re-clean's --until-pass)."""
@@ -560,6 +572,7 @@ def test_training_stops_at_the_first_evaluation_that_meets_the_goal(tmp_path):
     assert not np.array_equal(seen[1].characters[0].root_pos_w, seen[2].characters[0].root_pos_w)
 
 
+@pytest.mark.slow
 def test_reclean_until_pass_stops_where_the_checks_pass(first_run, tmp_path, monkeypatch):
     _, refined, run_dir = first_run
     # the artifact check has its own test (test_checks_on_hand_made_results); here only where training stops
@@ -589,6 +602,7 @@ def test_reclean_until_pass_stops_where_the_checks_pass(first_run, tmp_path, mon
     assert r.checks.max_key_error_deg == pytest.approx(progress["best_evaluation"]["goal_checks"]["max_key_error_deg"])
 
 
+@pytest.mark.slow
 def test_key_correction_brings_the_keyed_joint_closer_and_plays_back_what_was_evaluated(first_run, tmp_path,
                                                                                          monkeypatch):
     """`RecleanCfg.key_correction_gain`: each evaluation after the first plays with the corrections learnt from the
@@ -632,6 +646,7 @@ def test_key_correction_brings_the_keyed_joint_closer_and_plays_back_what_was_ev
     assert json.loads((tmp_path / "g0.0" / "reclean.json").read_text())["key_correction"] is None
 
 
+@pytest.mark.slow
 def test_replay_before_keys_keeps_the_previous_playback_before_the_first_window(first_run, tmp_path):
     """`RecleanCfg.replay_before_keys` (the default): the re-clean's playback goes on from the previous playback's
     state at the frame before the first key's window, so the frames before it are the previous refinement exactly
@@ -667,6 +682,7 @@ def test_replay_before_keys_keeps_the_previous_playback_before_the_first_window(
     assert start is None and "opens at the clip's start" in why
 
 
+@pytest.mark.slow
 def test_position_k_sharpens_the_reclean_reward_only(first_run, tmp_path):
     """RecleanCfg.position_k: the re-clean trains with that k_pos (its run's config says so), the config given
     stays as it was, and a k that is not a positive number is refused."""

@@ -48,6 +48,7 @@ def report_dir(tmp_path_factory):
     return write_report(raw, refined, out, device="cpu"), raw, refined
 
 
+@pytest.mark.slow
 def test_report_files_and_json(report_dir):
     rep, raw, refined = report_dir
     for name in REPORT_FILES:
@@ -102,6 +103,7 @@ def test_differences_of_zero_and_missing():
     assert d["foot_skate_m_s"]["change"] is None
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not CHROMIUM.exists(), reason="/usr/bin/chromium is missing (apt-get install -y chromium; "
                                                   ".ci/run installs it)")
 def test_html_opens_in_headless_chromium(report_dir, tmp_path):
@@ -130,6 +132,7 @@ def test_html_opens_in_headless_chromium(report_dir, tmp_path):
         assert im.size == (1200, 1600) and np.asarray(im.convert("L")).std() > 10
 
 
+@pytest.mark.slow
 def test_plots_for_one_and_two_characters(tmp_path):
     raw, refined = demo_pair(2.0)
     one = write_report(raw, refined, tmp_path / "one", device="cpu", pictures=False)
@@ -161,6 +164,7 @@ def test_report_refuses_existing_files_and_unpaired_clips(tmp_path):
     assert not (tmp_path / "rep2").exists()
 
 
+@pytest.mark.slow
 def test_cli_report_and_render(tmp_path, capsys):
     raw, refined = demo_pair(1.5)
     raw_p, ref_p = save_clip(raw, tmp_path / "raw.usda"), save_clip(refined, tmp_path / "refined.usda")

@@ -4,6 +4,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 TEST = '''
 from pathlib import Path
 from conftest import needs_shared
@@ -26,6 +28,7 @@ def run(tmp_path, require: str):
                           text=True, env=env, cwd=tmp_path)
 
 
+@pytest.mark.slow
 def test_missing_shared_file_skips_by_default_and_fails_when_required(tmp_path):
     skipped = run(tmp_path, "0")
     assert skipped.returncode == 0 and "1 skipped" in skipped.stdout

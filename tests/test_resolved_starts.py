@@ -67,6 +67,7 @@ def test_resets_at_resolved_frames_start_out_of_the_body(arms_in_torso):
     assert (depth["resolved"] < 0.005).all()
 
 
+@pytest.mark.slow
 def test_the_playback_env_starts_from_the_settled_poses(arms_in_torso):
     """The one-world playback env takes the training env's settled start poses as they are (not settling again):
     a reset there at a resolved frame writes the same joint coordinates."""

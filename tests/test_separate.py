@@ -98,6 +98,7 @@ def test_three_characters_are_all_parted(duo):
     assert analyze(out, device=DEVICE).summary.inter_penetration_max_m <= cfg.tolerance_m + 1e-4
 
 
+@pytest.mark.slow
 def test_clean_command_trains_on_the_parted_reference(tmp_path):
     """`warpclean clean --separate-characters`: the reference the run keeps is the parted one, the result says by how
     much, the refined clip is analysable; the input file is not touched."""

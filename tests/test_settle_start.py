@@ -31,6 +31,7 @@ def _playback(clip, ref, settle: bool):
     return env, roll, np.asarray(analyze(out, device="cpu").self_penetration_m)[:, 0]
 
 
+@pytest.mark.slow
 def test_penetrating_start_settles(arms_in_torso):
     clip, ref = arms_in_torso
     assert ref.rho_host[0, 0] > 0.04  # the arms start 5 cm inside the torso

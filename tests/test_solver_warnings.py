@@ -17,6 +17,7 @@ def settle(warn: bool):
     return scene
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("warn", [False, True], ids=["quiet", "warn"])
 def test_the_line_search_limit_prints_only_when_asked(warn, capfd):
     scene = settle(warn)

@@ -83,6 +83,7 @@ def test_the_config_file_turns_it_on():
     assert load_config(path).hold_stance_feet and not CleanConfig().hold_stance_feet
 
 
+@pytest.mark.slow
 def test_clean_trains_on_the_held_reference_and_says_how_far_it_moved(tmp_path):
     import json
 

@@ -94,6 +94,7 @@ def test_under_the_equator_lifts_over_it_drives_along_the_ground():
     assert np.max(driven[:, 2]) - BALL.radius < 0.01
 
 
+@pytest.mark.slow
 @needs_shared(DEEPMIMIC / "humanoid3d_kick.txt")
 def test_deepmimic_kick_is_struck_rising_and_lifted():
     """On the shared DeepMimic kick the simulated record strikes where the foot rises through the ball's height and

@@ -2,6 +2,7 @@
 the playback kept to the clip's own frames."""
 
 import numpy as np
+import pytest
 
 from warpclean import HUMANOID, quat
 from warpclean.clip import CharacterMotion, Clip, Prop
@@ -72,6 +73,7 @@ def test_reference_with_a_tail_starts_and_plays_in_the_clip():
     assert ref.played_frames == clip.frames and ref.frames >= clip.frames + 6
 
 
+@pytest.mark.slow
 def test_training_with_a_tail_plays_back_the_clips_frames(tmp_path):
     clip = make_demo_clip(DemoConfig(seconds=1.5))
     cfg = CleanConfig(device="cpu", max_iterations=1, max_minutes=None, eval_every_s=None)

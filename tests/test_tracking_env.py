@@ -22,11 +22,14 @@ def make_env(num_envs: int, mujoco_cpu: bool) -> TrackingEnv:
 
 
 # mujoco-warp is what runs on the GPU; MuJoCo C is the CPU default (SimCfg.use_mujoco_cpu=None)
-@pytest.fixture(scope="module", params=[False, True], ids=["mujoco_warp", "mujoco_c"])
+# building the mujoco-warp env takes 10-20 s on a CPU: its tests are slow
+@pytest.fixture(scope="module", params=[pytest.param(False, marks=pytest.mark.slow), True],
+                ids=["mujoco_warp", "mujoco_c"])
 def env(request):
     return make_env(3, request.param)
 
 
+@pytest.mark.slow
 def test_mujoco_c_worlds_are_apart_and_independent():
     """MuJoCo C's world copies sit world_offset apart in the simulation, yet the env sees each at its own origin:
     three worlds started on the same frame with the same actions move alike, and as mujoco-warp's separate world."""
@@ -138,6 +141,7 @@ def test_a_world_that_blows_up_ends_and_starts_again_clean(env):
         assert torch.isfinite(rewards).all() and torch.isfinite(obs["policy"]).all() and not dones[1]
 
 
+@pytest.mark.slow
 def test_target_lowpass_blends_each_step_with_the_last_and_restarts_with_the_episode():
     """Two envs from the same reset and actions: the first step's targets are the same (no previous step), the
     second's with the low-pass are keep * the first's + (1 - keep) * the unfiltered second's."""
@@ -178,6 +182,7 @@ def test_reset_clears_the_tracking_error(env):
     assert float(env.max_relaxed_d[1].max()) == 2.0
 
 
+@pytest.mark.slow
 def test_scene_loads_the_asset_the_clip_references(tmp_path):
     """A clip saved against a copy of the humanoid whose head is 3 kg heavier: the env simulates that copy."""
     import shutil
@@ -213,6 +218,7 @@ def _cut_short(clip, frames: int = 3):
     return short
 
 
+@pytest.mark.slow
 def test_observation_shows_the_observed_clip_while_resets_follow_the_reference():
     """`build_reference(observed=...)`: the observation's future frames come from the observed clip (a re-clean
     shows the previous policy its own reference), the reset pose from the tracked clip; a clip of another length
@@ -241,6 +247,7 @@ def test_observation_shows_the_observed_clip_while_resets_follow_the_reference()
         build_reference(clip, cfg.sim.control_hz, "cpu", observed=_cut_short(clip))
 
 
+@pytest.mark.slow
 def test_pd_base_reads_another_clips_joints_while_reward_and_resets_follow_the_reference():
     """`build_reference(pd_base=...)`: the PD target's base reads the other clip's next-frame joint coordinates (a
     re-clean's previous reference, the base its policy was trained on); the tracked body poses, the reset pose and
@@ -275,6 +282,7 @@ def test_pd_base_reads_another_clips_joints_while_reward_and_resets_follow_the_r
         build_reference(clip, cfg.sim.control_hz, "cpu", pd_base=_cut_short(clip))
 
 
+@pytest.mark.slow
 def test_start_velocity_reads_another_clips_velocities_while_the_pose_stays_the_references():
     """`build_reference(start_velocity=...)`: resets give the other clip's root velocities and joint rates (a
     re-clean's previous reference, where the previous run's playback started) with the reference's own pose; the
@@ -305,6 +313,7 @@ def test_start_velocity_reads_another_clips_velocities_while_the_pose_stays_the_
     np.testing.assert_allclose(env.reset_qd_wp.numpy()[0, :3], theirs.root_lin_vel.numpy()[f], atol=1e-5)
 
 
+@pytest.mark.slow
 def test_velocity_feedforward_tracks_the_reference_joints_closer():
     """`ActionCfg.velocity_feedforward`: with the reference's joint velocity fed into the PD targets, the joints
     under a zero residual follow the moving reference closer over the first control steps (the servo alone lags
@@ -354,6 +363,7 @@ def test_a_recorded_world_state_puts_every_world_back_where_world_0_was(env):
     assert (env.frame.numpy() == 15).all()
 
 
+@pytest.mark.slow
 def test_the_playback_env_plays_as_world_0_of_the_training_env(env):
     """`playback_env`: a one-world copy, made once, on which a policy's deterministic playback is what world 0 of
     the training env plays (both backends, to float rounding), and playing on it leaves the training worlds'

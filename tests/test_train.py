@@ -35,6 +35,7 @@ def first_run(demo, tmp_path_factory):
     return clean(demo, small_config(), run_dir, quiet=True), run_dir
 
 
+@pytest.mark.slow
 def test_smoke_training_writes_an_analysable_refined_clip(first_run, demo, tmp_path):
     result, run_dir = first_run
     assert result.iterations == 2
@@ -54,6 +55,7 @@ def test_smoke_training_writes_an_analysable_refined_clip(first_run, demo, tmp_p
     assert any((run_dir / "logs").glob("events.out.tfevents.*"))
 
 
+@pytest.mark.slow
 def test_resume_continues_from_checkpoint(first_run, demo):
     _, run_dir = first_run
     cfg = small_config(iterations=3)
@@ -63,6 +65,7 @@ def test_resume_continues_from_checkpoint(first_run, demo):
     assert (run_dir / "checkpoints" / "model_00003.pt").exists()
 
 
+@pytest.mark.slow
 def test_resume_with_another_clip_is_refused(first_run, demo):
     """A run resumed with another clip (here: the kick demo, a ball more in the observation) is refused with one
     line naming the run, before anything is built or written."""
@@ -75,6 +78,7 @@ def test_resume_with_another_clip_is_refused(first_run, demo):
     assert (run_dir / "progress.json").read_text() == progress
 
 
+@pytest.mark.slow
 def test_same_seed_same_refined_clip(first_run, demo, tmp_path):
     result, _ = first_run
     again = clean(demo, small_config(), tmp_path / "again", quiet=True)
@@ -91,6 +95,7 @@ def test_too_short_clip_is_refused(demo, tmp_path):
         clean(short, small_config(), tmp_path / "short", quiet=True)
 
 
+@pytest.mark.slow
 def test_cli_too_short_clip_is_one_line_exit_2(demo, tmp_path):
     """The length check comes before the PREVIEW notice: bad input gets its one line and nothing else."""
     short = demo.copy()
@@ -132,6 +137,7 @@ def test_toml_value_of_the_wrong_type_is_one_line(tmp_path, text, message):
     assert load_config(p).max_minutes == 5 and load_config(p).ppo.learning_rate == 1
 
 
+@pytest.mark.slow
 def test_train_py_refuses_a_wrong_type_in_one_line(demo, tmp_path):
     clip = tmp_path / "demo.usda"
     save_clip(demo, clip)
@@ -145,6 +151,7 @@ def test_train_py_refuses_a_wrong_type_in_one_line(demo, tmp_path):
     assert not (tmp_path / "demo_refined.usda").exists()
 
 
+@pytest.mark.slow
 def test_cli_cuda_without_gpu_is_refused(demo, tmp_path):
     import warp as wp
 
@@ -159,6 +166,7 @@ def test_cli_cuda_without_gpu_is_refused(demo, tmp_path):
     assert not (tmp_path / "demo_refined.usda").exists()
 
 
+@pytest.mark.slow
 def test_periodic_evaluation_records_full_play(tmp_path):
     """eval_every_s = 0 plays the clip from frame 0 after every iteration and records the outcome."""
     from warpclean.demo import DemoConfig
@@ -176,6 +184,7 @@ def test_periodic_evaluation_records_full_play(tmp_path):
     assert result.refined.frames == clip.frames
 
 
+@pytest.mark.slow
 def test_playback_uses_the_best_evaluated_policy(first_run, demo, tmp_path):
     """Fine-tuning from a policy: the starting policy is evaluated too, and the refined clip is the playback of the
     best evaluation (deterministic: its error is the evaluation's), not necessarily of the last iteration."""
@@ -195,6 +204,7 @@ def test_playback_uses_the_best_evaluated_policy(first_run, demo, tmp_path):
     assert (tmp_path / "tune" / "best_actor.pt").is_file()
 
 
+@pytest.mark.slow
 def test_final_playback_is_the_best_evaluations_own(demo, tmp_path):
     """The final playback keeps the best evaluation's rollout instead of playing that policy again: the same as
     playing best_actor.pt afresh, which a resumed call with nothing left to train does (its best evaluation is the
@@ -217,6 +227,7 @@ def test_final_playback_is_the_best_evaluations_own(demo, tmp_path):
                                atol=1e-5)
 
 
+@pytest.mark.slow
 def test_critic_warmup_trains_the_critic_alone_first(first_run, demo, tmp_path):
     """A warm start with critic_warmup_iterations = 2: after those two iterations the actor is the starting one to
     the bit and the critic has moved; the iteration after them trains the actor again at the schedule's rate."""
@@ -246,6 +257,7 @@ def test_critic_warmup_trains_the_critic_alone_first(first_run, demo, tmp_path):
         start["optimizer_state_dict"]["param_groups"][0]["lr"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["other_networks", "garbage"])
 def test_unfit_init_policy_is_one_clear_error(first_run, demo, tmp_path, case):
     _, first_dir = first_run
@@ -263,6 +275,7 @@ def test_unfit_init_policy_is_one_clear_error(first_run, demo, tmp_path, case):
     assert "\n" not in str(err.value)
 
 
+@pytest.mark.slow
 def test_profile_writes_phase_table(tmp_path):
     from warpclean.demo import DemoConfig
 
@@ -276,6 +289,7 @@ def test_profile_writes_phase_table(tmp_path):
     assert prof["step_ms"] == pytest.approx(sum(phases.values()), rel=1e-6)
 
 
+@pytest.mark.slow
 def test_shipped_policy_is_found_by_fingerprint_and_fine_tuned(first_run, demo, tmp_path, monkeypatch, capsys):
     """ship_policy.py records the clip's fingerprint and the networks; `warpclean clean` on the very same clip (a
     regenerated copy) starts from it with those networks, whatever the defaults; another clip does not."""
