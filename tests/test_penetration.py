@@ -5,7 +5,8 @@ import pytest
 import warp as wp
 
 from warpclean import HUMANOID, quat
-from warpclean.analysis.artifacts import AnalysisConfig, build_pairs, build_shape_table, penetration_per_frame
+from warpclean.analysis.artifacts import AnalysisConfig
+from warpclean.sim.shapes import build_pairs, build_shape_table, penetration_per_frame
 from warpclean.kernels import penetration as pen_k
 from warpclean.kernels.pose_layout import pose_layout
 from warpclean.kernels.shapes import shape_arrays
@@ -167,7 +168,7 @@ def test_per_frame_max_and_worst_pair_match_reference(device, mode):
     pos = np.repeat(HUMANOID.rest_positions[None], t, 0) + rng.normal(scale=0.08, size=(t, nb, 3))
     rot = quat.from_rotvec(rng.normal(scale=0.4, size=(t, nb, 3)))
     shapes = build_shape_table([("a", HUMANOID)])
-    pairs = build_pairs([("a", HUMANOID)], AnalysisConfig(), device)
+    pairs = build_pairs([("a", HUMANOID)], AnalysisConfig().rest_overlap_m, device)
     ref0, ref1 = shapes_world_ref(shapes, pos, rot)
     depth = np.maximum(0.0, shapes.radius[pairs.a] + shapes.radius[pairs.b]
                        - segment_distance_ref(ref0[:, pairs.a], ref1[:, pairs.a], ref0[:, pairs.b], ref1[:, pairs.b]))

@@ -120,7 +120,7 @@ def sphere_shape_distance_np(centre: np.ndarray, radius: float, body_pos: np.nda
 
 
 def shape_distances(prop: Prop, pos: wp.array, rot: wp.array, dev, device) -> np.ndarray:
-    """Gap [T, S] (m) between the prop and every shape of `dev` (an `artifacts.DeviceShapes`), on device."""
+    """Gap [T, S] (m) between the prop and every shape of `dev` (a `sim.shapes.DeviceShapes`), on device."""
     t = prop.frames
     out = wp.empty((t, dev.count), dtype=float, device=device)
     centre = wp.array(prop.pos_w.astype(np.float32), dtype=wp.vec3, device=device)

@@ -39,6 +39,8 @@ import warp as wp
 
 from .. import quat
 from ..analysis import artifacts as art
+from ..kernels import penetration as pen_k
+from ..sim import shapes as sim_shapes
 from ..analysis.pops import runs_of
 from ..character import REVOLUTE, SPHERICAL
 from ..clip import CharacterMotion, Clip
@@ -126,8 +128,8 @@ def _arm_depths(motion: CharacterMotion, ua: int, chain: list[int], axis_w: np.n
     """Depth [T, K] (m) of the arm's shapes against the rest of the body, the arm swung by each angle about axis_w
     [T, 3] at the shoulder; the analysis' pairs and kernels."""
     ch = motion.character
-    shapes = art.build_shape_table([(motion.name, ch)])
-    pairs = art.build_pairs([(motion.name, ch)], art.AnalysisConfig(), device)
+    shapes = sim_shapes.build_shape_table([(motion.name, ch)])
+    pairs = sim_shapes.build_pairs([(motion.name, ch)], art.AnalysisConfig().rest_overlap_m, device)
     in_chain = np.isin(shapes.body, chain)
     keep = np.flatnonzero(in_chain[pairs.a] != in_chain[pairs.b])
     t, k = motion.frames, angles.size
@@ -150,10 +152,10 @@ def _arm_depths(motion: CharacterMotion, ua: int, chain: list[int], axis_w: np.n
         batch = CharacterMotion(motion.name, np.repeat(motion.root_pos_w[s:e], k, 0),
                                 np.repeat(motion.root_rot_w[s:e], k, 0), joint, ch)
         pos_w, rot_w = body_transforms_wp(batch, device)
-        dev = art.DeviceShapes(shapes, [ch.body_count], n, device)
-        seg0, seg1 = art.shape_segments(dev, pos_w.flatten(), rot_w.flatten(), n, device)
+        dev = sim_shapes.DeviceShapes(shapes, [ch.body_count], n, device)
+        seg0, seg1 = sim_shapes.shape_segments(dev, pos_w.flatten(), rot_w.flatten(), n, device)
         depth = wp.zeros((n, keep.size), dtype=float, device=device)
-        wp.launch(art.pen_k.pair_depths, dim=(n, keep.size), inputs=[seg0, seg1, dev.radius, pa, pb],
+        wp.launch(pen_k.pair_depths, dim=(n, keep.size), inputs=[seg0, seg1, dev.radius, pa, pb],
                   outputs=[depth], device=device)
         out[s:e] = depth.numpy().max(axis=1).reshape(e - s, k)
     return out

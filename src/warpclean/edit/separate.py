@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from ..analysis.artifacts import (AnalysisConfig, DeviceShapes, build_pairs, build_shape_table, device_poses,
-                                 shape_segments)
+from ..analysis.artifacts import AnalysisConfig, device_poses
+from ..sim.shapes import DeviceShapes, build_pairs, build_shape_table, shape_segments
 from ..clip import Clip
 from ..kernels import penetration as pen_k
 
@@ -86,7 +86,7 @@ class _InterDepths:
     def __init__(self, clip: Clip, device):
         chars = [(m.name, m.character) for m in clip.characters]
         shapes = build_shape_table(chars)
-        pairs = build_pairs(chars, AnalysisConfig(), device)
+        pairs = build_pairs(chars, AnalysisConfig().rest_overlap_m, device)
         inter = slice(int(pairs.group_start[-2]), int(pairs.group_start[-1]))
         self.device = device
         self.frames = clip.frames

@@ -97,7 +97,7 @@ class Scene:
 def rest_overlap_filter_pairs(indices: CharacterIndices) -> list[tuple[int, int]]:
     """Newton shape pairs of one character that overlap in the rest pose: the analysis lists (and skips) them,
     the simulation must not push them apart either."""
-    from ..analysis.artifacts import build_pairs
+    from ..sim.shapes import build_pairs
 
     ch = indices.character
     pairs = []

@@ -497,7 +497,7 @@ class _FootShapes:
     """The character's foot bodies and their collision shapes, as `contact_reward.foot_slip_reward` takes them."""
 
     def __init__(self, character, device):
-        from ..analysis.artifacts import build_shape_table
+        from ..sim.shapes import build_shape_table
 
         table = build_shape_table([("c", character)])
         self.shapes = table.to_device(device)

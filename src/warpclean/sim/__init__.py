@@ -1,5 +1,2 @@
-"""Newton-side helpers: the character asset loaded into a ModelBuilder."""
-
-from .character_model import CharacterIndices, add_character, standing_root_height
-
-__all__ = ["CharacterIndices", "add_character", "standing_root_height"]
+"""The simulated character: its collision shapes as the kernels take them (`shapes`, NumPy and Warp only) and its
+asset loaded into a Newton ModelBuilder (`character_model`, which imports Newton)."""
