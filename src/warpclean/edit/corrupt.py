@@ -28,6 +28,9 @@
 [start, end) runs) and what the analysis measures before and after. Z up, metres, quaternions x y z w.
 """
 
+# Over 400 lines: one CorruptConfig and the injector of each artifact it names, sharing its forward kinematics
+# and stance helpers; one module per artifact would split the config from what reads it.
+
 from __future__ import annotations
 
 import copy

@@ -6,6 +6,9 @@ cfg.sim.substeps physics steps -> reward and adaptive termination -> reset of fi
 `wp.to_torch` views (no copies). Agents are world-major: a = world * M + m; for M = 1 an agent is a world.
 """
 
+# Over 400 lines: rsl-rl's VecEnv is one class, and its step, reset, observation and playback copy share the
+# env's device buffers (the kernels they launch live in kernels/).
+
 from __future__ import annotations
 
 import dataclasses

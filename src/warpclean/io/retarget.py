@@ -35,6 +35,9 @@ Units are detected from the hip height of the first frame (hip centre above the 
 reported; the scaling itself comes from the leg lengths, so it does not depend on them.
 """
 
+# Over 400 lines: the bone-name tables of the rig families it maps (CMU, Mixamo, Character Creator) beside the
+# one retarget solve that reads them.
+
 from __future__ import annotations
 
 import math

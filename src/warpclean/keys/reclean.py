@@ -14,6 +14,9 @@ measure of how much the motion moves, against the keyed reference's where the ke
 `KEYED_MOTION_FIGURES`).
 """
 
+# Over 400 lines: RecleanCfg's fields carry the figures behind their defaults, beside the checks and the one
+# re-clean job that reads them.
+
 from __future__ import annotations
 
 import copy
