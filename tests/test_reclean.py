@@ -521,11 +521,16 @@ def test_cli_reclean(first_run, tmp_path):
     out = tmp_path / "refined2.usda"
     bad = main(["reclean", str(src), "--keys", str(keys), "--from", str(tmp_path), "-o", str(out)])
     assert bad == 2 and not out.exists()  # not a run directory
-    for flag, value in (("--key-weight", "0.5"), ("--key-joint-weight", "0.5"), ("--key-start-weight", "0.5"),
-                        ("--position-k", "0"), ("--position-k", "20000")):
-        bad = main(["reclean", str(src), "--keys", str(keys), "--from", str(run_dir), "-o", str(out), flag, value,
+    settings_toml = tmp_path / "settings.toml"
+    bad_settings = ["key_joint_weight = 0.5", "key_start_weight = 0.5", "position_k = 0", "position_k = 20000",
+                    'pd_base = "next"', 'key_weight = "heavy"', "no_such_setting = 1"]
+    for flags in [["--key-weight", "0.5"], ["--config", str(tmp_path / "missing.toml")]] + [
+            ["--config", str(settings_toml), line] for line in bad_settings]:
+        if len(flags) == 3:
+            settings_toml.write_text(flags.pop() + "\n")
+        bad = main(["reclean", str(src), "--keys", str(keys), "--from", str(run_dir), "-o", str(out), *flags,
                     "--run-dir", str(tmp_path / "never")])
-        assert bad == 2 and not out.exists() and not (tmp_path / "never").exists(), flag
+        assert bad == 2 and not out.exists() and not (tmp_path / "never").exists(), flags
     rc = main(["reclean", str(src), "--keys", str(keys), "--from", str(run_dir), "-o", str(out), "--max-iterations",
                "1", "--device", "cpu", "--run-dir", str(tmp_path / "re"), "--quiet", "--window", "0.3"])
     assert rc == 0
@@ -536,12 +541,14 @@ def test_cli_reclean(first_run, tmp_path):
     bad = main(["reclean", str(src), "--keys", str(keys), "--from", str(run_dir), "-o", str(out), "--force",
                 "--check-every", "0", "--run-dir", str(tmp_path / "never")])
     assert bad == 2 and not (tmp_path / "never").exists()
+    settings_toml.write_text('pd_base = "refined"\nkey_joint_weight = 4\nobservation_clip = 0\n')
     rc = main(["reclean", str(src), "--keys", str(keys), "--from", str(run_dir), "-o", str(out), "--force",
                "--max-iterations", "1", "--device", "cpu", "--run-dir", str(tmp_path / "re2"), "--quiet",
-               "--until-pass", "--check-every", "5", "--pd-base", "refined"])
+               "--until-pass", "--check-every", "5", "--config", str(settings_toml)])
     assert rc == 0
     summary = json.loads((tmp_path / "re2" / "reclean.json").read_text())
     assert summary["settings"]["until_pass"] is True and summary["settings"]["pd_base"] == "refined"
+    assert summary["settings"]["key_joint_weight"] == 4 and summary["settings"]["observation_clip"] is None
     assert summary["pd_base"] == "refined with keys"
     assert settings["pd_base"] == "previous"  # the default
     assert json.loads((tmp_path / "re2" / "config.json").read_text())["eval_every_s"] == 5.0

@@ -100,7 +100,7 @@ def test_three_characters_are_all_parted(duo):
 
 @pytest.mark.slow
 def test_clean_command_trains_on_the_parted_reference(tmp_path):
-    """`warpclean clean --separate-characters`: the reference the run keeps is the parted one, the result says by how
+    """`warpclean clean` with `[separation] enabled = true` in its --config: the reference the run keeps is the parted one, the result says by how
     much, the refined clip is analysable; the input file is not touched."""
     from warpclean.cli import main
     from warpclean.io.usd_clip import load_clip, save_clip
@@ -108,9 +108,11 @@ def test_clean_command_trains_on_the_parted_reference(tmp_path):
     clip_path, out, run = tmp_path / "duo.usda", tmp_path / "duo_refined.usda", tmp_path / "run"
     save_clip(make_duo_clip(), clip_path)
     data = clip_path.read_bytes()
+    config = tmp_path / "separate.toml"
+    config.write_text("[separation]\nenabled = true\n")
     assert main(["clean", "--usd", str(clip_path), "-o", str(out), "--device", "cpu", "--num-envs", "2",
                  "--max-iterations", "1", "--run-dir", str(run), "--quiet", "--from-scratch",
-                 "--separate-characters"]) == 0
+                 "--config", str(config)]) == 0
     assert clip_path.read_bytes() == data
     tolerance = SeparationCfg().tolerance_m  # the command's: the default
 

@@ -36,20 +36,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--device", help="cuda:0 or cpu (default: cuda:0 when a GPU is present)")
     p.add_argument("--seed", type=int, help="random seed (default 0)")
     p.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its last checkpoint")
-    p.add_argument("--config", help="TOML file over the defaults ([env.sim], [env.reward], [ppo], ...)")
-    p.add_argument("--pd-base", choices=["hybrid", "next"], help="PD target base: the paper's SLERP(q_t, q_ref, "
-                                                                  "alpha) (default) or the next reference frame")
+    p.add_argument("--config", help="TOML file over the defaults (CleanConfig's fields and tables: [env.sim], "
+                                    "[env.reward], [ppo], ...; e.g. shared_policy, [separation] enabled, "
+                                    "[env.action] pd_base, profile)")
     p.add_argument("--init-policy", help="start from this policy checkpoint (default: the shipped policy when the "
                                          "clip is the bundled demo)")
     p.add_argument("--from-scratch", action="store_true", help="train from random networks even where a policy is "
                                                                "shipped for the clip")
-    p.add_argument("--profile", action="store_true", help="time the phases and kernels of one env step; write "
-                                                          "profile.json in the run directory")
-    p.add_argument("--shared-policy", action="store_true", help="several characters: one policy for all of them "
-                                                                   "(the paper's baseline) instead of MAPPO")
-    p.add_argument("--separate-characters", action="store_true", help="several characters: move them apart "
-                   "sideways (smoothly, only where they overlap) before training, for captures that put them deep "
-                   "inside each other")
     p.add_argument("--max-characters", type=int, default=4, help="refuse clips with more characters (default 4)")
     p.add_argument("--force", action="store_true", help="overwrite an existing refined clip; also accept "
                                                         "characters that start inside each other")
@@ -79,12 +72,6 @@ def config_for(args):
         return cfg
     cfg = load_config(args.config, CleanConfig())
     apply_run_arguments(cfg, args)
-    if args.pd_base:
-        cfg.env.action.pd_base = args.pd_base
-    if args.shared_policy:
-        cfg.shared_policy = True
-    if args.separate_characters:
-        cfg.separation.enabled = True
     return cfg
 
 
@@ -97,8 +84,7 @@ def run(args) -> int:
     cfg = config_for(args)
     done = clean_file(clip_path, args.output, cfg, run_dir=run_dir, resume=bool(args.resume), device=args.device,
                       num_envs=args.num_envs, init_policy=args.init_policy, from_scratch=args.from_scratch,
-                      max_characters=args.max_characters, force=args.force, quiet=args.quiet,
-                      profile=args.profile)
+                      max_characters=args.max_characters, force=args.force, quiet=args.quiet)
     result = done.result
     print(f"refined clip: {done.output}  (run dir {result.run_dir}, {result.iterations} iterations, "
           f"{result.train_seconds / 60:.1f} min of training{', PREVIEW' if done.preview else ''})")

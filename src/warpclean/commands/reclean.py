@@ -18,48 +18,16 @@ def register(sub) -> None:
                    help="run directory of the cleanup that produced REFINED.usda (config and checkpoints)")
     p.add_argument("-o", "--output", required=True, metavar="REFINED2.usda", help="re-refined clip to write")
     p.add_argument("--run-dir", help="run directory of the re-clean (default: RUN_DIR_reclean beside RUN_DIR)")
-    p.add_argument("--window", type=float, default=0.5, metavar="SECONDS",
+    p.add_argument("--window", type=float, metavar="SECONDS",
                    help="blend window width around each key, s (default 0.5)")
-    p.add_argument("--key-weight", type=float, default=3.0, metavar="W",
+    p.add_argument("--key-weight", type=float, metavar="W",
                    help="reward multiplier at keyed frames, falling to 1 over the window (default 3)")
-    p.add_argument("--key-joint-weight", type=float, default=5.0, metavar="W",
-                   help="weight of a keyed joint's pose error at its keys, against 1 for the other joints "
-                        "(default 5)")
-    p.add_argument("--key-start-weight", type=float, default=1.0, metavar="W",
-                   help="how much likelier a training episode starts in the lead-up to a key (default 1: uniform)")
-    p.add_argument("--key-action-std", type=float, default=0.0, metavar="S",
-                   help="at the warm start, raise the keyed joints' action std to at least S (units of the "
-                        "residual scale, a fresh policy's is 1; default 0: keep the previous policy's)")
-    p.add_argument("--action-std", type=float, default=0.0, metavar="S",
-                   help="at the warm start, raise every joint's action std to at least S (same units; default 0: "
-                        "keep the previous policy's)")
-    p.add_argument("--observation-clip", type=float, default=3.0, metavar="C",
-                   help="at the warm start, clip the previous policy's normalised observations to +-C std (default 3; "
-                        "0: not clipped)")
-    p.add_argument("--observe-refined", action="store_true",
-                   help="show the policy the refined clip with the keys in, not the previous run's reference with "
-                        "the keys in (the previous policy knows that one)")
-    p.add_argument("--observe-keys", action="store_true",
-                   help="a warm start observes the keys too, not the previous run's reference as its policy learnt "
-                        "it (the keys reach the body through the PD base either way)")
-    p.add_argument("--pd-base", choices=("previous", "refined"), default="previous",
-                   help="what the PD target's base follows: the previous run's reference with the keys in, the base "
-                        "the previous policy was trained on (default), or the refined clip with the keys in")
-    p.add_argument("--start-velocity", choices=("previous", "refined"), default="previous",
-                   help="the velocities resets give the character: the previous run's reference's with the keys in, "
-                        "so that the playback starts as the previous run's did (default), or the refined clip's")
-    p.add_argument("--key-correction-gain", type=float, default=1.0, metavar="G",
-                   help="after each check's playback that held the clip, add G times each keyed joint's remaining "
-                        "error at its key to its PD target over the key's window (default 1; 0: off, the policy "
-                        "alone closes the gap)")
-    p.add_argument("--position-k", type=float, metavar="K",
-                   help="sharpness of the reward's position term in the re-clean, exp(-K mean d^2) (default: "
-                        "RecleanCfg.position_k; the previous run's k_pos where that is unset)")
-    p.add_argument("--from-frame-0", action="store_true",
-                   help="play every playback from frame 0, not on from the previous run's playback at the frame "
-                        "before the first key's window (keys cannot change what comes before them)")
-    p.add_argument("--no-key-feedforward", action="store_true",
-                   help="do not feed the keys' velocity forward into the PD targets (the drive as it was trained)")
+    p.add_argument("--config", metavar="RECLEAN.toml",
+                   help="TOML of re-clean settings over the defaults: any field of warpclean.keys.reclean.RecleanCfg "
+                        "(key_joint_weight, key_start_weight, key_action_std, action_std, observation_clip (0: not "
+                        "clipped), observe_previous_reference, observe_keys_when_warm, pd_base, start_velocity, "
+                        "key_correction_gain, position_k, replay_before_keys, key_velocity_feedforward, ...); "
+                        "--window, --key-weight, --from-scratch and --until-pass win over it")
     budget = p.add_mutually_exclusive_group()
     budget.add_argument("--max-minutes", type=float, help=f"training budget (default {DEFAULT_MAX_MINUTES:g})")
     budget.add_argument("--max-iterations", type=int, help="stop after K PPO iterations")
@@ -77,17 +45,11 @@ def register(sub) -> None:
 def run(args) -> int:
     from ..train.clean import before_after_table
     from ..train.file_job import reclean_file
-    from ..keys.reclean import RecleanCfg
+    from ..keys.reclean import load_reclean_settings
 
-    cfg = RecleanCfg(window_s=args.window, key_weight=args.key_weight, key_joint_weight=args.key_joint_weight,
-                     key_start_weight=args.key_start_weight, key_action_std=args.key_action_std,
-                     action_std=args.action_std, observation_clip=args.observation_clip or None,
-                     warm_start=not args.from_scratch,
-                     observe_previous_reference=not args.observe_refined, observe_keys_when_warm=args.observe_keys,
-                     key_velocity_feedforward=not args.no_key_feedforward, until_pass=args.until_pass,
-                     pd_base=args.pd_base, start_velocity=args.start_velocity,
-                     key_correction_gain=args.key_correction_gain, replay_before_keys=not args.from_frame_0,
-                     **({} if args.position_k is None else {"position_k": args.position_k}))
+    cfg = load_reclean_settings(args.config, window_s=args.window, key_weight=args.key_weight,
+                                warm_start=False if args.from_scratch else None,
+                                until_pass=True if args.until_pass else None)
     done = reclean_file(args.clip, args.keys, args.previous_run, args.output, cfg, run_dir=args.run_dir,
                         device=args.device, max_iterations=args.max_iterations, max_minutes=args.max_minutes,
                         check_every_s=args.check_every, force=args.force, quiet=args.quiet)

@@ -33,7 +33,7 @@ class SeparationCfg:
     """The pre-pass that moves characters apart (`separate_characters`); off unless enabled."""
 
     enabled: bool = False
-    """Apply it before training (`warpclean clean --separate-characters`). Off by default: the method's own answer
+    """Apply it before training (`[separation] enabled = true` in `warpclean clean --config`). Off by default: the method's own answer
     to inter-character penetration is the relaxed termination; this is for captures whose characters are gross
     distances inside each other (the whole torso), which the relaxation alone leaves to the policy to undo."""
     tolerance_m: float = 0.01

@@ -163,17 +163,16 @@ class RecleanCfg:
     on physics-step samples at the end, so the final checks can differ slightly.)"""
 
     def __post_init__(self):
-        # each setting with the flag `warpclean reclean` sets it by, for the one line a bad value gets
+        # each setting with the flag `warpclean reclean` sets it by, if any, for the one line a bad value gets
         for name in ("pd_base", "start_velocity"):
             if getattr(self, name) not in ("previous", "refined"):
-                raise SettingError(f"RecleanCfg.{name} (--{name.replace('_', '-')}) must be 'previous' or "
-                                   f"'refined', not {getattr(self, name)!r}")
+                raise SettingError(f"RecleanCfg.{name} must be 'previous' or 'refined', not {getattr(self, name)!r}")
         ranges = {"window_s": ("--window", 0.0, None), "key_weight": ("--key-weight", 1.0, None),
-                  "key_joint_weight": ("--key-joint-weight", 1.0, None),
-                  "key_start_weight": ("--key-start-weight", 1.0, None),
-                  "key_action_std": ("--key-action-std", 0.0, 10.0), "action_std": ("--action-std", 0.0, 10.0),
+                  "key_joint_weight": (None, 1.0, None),
+                  "key_start_weight": (None, 1.0, None),
+                  "key_action_std": (None, 0.0, 10.0), "action_std": (None, 0.0, 10.0),
                   # above 2 the correction overshoots by more than the error it fixes
-                  "key_correction_gain": ("--key-correction-gain", 0.0, 2.0),
+                  "key_correction_gain": (None, 0.0, 2.0),
                   "key_correction_max_deg": (None, 0.0, None)}
         for name, (flag, low, high) in ranges.items():
             value = getattr(self, name)
@@ -183,12 +182,44 @@ class RecleanCfg:
                 raise SettingError(f"RecleanCfg.{name}{f' ({flag})' if flag else ''} must be {bound}, not {value!r}")
         if self.observation_clip is not None and not (np.isfinite(self.observation_clip)
                                                       and 0 < self.observation_clip <= 10):
-            raise SettingError(f"RecleanCfg.observation_clip (--observation-clip) must be above 0 and at most 10, "
+            raise SettingError(f"RecleanCfg.observation_clip must be above 0 and at most 10, "
                                f"or None (0 at the command line), not {self.observation_clip!r}")
         # past 10000 a 1-cm miss pays nothing
         if self.position_k is not None and not (np.isfinite(self.position_k) and 0 < self.position_k <= 10000):
-            raise SettingError(f"RecleanCfg.position_k (--position-k) must be above 0 and at most 10000, or None, "
+            raise SettingError(f"RecleanCfg.position_k must be above 0 and at most 10000, or None, "
                                f"not {self.position_k!r}")
+
+
+def load_reclean_settings(path=None, **given) -> RecleanCfg:
+    """A RecleanCfg from a TOML file of its fields (`warpclean reclean --config`), type-checked, with the `given`
+    fields that are not None over it; its own check refuses values out of range. observation_clip 0 in the file is
+    None (not clipped): TOML has no null."""
+    import dataclasses
+    import tomllib
+    import typing
+
+    from ..train.config import _matches, _type_text
+
+    values = {}
+    if path is not None:
+        path = Path(path)
+        if not path.is_file():
+            raise InputError(path, "re-clean config file not found")
+        try:
+            values = tomllib.loads(path.read_text())
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+            raise InputError(path, f"malformed TOML: {err}") from None
+        hints = typing.get_type_hints(RecleanCfg)
+        names = [f.name for f in dataclasses.fields(RecleanCfg)]
+        for key, value in values.items():
+            if key not in hints:
+                raise InputError(path, f"unknown setting {key!r} (known: {', '.join(names)})")
+            if not _matches(value, hints[key]):
+                raise InputError(path, f"setting {key!r} must be {_type_text(hints[key])}, got {value!r}")
+        if values.get("observation_clip") == 0:
+            values["observation_clip"] = None
+    values.update({k: v for k, v in given.items() if v is not None})
+    return RecleanCfg(**values)
 
 
 # Artifact summary figures that are better when lower, and how much worse than before still counts as "not worse":

@@ -251,7 +251,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     corrections = None
     if keys_on_device is not None:  # the best evaluated policy is played back, with the corrections it had
         corrections = keys_on_device.play_as(progress.get("evaluations", []), progress.get("best_evaluation"))
-    if profile:
+    if profile or cfg.profile:
         from .profile import profile_env_step, profile_table
 
         eprint(profile_table(profile_env_step(env, policy, run_dir)))

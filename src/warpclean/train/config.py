@@ -34,7 +34,7 @@ class PPOCfg:
     run's critic then gives advantages that push a policy which already plays most of the clip off it (the H200
     re-clean's first 30 s lost 37 cm on the frames outside the keys). Measured on the CPU re-clean (20 iterations,
     benchmarks/RESULTS.md): no faster, and the first chunk's loss stayed, so 0 (off) by default.
-    rsl-rl's PPO only (one character or --shared-policy); MAPPO ignores it."""
+    rsl-rl's PPO only (one character or shared_policy); MAPPO ignores it."""
     schedule: str = "adaptive"
     """rsl-rl's KL-adaptive learning rate (targets desired_kl): robust across clips without per-clip tuning."""
     desired_kl: float = 0.01
@@ -96,7 +96,9 @@ class CleanConfig:
     and not the paper's (`benchmarks/configs/ppo_stance_hold.toml`); the before table still measures the input."""
     separation: SeparationCfg = field(default_factory=SeparationCfg)
     """With several characters: move them apart sideways before training where the capture put them through each
-    other (`warpclean.edit.separate`; off by default, `--separate-characters`)."""
+    other (`warpclean.edit.separate`; off by default)."""
+    profile: bool = False
+    """Time the phases and kernels of one env step after training; write profile.json in the run directory."""
     shared_policy: bool = False
     """With several characters: one policy for all of them (PPO on the joint state and action, the paper's
     baseline) instead of MAPPO's policy per character and central critic."""

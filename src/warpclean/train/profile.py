@@ -1,4 +1,4 @@
-"""`--profile`: where one env step's time goes, per phase and (on CUDA) per kernel, on the device in use."""
+"""`CleanConfig.profile`: where one env step's time goes, per phase and (on CUDA) per kernel, on the device in use."""
 
 from __future__ import annotations
 

@@ -85,7 +85,7 @@ def train_policy(env, cfg: CleanConfig, run_dir: Path, resume: bool = False, qui
         from .mappo import MAPPORunner  # one actor per character, a central critic (the paper's MAPPO)
 
         runner = MAPPORunner(env, cfg.ppo, log_dir=str(run_dir / "logs"), device=env.device)
-    else:  # one character, or --shared-policy: rsl-rl's PPO on the joint state and action of all characters
+    else:  # one character, or shared_policy: rsl-rl's PPO on the joint state and action of all characters
         Runner = make_runner_class()
         with contextlib.redirect_stdout(log_file):
             runner = Runner(env, rsl_rl_train_cfg(cfg.ppo), log_dir=str(run_dir / "logs"), device=env.device)
