@@ -56,3 +56,9 @@ def needs_shared(path: Path):
             return missing
         return failing
     return pytest.mark.skipif(True, reason=f"{path} not present")
+
+
+@pytest.fixture(autouse=True)
+def _private_cache(monkeypatch, tmp_path_factory):
+    """warpclean's cache (characters a clip carries, `io.clip_character`) in the run's temporary folder."""
+    monkeypatch.setenv("WARPCLEAN_CACHE", str(tmp_path_factory.getbasetemp() / "warpclean_cache"))

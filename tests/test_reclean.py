@@ -2,7 +2,6 @@
 
 import dataclasses
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -401,9 +400,8 @@ def test_pd_base_and_start_velocity_from_the_previous_reference_play_the_refinem
 
 
 def test_a_copied_run_directory_keeps_its_reference(first_run, tmp_path):
-    """A run directory copied elsewhere (another depth, away from the character asset) still gives the re-clean its
-    reference: `reference.usdc` names the asset by an absolute path, unlike clips, which keep theirs relative (here
-    the asset and the run share a folder, where a relative path would break once the run moves)."""
+    """A run directory copied elsewhere (another depth) still gives the re-clean its reference after the character
+    asset it was written with is gone: `reference.usdc` carries the character."""
     import shutil
 
     from warpclean.paths import humanoid_asset
@@ -420,9 +418,11 @@ def test_a_copied_run_directory_keeps_its_reference(first_run, tmp_path):
     save_run_reference(clip, run)
     moved = tmp_path / "a" / "b" / "c" / "run"
     shutil.copytree(run, moved)
+    shutil.rmtree(run)
+    shutil.rmtree(asset.parent)
     reference, why = previous_reference(moved, refined)
     assert why == "" and reference is not None, why
-    assert reference.asset is not None and Path(reference.asset).resolve() == asset.resolve()
+    assert reference.asset is None  # the character it carries is warpclean's humanoid: the bundled one simulates
     np.testing.assert_allclose(reference.characters[0].joint_rot_b, clip.characters[0].joint_rot_b, atol=1e-6)
     assert (moved / RUN_REFERENCE).is_file()
 

@@ -13,7 +13,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 import warpclean
 from warpclean import HUMANOID, InputError, quat
 from warpclean.clip import CharacterMotion, Clip
-from warpclean.io.usd_clip import ROOT_POSITION_ATTR, asset_reference, load_clip, save_clip
+from warpclean.io.usd_clip import ROOT_POSITION_ATTR, load_clip, save_clip
 from warpclean.kinematics import body_transforms
 from warpclean.paths import humanoid_asset
 
@@ -182,7 +182,7 @@ def test_stage_metadata_and_layout(tmp_path, asset):
     for motion in clip.characters:
         prim = stage.GetPrimAtPath(f"/Clip/{motion.name}")
         refs = prim.GetPrimStack()[0].referenceList.prependedItems
-        assert [r.assetPath for r in refs] == [asset_reference(asset, tmp_path)]
+        assert [(r.assetPath, r.primPath) for r in refs] == [("", Sdf.Path("/Characters/Humanoid"))]  # carried
         assert prim.IsA(UsdSkel.Root)  # from the asset
         skel = stage.GetPrimAtPath(f"/Clip/{motion.name}/Skeleton")
         assert skel.IsA(UsdSkel.Skeleton) and skel.HasAPI(UsdSkel.BindingAPI)
@@ -208,27 +208,6 @@ def test_stage_metadata_and_layout(tmp_path, asset):
         local = np.array(query.ComputeJointLocalTransforms(Usd.TimeCode(5)))  # row-vector matrices
         np.testing.assert_allclose(np.swapaxes(local[4, :3, :3], 0, 1), quat.to_matrix(motion.joint_rot_b[5, 4]),
                                    atol=1e-6)
-
-
-def test_asset_reference_relative_when_possible():
-    assert asset_reference(Path("/work/proj/assets/h.usda"), Path("/work/proj/clips")) == "../assets/h.usda"
-    assert asset_reference(Path("/work/proj/h.usda"), Path("/work/proj")) == "h.usda"
-    # nothing shared below the filesystem root: absolute, so moving either file alone keeps it working
-    assert asset_reference(Path("/work/proj/h.usda"), Path("/tmp/out")) == "/work/proj/h.usda"
-
-
-def test_clip_moved_with_its_asset_still_loads(tmp_path, asset):
-    (tmp_path / "a" / "assets").mkdir(parents=True)
-    (tmp_path / "a" / "clips").mkdir()
-    local_asset = author_skeleton_asset(tmp_path / "a" / "assets" / "humanoid.usda")
-    save_clip(two_character_clip(), tmp_path / "a" / "clips" / "pair.usda", asset=local_asset)
-    (tmp_path / "a").rename(tmp_path / "b")
-    moved = load_clip(tmp_path / "b" / "clips" / "pair.usda")
-    assert len(moved.characters) == 2
-    # the clip knows the asset it references (what the simulation loads), and a re-save keeps referencing it
-    assert Path(moved.asset) == (tmp_path / "b" / "assets" / "humanoid.usda").resolve()
-    again = save_clip(moved.copy(), tmp_path / "b" / "clips" / "again.usda")
-    assert Path(load_clip(again).asset) == Path(moved.asset)
 
 
 def test_clip_from_another_tool(tmp_path):
@@ -340,8 +319,9 @@ BAD_INPUTS = {
                        "not a readable USD layer"),
     "truncated_usdc": (lambda p, t: _write(t / "cut.usdc", _usdc_bytes(p)[: len(_usdc_bytes(p)) // 2]), "not a readable USD layer"),
     "no_characters": (lambda p, t: _export_empty_clip(t / "empty.usda"), "no characters"),
-    "unresolved_asset": (lambda p, t: _edit_copy(p, t / "lost.usda", _point_asset_to(t / "gone.usda")),
-                         "no characters: .*Could not open asset"),
+    "unresolved_asset_foreign_joints": (lambda p, t: _edit_copy(p, t / "lost.usda", _lost_foreign(t / "gone.usda")),
+                                        "character asset '.*gone.usda' not found, and warpclean's humanoid cannot "
+                                        r"stand in: .*has joints it lacks \['hips'\]"),
     "foreign_skeleton": (lambda p, t: _edit_copy(p, t / "foreign_clip.usda", _point_asset_to(_foreign_skeleton(t))),
                          "skeleton does not match warpclean's humanoid: .* has 3 joints, expected 15"),
     "missing_samples": (lambda p, t: _edit_copy(p, t / "gap.usda", lambda layer: layer.EraseTimeSample(
@@ -388,6 +368,15 @@ def _point_asset_to(new_asset: Path):
         spec = layer.GetPrimAtPath("/Clip/solo")
         spec.referenceList.ClearEdits()
         spec.referenceList.Prepend(Sdf.Reference(str(new_asset)))
+    return edit
+
+
+def _lost_foreign(new_asset: Path):
+    """An older clip's reference that does not resolve, and an animation of another skeleton (its root renamed)."""
+    def edit(layer):
+        _point_asset_to(new_asset)(layer)
+        attr = layer.GetAttributeAtPath("/Clip/solo/Animation.joints")
+        attr.default = ["hips"] + list(attr.default)[1:]
     return edit
 
 

@@ -1,7 +1,8 @@
-"""Where warpclean's bundled files live, in a checkout and in an installed package."""
+"""Where warpclean's bundled files live, in a checkout and in an installed package, and where it caches files."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 _PKG = Path(__file__).resolve().parent
@@ -17,3 +18,11 @@ def assets_dir() -> Path:
 
 def humanoid_asset() -> Path:
     return assets_dir() / "usd" / "humanoid.usda"
+
+
+def cache_dir() -> Path:
+    """warpclean's per-user cache: $WARPCLEAN_CACHE, else $XDG_CACHE_HOME/warpclean, else ~/.cache/warpclean."""
+    if os.environ.get("WARPCLEAN_CACHE"):
+        return Path(os.environ["WARPCLEAN_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "warpclean"

@@ -1,12 +1,12 @@
-"""The USD clip format: a Clip <-> a stage of UsdSkel `SkelAnimation`s bound to the referenced character asset.
+"""The USD clip format: a Clip <-> a stage of UsdSkel `SkelAnimation`s bound to the character the clip carries.
 
 Layout written by `save_clip` (and read back by `load_clip`)::
 
-    #usda 1.0  (upAxis "Z", metersPerUnit 1, timeCodesPerSecond = framesPerSecond = fps,
+    #usda 1.0  (upAxis "Z", metersPerUnit 1, kilogramsPerUnit 1, timeCodesPerSecond = framesPerSecond = fps,
                 startTimeCode 0, endTimeCode T-1, defaultPrim "Clip",
                 customLayerData {dictionary warpclean = {formatVersion, name, source, meta (JSON string)}})
     def Xform "Clip"
-        def "<character>" (references = @<asset>@)      # the asset's /Humanoid: SkelRoot, Skeleton, bodies, joints
+        def "<character>" (references = </Characters/Humanoid>)   # SkelRoot, Skeleton, bodies, joints
             over "Skeleton" (apiSchemas = ["SkelBindingAPI"])  rel skel:animationSource = <Animation>
             def SkelAnimation "Animation"
                 joints = HUMANOID.joint_paths
@@ -22,6 +22,8 @@ Layout written by `save_clip` (and read back by `load_clip`)::
         def Scope "Materials"
             def Material "<prop>" (apiSchemas = [PhysicsMaterialAPI])
                 physics:staticFriction = physics:dynamicFriction = friction, physics:restitution
+    class "Characters"
+        def SkelRoot "Humanoid"                         # the character asset's default prim, copied (`clip_character`)
 
 Frame i is time code i. Quaternions are x y z w in memory everywhere in warpclean; USD's quatf is w x y z in its
 API and text (`Gf.Quatf(real, imaginary)`), but its memory layout, which `Vt.QuatfArray.FromNumpy` and
@@ -29,9 +31,10 @@ API and text (`Gf.Quatf(real, imaginary)`), but its memory layout, which `Vt.Qua
 `GetReal()` against our w).
 
 Choices written down here:
-- The asset path is written relative to the output file's folder when the two share a folder below the filesystem
-  root (so a clip and a copied asset can move together, and a clip in a checkout finds the checkout's asset), and
-  absolute otherwise (a clip in /tmp pointing into a checkout would break on any move of either).
+- The character is written into the clip (about 50 kB of text, once per clip however many characters), not
+  referenced by a file path: a clip opens on any machine and in any DCC without the asset file. Clips written
+  before, which reference the asset by a path, still load; where that path does not resolve, warpclean's humanoid
+  stands in when the clip's joints are its joints, with one line on stderr.
 - `translations` is float3, so a root far from the origin loses precision (at 20 m a float32 step is 2 µm).
   `warpclean:rootPosition` keeps the float64 root position. `load_clip` uses it only where it rounds to the float32
   root translation stored beside it, so an edit by another tool (which will not know our attribute) wins.
@@ -50,6 +53,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -61,6 +65,7 @@ from ..character import HUMANOID, Character
 from ..clip import MAX_FPS, MIN_FPS, CharacterMotion, Clip, Prop
 from ..errors import InputError
 from ..paths import humanoid_asset
+from .clip_character import embed_characters, simulated_asset, stand_in_layer, stand_in_line
 
 FORMAT_VERSION = 1
 CLIP_PRIM = "/Clip"
@@ -76,13 +81,11 @@ OFFSET_TOLERANCE_M = 1e-4  # non-root joint translations must equal our body off
 
 
 def save_clip(clip: Clip, path: str | os.PathLike, force: bool = False,
-              asset: str | os.PathLike | None = None, relative_asset: bool = True) -> Path:
+              asset: str | os.PathLike | None = None) -> Path:
     """Write `clip` as a USD clip stage at `path` (.usda text, .usdc/.usd binary), atomically.
 
-    asset: the character asset each character references (default: the one the clip was read with, `clip.asset`,
-    else warpclean's `assets/usd/humanoid.usda`).
-    relative_asset: author the asset path relative to the stage where both share a folder (a clip and its asset
-    moved together still open); False writes it absolute, for files that move without the asset (a run directory).
+    asset: the character asset written into the clip for its characters (default: the one the clip was read with,
+    `clip.asset`, else warpclean's `assets/usd/humanoid.usda`).
     Refuses an existing `path` unless `force`. Returns the path written.
     """
     path = check_output_path(path, force)
@@ -91,8 +94,8 @@ def save_clip(clip: Clip, path: str | os.PathLike, force: bool = False,
     clip.validate()
     for prop in clip.props:
         if not Sdf.Path.IsValidIdentifier(prop.name) or prop.name == MATERIALS_SCOPE:
-            raise InputError(path, f"prop name {prop.name!r} is not a usable USD prim name "
-                                   f"(letters, digits and _, not starting with a digit; {MATERIALS_SCOPE!r} is reserved)")
+            raise InputError(path, f"prop name {prop.name!r} is not a usable USD prim name (letters, digits and _, "
+                                   f"not starting with a digit; {MATERIALS_SCOPE!r} is reserved)")
     if len({p.name for p in clip.props}) != len(clip.props):
         raise InputError(path, f"prop names are not unique: {[p.name for p in clip.props]}")
     for motion in clip.characters:
@@ -104,25 +107,12 @@ def save_clip(clip: Clip, path: str | os.PathLike, force: bool = False,
     asset = Path(asset)
     if not asset.is_file():
         raise InputError(asset, "character asset not found")
-    ref = asset_reference(asset, path.parent) if relative_asset else Path(os.path.abspath(asset)).as_posix()
 
-    layer = _author_layer(clip, ref)
+    layer = _author_layer(clip, asset)
     with atomic_path(path) as tmp:
         if not layer.Export(str(tmp)):
             raise OSError(f"{path}: USD could not write the layer")
     return path
-
-
-def asset_reference(asset: Path, folder: Path) -> str:
-    """The asset path to author: relative to `folder` when both lie under a common folder other than '/'."""
-    asset, folder = Path(os.path.abspath(asset)), Path(os.path.abspath(folder))
-    try:
-        common = Path(os.path.commonpath([asset, folder]))
-    except ValueError:  # different drives
-        return asset.as_posix()
-    if common == Path(common.anchor):
-        return asset.as_posix()
-    return Path(os.path.relpath(asset, folder)).as_posix()
 
 
 def new_animation_stage(fps: float, frames: int, default_prim: str) -> tuple[Sdf.Layer, Usd.Stage]:
@@ -140,7 +130,7 @@ def new_animation_stage(fps: float, frames: int, default_prim: str) -> tuple[Sdf
     return layer, stage
 
 
-def _author_layer(clip: Clip, ref: str) -> Sdf.Layer:
+def _author_layer(clip: Clip, asset: Path) -> Sdf.Layer:
     """Build the clip layer in memory: structure through the schema API, samples through Sdf in a ChangeBlock."""
     layer, stage = new_animation_stage(clip.fps, clip.frames, CLIP_PRIM)
     info = {"formatVersion": FORMAT_VERSION, "name": clip.name, "meta": json.dumps(clip.meta, default=_json_default)}
@@ -157,10 +147,7 @@ def _author_layer(clip: Clip, ref: str) -> Sdf.Layer:
             for i, v in enumerate(values):
                 layer.SetTimeSample(attr_path, float(i), v)
     del stage
-    # The reference last, with no stage open: the relative path only resolves beside the final file.
-    for motion in clip.characters:
-        spec = layer.GetPrimAtPath(f"{CLIP_PRIM}/{motion.name}")
-        spec.referenceList.Prepend(Sdf.Reference(ref))
+    embed_characters(layer, [f"{CLIP_PRIM}/{m.name}" for m in clip.characters], asset)
     return layer
 
 
@@ -235,14 +222,27 @@ def _json_default(obj):
 # ------------------------------------------------------------------------------------------------------------ read
 
 
-def open_stage(path: Path) -> Usd.Stage:
-    """The stage of `path`; InputError for a missing, unreadable or non-USD file."""
+def open_layer(path: Path) -> Sdf.Layer:
+    """The layer of `path`, not composed; InputError for a missing, unreadable or non-USD file."""
     if not path.exists():
         raise InputError(path, "file not found")
     if not path.is_file():
         raise InputError(path, "not a file")
     try:
-        stage = Usd.Stage.Open(str(path))
+        layer = Sdf.Layer.FindOrOpen(str(path))
+    except Tf.ErrorException as e:
+        raise InputError(path, f"not a readable USD layer ({_first_line(e)})") from None
+    if layer is None:
+        raise InputError(path, "not a readable USD layer")
+    return layer
+
+
+def open_stage(path: Path, above: Sdf.Layer | None = None) -> Usd.Stage:
+    """The stage of `path` (with the opinions of `above` over it); InputError for a missing, unreadable or non-USD
+    file."""
+    layer = open_layer(path)
+    try:
+        stage = Usd.Stage.Open(layer) if above is None else Usd.Stage.Open(layer, above)
     except Tf.ErrorException as e:
         raise InputError(path, f"not a readable USD layer ({_first_line(e)})") from None
     if stage is None:
@@ -265,16 +265,38 @@ def load_clip(path: str | os.PathLike, character: Character = HUMANOID) -> Clip:
     `source` is `path`; the source recorded at save time goes to `meta["source"]` unless meta already has one.
     Raises InputError naming the file for a missing, unreadable or malformed file, no characters, a foreign
     skeleton, missing samples, zero frames, NaN and fps outside (1, 1000].
+    An older clip whose character asset path does not resolve here is read with warpclean's humanoid in its place
+    when its animations have exactly the humanoid's joints (one line on stderr says so); otherwise InputError.
     """
     path = Path(path)
-    stage = open_stage(path)
+    above, missing = stand_in_layer(open_layer(path))  # before composing: USD would warn on stderr
+    stage = open_stage(path, above)
+    if not missing:
+        return _read_clip(path, stage, character)
+    try:
+        clip = _read_clip(path, stage, character, stand_in=True)
+    except InputError as err:
+        raise InputError(path, f"character asset {missing[0]!r} not found, and warpclean's humanoid cannot stand "
+                               f"in: {err.problem}") from None
+    print(stand_in_line(path, missing), file=sys.stderr)
+    return clip
 
+
+def _read_clip(path: Path, stage: Usd.Stage, character: Character, stand_in: bool = False) -> Clip:
+    """load_clip's reading of the composed stage. stand_in: the character is warpclean's in place of a missing
+    asset, so every animation must name exactly its joints."""
     fps = stage_fps(stage, path)
     bound = _bound_skeletons(stage, path)
     if not bound:
         errors = [str(e) for e in stage.GetCompositionErrors()]
         hint = f" ({errors[0]})" if errors else ""
         raise InputError(path, f"no characters: no Skeleton bound to a SkelAnimation{hint}")
+    if stand_in:
+        for _, _, anim in bound:
+            extra = sorted(set(anim.GetJointsAttr().Get() or []) - set(character.joint_paths))
+            if extra:
+                raise InputError(path, f"skeleton does not match warpclean's humanoid: animation {anim.GetPath()} "
+                                       f"has joints it lacks {extra[:4]}{' ...' if len(extra) > 4 else ''}")
     times = _frame_times(stage, [anim for _, _, anim in bound], path)
     mpu = float(UsdGeom.GetStageMetersPerUnit(stage))
 
@@ -291,7 +313,7 @@ def load_clip(path: str | os.PathLike, character: Character = HUMANOID) -> Clip:
         for p in props:
             turn_prop_z_up(p, up)
     clip = Clip(fps, motions, name=str(info.get("name", path.stem)), source=str(path), props=props, meta=meta,
-                asset=_referenced_asset(path, [skel for _, skel, _ in bound]))
+                asset=simulated_asset(stage, bound[0][1]))
     clip.validate()
     for m in motions:  # after validation (which refuses non-unit ones): tidy the float32 rounding
         m.root_rot_w[:] = quat.normalize(m.root_rot_w)
@@ -400,17 +422,6 @@ def _bound_skeletons(stage: Usd.Stage, path: Path) -> list[tuple[str, Usd.Prim, 
         names.add(name)
         found.append((name, prim, UsdSkel.Animation(src)))
     return found
-
-
-def _referenced_asset(path: Path, skeletons: list[Usd.Prim]) -> str | None:
-    """The file that defines the (first) skeleton, i.e. the character asset the clip references; None when the
-    skeleton is defined in the clip itself (then warpclean's humanoid, whose joints it matched, is simulated)."""
-    stack = skeletons[0].GetPrimStack()
-    layer = stack[-1].layer if stack else None  # the weakest opinion: where the prim is defined
-    real = layer.realPath if layer is not None else ""
-    if not real or os.path.abspath(real) == os.path.abspath(path):
-        return None
-    return real
 
 
 def _frame_times(stage: Usd.Stage, anims: list[UsdSkel.Animation], path: Path) -> np.ndarray:

@@ -5,7 +5,7 @@ Layout written by `write_review_stage` (Z up, metres, timeCodesPerSecond = frame
     /Review                               Xform, defaultPrim; customLayerData warpclean = {kind "review", layout,
                                           raw, refined, worstPenetrationFrames {raw: {<char>: [frames]}, refined: ...}}
       Raw                                 Xform (side layout: Refined is translated along +Y beside it)
-        <char>_raw                        the character asset (SkelRoot), as in the clip format:
+        <char>_raw                        the character (SkelRoot), carried in the stage as in the clip format:
           Skeleton                          skel:animationSource -> Animation
           Animation                         SkelAnimation (translations, rotations, scales; float64 root)
           warpclean:character               the character's name in its clip
@@ -20,6 +20,7 @@ Layout written by `write_review_stage` (Z up, metres, timeCodesPerSecond = frame
         <prop>_raw                        a prop's Sphere (radius) with its time-sampled translate + orient
       Refined                             the same for the refined clip (<char>_refined, teal)
       Camera                              follows the pelvises (smoothed), a three-quarter view from the front right
+    Characters                            class: the character asset's default prim, copied (`io.clip_character`)
 
 Colours: raw pink, refined teal, one shade per character (`warpclean.review.colors`). `load_clip` reads a review
 stage as a clip whose characters are named <char>_raw and <char>_refined (the side offset lands in their root);
@@ -38,7 +39,8 @@ from .. import quat
 from ..atomic import atomic_path, check_output_path
 from ..clip import Clip
 from ..errors import InputError
-from ..io.usd_clip import USD_SUFFIXES, asset_reference, author_character_animation, new_animation_stage
+from ..io.clip_character import embed_characters
+from ..io.usd_clip import USD_SUFFIXES, author_character_animation, new_animation_stage
 from ..kinematics import body_transforms
 from ..paths import humanoid_asset
 from .colors import role_color
@@ -77,7 +79,7 @@ def write_review_stage(raw: Clip, refined: Clip, path: str | os.PathLike, force:
     asset = humanoid_asset()
     if not asset.is_file():
         raise InputError(asset, "character asset not found")
-    layer = _author(raw, refined, reports, layout, asset_reference(asset, path.parent), device)
+    layer = _author(raw, refined, reports, layout, asset, device)
     with atomic_path(path) as tmp:
         if not layer.Export(str(tmp)):
             raise OSError(f"{path}: USD could not write the layer")
@@ -105,7 +107,7 @@ def side_offset(raw: Clip, refined: Clip, device: str | None = None) -> float:
     return float(np.ceil((raw_y.max() - ref_y.min() + 2 * arm + SIDE_MARGIN_M) * 10.0) / 10.0)
 
 
-def _author(raw: Clip, refined: Clip, reports, layout: str, ref: str, device) -> Sdf.Layer:
+def _author(raw: Clip, refined: Clip, reports, layout: str, asset: Path, device) -> Sdf.Layer:
     layer, stage = new_animation_stage(raw.fps, raw.frames, REVIEW_PRIM)
 
     offsets = {"raw": np.zeros(3), "refined": np.zeros(3)}
@@ -144,9 +146,7 @@ def _author(raw: Clip, refined: Clip, reports, layout: str, ref: str, device) ->
             for i, v in enumerate(values):
                 layer.SetTimeSample(attr_path, float(i), v)
     del stage
-    # The references last, with no stage open: a relative asset path only resolves beside the final file.
-    for cpath in char_paths:
-        layer.GetPrimAtPath(cpath).referenceList.Prepend(Sdf.Reference(ref))
+    embed_characters(layer, char_paths, asset)  # the character travels with the stage
     return layer
 
 

@@ -108,11 +108,11 @@ RUN_REFERENCE = "reference.usdc"  # in a run directory: the reference its policy
 
 
 def save_run_clip(clip: Clip, path: Path) -> None:
-    """A clip kept in a run directory, naming its character asset by an absolute path: a run directory is copied or
-    moved on its own, away from the asset."""
+    """A clip kept in a run directory (overwritten): it carries its character, so the run directory can be copied
+    or moved on its own."""
     from ..io.usd_clip import save_clip
 
-    save_clip(clip, path, force=True, relative_asset=False)
+    save_clip(clip, path, force=True)
 
 
 def save_run_reference(observed: Clip, run_dir: Path) -> None:
