@@ -142,7 +142,7 @@ def test_a_copied_clip_composes_in_pxr_alone(written, tmp_path):
 def test_a_character_other_than_the_humanoid_travels_and_is_simulated(tmp_path):
     """A clip written against a custom asset (a 3 kg heavier head) carries it; moved without the asset, the
     simulation gets a copy of that character (from the cache), not warpclean's humanoid."""
-    from warpclean.demo import make_demo_clip
+    from warpclean.demos.step_reach import make_demo_clip
 
     folder = tmp_path / "project"
     folder.mkdir()
@@ -176,7 +176,7 @@ def test_a_character_other_than_the_humanoid_travels_and_is_simulated(tmp_path):
 
 def test_a_copied_review_stage_reads_back(tmp_path):
     """The review stage (raw and refined side by side) carries the character the same way."""
-    from warpclean.demo import DemoConfig, make_demo_clip
+    from warpclean.demos.step_reach import DemoConfig, make_demo_clip
     from warpclean.review.stage import read_review_stage, write_review_stage
 
     raw = make_demo_clip(DemoConfig(seconds=1.0))
