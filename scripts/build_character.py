@@ -12,7 +12,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))  # run from a checkout without installing
 
-from warpclean.usd_character import write_character  # noqa: E402
+from warpclean.sim.usd_character import write_character  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -24,7 +24,7 @@ from warpclean.errors import InputError
 from warpclean.kinematics import body_transforms
 from warpclean.paths import humanoid_asset
 from warpclean.sim.character_model import add_character, standing_root_height
-from warpclean.usd_character import (SKELETON_PATH, body_mass_properties, body_path, build_stage, export_text,
+from warpclean.sim.usd_character import (SKELETON_PATH, body_mass_properties, body_path, build_stage, export_text,
                                      joint_path)
 
 ASSET = humanoid_asset()

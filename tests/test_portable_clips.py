@@ -23,7 +23,7 @@ from warpclean.io.clip_character import CHARACTERS_PRIM, bundled_digest, charact
 from warpclean.io.usd_clip import load_clip, save_clip
 from warpclean.kinematics import body_transforms
 from warpclean.paths import humanoid_asset
-from warpclean.usd_character import body_mass_properties, body_path
+from warpclean.sim.usd_character import body_mass_properties, body_path
 
 
 def assert_same_clip(a, b) -> None:

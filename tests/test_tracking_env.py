@@ -192,7 +192,7 @@ def test_scene_loads_the_asset_the_clip_references(tmp_path):
     from warpclean.character import HUMANOID
     from warpclean.io.usd_clip import load_clip, save_clip
     from warpclean.paths import humanoid_asset
-    from warpclean.usd_character import body_path
+    from warpclean.sim.usd_character import body_path
 
     heavy = tmp_path / "heavy_head.usda"
     shutil.copyfile(humanoid_asset(), heavy)

@@ -23,7 +23,7 @@ import warp as wp
 from ..character import FIXED, FREE, HUMANOID, REVOLUTE, SPHERICAL, Character
 from ..errors import InputError
 from ..paths import humanoid_asset
-from ..usd_character import body_path, joint_path
+from .usd_character import body_path, joint_path
 
 _NEWTON_TYPE = {FREE: newton.JointType.FREE, SPHERICAL: newton.JointType.D6, REVOLUTE: newton.JointType.REVOLUTE,
                 FIXED: newton.JointType.FIXED}

@@ -44,9 +44,9 @@ from pathlib import Path
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, UsdSkel, Vt
 
-from . import quat
-from .atomic import atomic_path
-from .character import FIXED, FREE, HUMANOID, REVOLUTE, SPHERICAL, Body, Character, Shape
+from .. import quat
+from ..atomic import atomic_path
+from ..character import FIXED, FREE, HUMANOID, REVOLUTE, SPHERICAL, Body, Character, Shape
 
 try:  # registers NewtonJointAPI / NewtonMaterialAPI so the stage's applied schemas resolve
     import newton_usd_schemas  # noqa: F401
