@@ -409,6 +409,10 @@ def write_table(out: Path, name: str, mode: str, table: dict, commit: str) -> No
     write_text_atomic(out / f"{name}.md", markdown(table, mode, commit))
 
 
+def run_root_of(args) -> Path:
+    return args.run_root or args.out / "runs"
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--mode", choices=sorted(MODES), default="full", help="full: every run at 5 training minutes; "
@@ -449,15 +453,24 @@ def main(argv=None) -> int:
     runs = suite_runs(args.mode, args.runs)
     if args.skip_done:
         runs = [r for r in runs if not is_current(table["rows"].get(r.name, {}), commit)]
-    command = " ".join(["bench_suite.py"] + (argv if argv is not None else sys.argv[1:]))
+    # where rows and run directories go changes no figure, and names the machine: left out of the record
+    given, kept = list(argv if argv is not None else sys.argv[1:]), []
+    while given:
+        arg = given.pop(0)
+        if arg in ("--out", "--run-root"):
+            given = given[1:]
+        elif not arg.startswith(("--out=", "--run-root=")):
+            kept.append(arg)
+    command = " ".join(["bench_suite.py"] + kept)
     failed = 0
     for k, run in enumerate(runs):
         print(f"[{k + 1}/{len(runs)} {run.name}] {run.source} {run.artifacts} seed {run.seed}", flush=True)
         try:
-            row = one_run(run, args, args.run_root or args.out / "runs")
+            row = one_run(run, args, run_root_of(args))
         except Exception as err:  # one failed run must not lose the others' rows
             traceback.print_exc()
-            row = {"run": run.name, "error": f"{type(err).__name__}: {err}".splitlines()[0]}
+            message = f"{type(err).__name__}: {err}".splitlines()[0]
+            row = {"run": run.name, "error": message.replace(str(run_root_of(args)) + os.sep, "")}
             failed += 1
         row.update(definition=run.definition(), commit=commit, card=card,
                    date=datetime.now(timezone.utc).isoformat(timespec="seconds"),
