@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Create a separate venv with Blender's Python module, for tests/test_blender.py.
+# Create a separate venv with Blender's Python module, for tests/io/test_blender.py.
 # bpy 5.0.1 is the last release built for Python 3.11 and carries its own USD,
 # so it must not share a venv with usd-core. Usage: .ci/setup_bpy.sh VENV_DIR
 set -euo pipefail

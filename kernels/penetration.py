@@ -7,7 +7,7 @@ when it is negative (negative signed distance = penetration).
 The segment distance is our own `segment_distance` (Ericson's clamped closest points) rather than a library's, for
 accuracy in float32: Warp's `wp.closest_point_edge_edge` takes the line parameter from a*e - b*b, which cancels for
 nearly parallel segments (up to 0.11 mm too far on random pairs ~1e-3 rad from parallel, the case in
-tests/test_penetration.py); here it comes from |d1 x d2|^2, which does not. Newton's `collide_capsule_capsule`
+tests/analysis/test_penetration.py); here it comes from |d1 x d2|^2, which does not. Newton's `collide_capsule_capsule`
 does not fit either: for parallel axes it only tests capsule 1's two end points, so a short capsule lying parallel
 beside the middle of a long one comes out at 0.906 m instead of 0.1 m (measured, Newton 1.8).
 

@@ -25,7 +25,7 @@ target as a launch faster than the foot.
 Which restitution: the simulator's, not the ball's. SolverMuJoCo ignores a shape's restitution; its contact is a
 critically damped spring (damping ratio 1), which lets go when its force turns to pull, at e^-2 = 0.135 of the
 approach speed. Measured with the foot's box striking the ball head-on at 1-8 m/s: 0.11-0.14
-(benchmarks/measure_strike_restitution.py, tests/test_kicked_ball.py). A record launched with the ball's own 0.6
+(benchmarks/measure_strike_restitution.py, tests/edit/test_kicked_ball.py). A record launched with the ball's own 0.6
 asks for a ball 1.4 times faster than the reference foot can strike in the simulator: the policy has to swing 40%
 faster than the clip (benchmarks/RESULTS.md). The ball's restitution is still written to the USD prop,
 for a DCC's physics.
@@ -40,7 +40,7 @@ that clip's foot rises 7 cm a frame and meets a ball put 10 cm ahead of it above
 (benchmarks/RESULTS.md).
 
 The impact flight is ballistic (gravity, no drag) up to the first touchdown, which is what issue 6's landing
-figure compares; after it the ball rolls on, as the simulator's ball does (measured, tests/test_kicked_ball.py): no
+figure compares; after it the ball rolls on, as the simulator's ball does (measured, tests/edit/test_kicked_ball.py): no
 bounce (SolverMuJoCo's soft contact does not use restitution), friction turns the sliding landing into rolling at
 5/7 of the horizontal speed (a solid sphere: 1 / (1 + I / (m r^2))), and nothing slows it after (no rolling
 resistance). A record the simulated ball cannot follow would make the object term fight the physics.

@@ -60,7 +60,7 @@ class SimCfg:
     use_mujoco_cpu: bool | None = None
     """MuJoCo C instead of mujoco-warp; None picks MuJoCo C on the CPU device and mujoco-warp on CUDA. On the CPU
     MuJoCo C gives about 18x the control steps/s of mujoco-warp on Warp's CPU device (1.2-1.4 k vs 60-80, 2-core
-    CPU, `bench_env.py`) and the same motion (2e-7 m apart after 48 substeps, tests/test_tracking_env.py); its
+    CPU, `bench_env.py`) and the same motion (2e-7 m apart after 48 substeps, tests/env/test_tracking_env.py); its
     worlds become copies placed apart in one simulated world (see `scene.py`)."""
     cuda_graph: bool = True
     """Capture the substep loop in a CUDA graph on GPU."""

@@ -5,7 +5,7 @@ prim path (pelvis, torso, left arm, head, right arm, left leg, right leg), not i
 its own free root joint: everything downstream (the tracking env's observations, PD targets) goes through the
 index map returned here, which is read from the importer's prim-path maps and checked against HUMANOID's tree.
 
-What reaches the model from the asset (checked in tests/test_character_asset.py): masses and inertias as authored
+What reaches the model from the asset (checked in tests/sim/test_character_asset.py): masses and inertias as authored
 (MassAPI), limits in radians, drive gains per radian (N·m/rad, N·m·s/rad), torque limits from the drives'
 maxForce, armature from `newton:armature`. Newton already marks a DOF with a positive drive stiffness as a
 POSITION target; we set it explicitly for every driven DOF so that the contract does not rest on that heuristic.

@@ -62,5 +62,5 @@ def test_the_config_file_turns_it_on():
 
     from warpclean.train.config import CleanConfig, load_config
 
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "configs" / "ppo_smooth_reference.toml"
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "configs" / "ppo_smooth_reference.toml"
     assert load_config(path).smooth_reference_s == 0.1 and CleanConfig().smooth_reference_s == 0.0

@@ -10,7 +10,7 @@ import pytest
 
 pytestmark = pytest.mark.slow  # the whole module: one benchmark run in a subprocess
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_bench_playback_writes_both_playbacks_and_their_gap(tmp_path):

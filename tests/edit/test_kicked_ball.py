@@ -26,7 +26,7 @@ from warpclean.edit.kicked_ball import (
 )
 from warpclean.kinematics import body_transforms
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 
 
 @pytest.fixture(scope="module")

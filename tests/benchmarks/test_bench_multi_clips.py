@@ -8,7 +8,7 @@ import numpy as np
 from conftest import DEEPMIMIC, needs_shared
 from warpclean.analysis.artifacts import analyze
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 from bench_multi import learning_curve, make_clips  # noqa: E402
 
 

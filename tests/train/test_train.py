@@ -371,7 +371,7 @@ def test_each_shipped_policy_is_found_for_the_demo_it_was_trained_on():
         assert use_shipped_policy(cfg, clip) and cfg.env.action.velocity_feedforward == 0.0, name
 
 
-@pytest.mark.parametrize("path", sorted((Path(__file__).parents[1] / "benchmarks" / "configs").glob("*.toml")),
+@pytest.mark.parametrize("path", sorted((Path(__file__).parents[2] / "benchmarks" / "configs").glob("*.toml")),
                          ids=lambda p: p.stem)
 def test_benchmark_configs_load(path):
     """Every config the benchmarks and gpu_jobs.sh name loads over the defaults and changes something."""

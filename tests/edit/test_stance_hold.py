@@ -79,7 +79,7 @@ def test_the_config_file_turns_it_on():
 
     from warpclean.train.config import CleanConfig, load_config
 
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "configs" / "ppo_stance_hold.toml"
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "configs" / "ppo_stance_hold.toml"
     assert load_config(path).hold_stance_feet and not CleanConfig().hold_stance_feet
 
 

@@ -12,7 +12,7 @@ from warpclean.character import HUMANOID
 from warpclean.clip import CharacterMotion, Clip
 from warpclean.kinematics import body_transforms
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 from punch_clip import aim_arm, punch_into_torso  # noqa: E402
 
 

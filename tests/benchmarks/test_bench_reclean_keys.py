@@ -13,7 +13,7 @@ from warpclean.keys import blend_keys, displaced_stance_feet, keys_from_values
 from warpclean.edit.loop import loop_clip
 from warpclean.keys.reclean import RecleanCfg
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 from bench_reclean import default_keys, mid_swing_frame, null_keys, reward_overrides  # noqa: E402
 
 
