@@ -21,6 +21,7 @@ from ..clip import Clip
 from ..errors import InputError
 from .config import CleanConfig, config_to_dict
 from ..console import eprint
+from ..kernel_cache import first_run_notice
 from .rollout import first_lost_frame, refined_clip_from_rollout, rollout, save_rollout
 from .runner import train_policy
 
@@ -185,6 +186,8 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     run_dir.mkdir(parents=True, exist_ok=True)
     check_resume_signature(clip, run_dir, resume)
     wp_device = "cuda:0" if cfg.device.startswith("cuda") else "cpu"
+    if not quiet and (notice := first_run_notice(wp_device)):
+        eprint(notice)
     t0 = time.monotonic()
     before = analyze(clip, device=wp_device)
     analyze_s = time.monotonic() - t0
