@@ -251,6 +251,33 @@ def test_clip_from_another_tool(tmp_path):
     np.testing.assert_allclose(np.abs(np.sum(got[1] * want[1], axis=-1)), 1.0, atol=1e-5)
 
 
+def test_samples_a_sparse_writer_leaves_out(tmp_path, asset):
+    """Blender's exporter drops samples that repeat the one before (a held pose, a still tail): USD's value there is
+    unambiguous, so the clip loads as written in full; a gap between different samples is still refused."""
+    rng = np.random.default_rng(123)
+    motion = random_motion(rng, "solo", 10)
+    for arr in (motion.root_pos_w, motion.root_rot_w, motion.joint_rot_b):
+        arr[3:6] = arr[3]  # held over frames 3..5
+        arr[7:] = arr[7]  # still from frame 7
+    full = save_clip(Clip(24.0, [motion], name="solo"), tmp_path / "full.usda", asset=asset)
+
+    def drop(frames):
+        def edit(layer):
+            for attr in ("translations", "rotations"):
+                for t in frames:
+                    layer.EraseTimeSample(Sdf.Path(f"/Clip/solo/Animation.{attr}"), float(t))
+        return edit
+
+    a, b = load_clip(full), load_clip(_edit_copy(full, tmp_path / "sparse.usda", drop([4, 8, 9])))
+    assert b.frames == a.frames == 10
+    for got, want in zip((b.characters[0].root_pos_w, b.characters[0].root_rot_w, b.characters[0].joint_rot_b),
+                         (a.characters[0].root_pos_w, a.characters[0].root_rot_w, a.characters[0].joint_rot_b)):
+        np.testing.assert_array_equal(got, want)
+    with pytest.raises(InputError, match="missing translations sample at time code 4, between different samples "
+                                         "at 3 and 6"):
+        load_clip(_edit_copy(full, tmp_path / "gap.usda", drop([4, 5])))
+
+
 def test_public_api_exports():
     assert warpclean.load_clip is load_clip and warpclean.save_clip is save_clip
     assert {"load_clip", "save_clip"} <= set(warpclean.__all__)

@@ -45,7 +45,9 @@ Choices written down here:
   inherited) to a SkelAnimation is a character, named after the skeleton's parent prim; the animation's joint order
   may differ from ours; `metersPerUnit` and a rigid (optionally uniformly scaled) transform above the skeleton are
   applied to the root, and a Y-up stage is turned to Z up. Non-root translations must equal our body offsets
-  (within 0.1 mm); scales are ignored.
+  (within 0.1 mm); scales are ignored. A frame without a sample is read as USD holds it where no interpolation
+  could differ (Blender's exporter drops repeated samples: a still tail, a held pose), and refused between two
+  different samples.
 """
 
 from __future__ import annotations
@@ -261,7 +263,8 @@ def stage_fps(stage: Usd.Stage, path: Path) -> float:
 def load_clip(path: str | os.PathLike, character: Character = HUMANOID) -> Clip:
     """Read a clip stage (written by `save_clip` or another tool, with our skeleton) into a validated Clip.
 
-    fps comes from timeCodesPerSecond; frames are the time codes start..end (every one must have samples).
+    fps comes from timeCodesPerSecond; frames are the time codes start..end (each with a sample, or where USD's
+    value is unambiguous: a run of equal samples, or before the first and after the last sample).
     `source` is `path`; the source recorded at save time goes to `meta["source"]` unless meta already has one.
     Raises InputError naming the file for a missing, unreadable or malformed file, no characters, a foreign
     skeleton, missing samples, zero frames, NaN and fps outside (1, 1000].
@@ -501,10 +504,15 @@ def _read_samples(path: Path, where: str, attr: Usd.Attribute, times: np.ndarray
         out[:] = _as_array(path, where, label, value, n, width, None)
         return out
     have = np.isin(times, sampled)
-    if not have.all():
-        t = times[np.argmin(have)]
-        raise InputError(path, f"{where}: missing {label} sample at time code {t:g} "
-                               f"({int((~have).sum())} of {len(times)} frames missing)")
+    for t in times[~have]:
+        # a sparse writer (Blender's) drops samples that repeat: past the first or last one USD holds it, and a gap
+        # between two equal samples is that value; a gap between different ones is a lost frame
+        i = int(np.searchsorted(sampled, t))
+        if 0 < i < len(sampled) and not np.array_equal(np.asarray(attr.Get(Usd.TimeCode(sampled[i - 1]))),
+                                                       np.asarray(attr.Get(Usd.TimeCode(sampled[i])))):
+            raise InputError(path, f"{where}: missing {label} sample at time code {t:g}, between different samples "
+                                   f"at {sampled[i - 1]:g} and {sampled[i]:g} ({int((~have).sum())} of {len(times)} "
+                                   "frames without a sample)")
     for i, t in enumerate(times):
         out[i] = _as_array(path, where, label, attr.Get(Usd.TimeCode(t)), n, width, t)
     return out
