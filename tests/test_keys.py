@@ -3,12 +3,13 @@ input."""
 
 import numpy as np
 import pytest
-from pxr import Usd
+from pxr import Usd, UsdGeom, UsdSkel, UsdUtils, Vt
 
 from warpclean import quat
 from warpclean.character import HUMANOID
 from warpclean.cli import main
 from warpclean.clip import CharacterMotion, Clip
+from warpclean.demos.duo import make_duo_clip
 from warpclean.demos.step_reach import make_demo_clip
 from warpclean.errors import InputError
 from warpclean.io.usd_clip import save_clip
@@ -225,6 +226,130 @@ def test_from_dcc_without_changes_is_refused(tmp_path):
     rc = main(["key", "--from-dcc", str(tmp_path / "base.usda"), "--base", str(tmp_path / "base.usda"),
                "-o", str(tmp_path / "k.usda")])
     assert rc == 2 and not (tmp_path / "k.usda").exists()
+
+
+# ---- edits exported by a DCC: Blender's layout, written here without Blender (tests/test_blender.py runs Blender)
+
+
+def write_like_blender(clip: Clip, path, start: float = 0.0, fps: float | None = None):
+    """`clip` laid out as Blender 5.0.1's USD export writes one of our clips after its USD import: no SkelRoot, each
+    character re-rooted as /root/<character>/<armature object>/<armature data> (a Skeleton, its SkelAnimation under
+    it), the armatures named Skeleton, Skeleton_001, ... in the order given (so the character loads under that
+    name), time codes from `start`, and samples written by USD's sparse value writer, as Blender's are (a sample
+    that repeats the one before is left out: the demo's still tail)."""
+    stage = Usd.Stage.CreateInMemory()
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    stage.SetTimeCodesPerSecond(fps or clip.fps)
+    stage.SetStartTimeCode(start)
+    stage.SetEndTimeCode(start + clip.frames - 1)
+    stage.SetDefaultPrim(UsdGeom.Xform.Define(stage, "/root").GetPrim())
+    writer = UsdUtils.SparseValueWriter()
+    for i, m in enumerate(clip.characters):
+        suffix = f"_{i:03d}" if i else ""
+        UsdGeom.Xform.Define(stage, f"/root/{m.name}")
+        UsdGeom.Xform.Define(stage, f"/root/{m.name}/Skeleton{suffix}")
+        skel = UsdSkel.Skeleton.Define(stage, f"/root/{m.name}/Skeleton{suffix}/Skeleton{suffix}")
+        skel.CreateJointsAttr(HUMANOID.joint_paths)
+        anim = UsdSkel.Animation.Define(stage, f"{skel.GetPath()}/Animation{suffix}")
+        anim.CreateJointsAttr(HUMANOID.joint_paths)
+        UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
+        tr_attr, rot_attr = anim.CreateTranslationsAttr(), anim.CreateRotationsAttr()
+        for f in range(clip.frames):
+            tr = np.array(HUMANOID.offsets, np.float32)
+            tr[0] = m.root_pos_w[f]
+            rot = np.array(m.joint_rot_b[f], np.float32)
+            rot[0] = m.root_rot_w[f]
+            writer.SetAttribute(tr_attr, Vt.Vec3fArray.FromNumpy(tr), start + f)
+            writer.SetAttribute(rot_attr, Vt.QuatfArray.FromNumpy(rot), start + f)
+    stage.GetRootLayer().Export(str(path))
+    return path
+
+
+def bent_elbow(clip: Clip, character: int = 0, frame: int = 40, degrees: float = 30.0) -> Clip:
+    """A copy of `clip` with one character's right elbow bent `degrees` further at one frame, as an animator re-keys
+    it."""
+    edited = clip.copy()
+    m, b = edited.characters[character], BODY["right_elbow"]
+    m.joint_rot_b[frame, b] = quat.mul(m.joint_rot_b[frame, b],
+                                       quat.from_axis_angle(np.array([0.0, 0.0, 1.0]), np.radians(degrees)))
+    return edited
+
+
+def test_from_dcc_pairs_a_reroot_and_renamed_character_by_its_skeleton(tmp_path, capsys):
+    base = make_demo_clip()
+    save_clip(base, tmp_path / "refined.usda")
+    edited = bent_elbow(base)
+    write_like_blender(edited, tmp_path / "edited.usda")
+    stage = Usd.Stage.Open(str(tmp_path / "edited.usda"))
+    assert stage.GetPrimAtPath("/root/Performer/Skeleton/Skeleton").IsA(UsdSkel.Skeleton)
+    anim = stage.GetPrimAtPath("/root/Performer/Skeleton/Skeleton/Animation")
+    assert len(anim.GetAttribute("rotations").GetTimeSamples()) < base.frames  # sparse, like Blender's
+    out = tmp_path / "keys.usda"
+    assert main(["key", "--from-dcc", str(tmp_path / "edited.usda"), "--base", str(tmp_path / "refined.usda"),
+                 "-o", str(out)]) == 0
+    assert "character 'Skeleton' is the base's 'Performer'" in capsys.readouterr().out
+    layer = load_keys(out)
+    assert list(layer.keys) == ["Performer"] and list(layer.keys["Performer"]) == ["right_elbow"]
+    key = layer.keys["Performer"]["right_elbow"]
+    np.testing.assert_array_equal(key.frames, [40])
+    assert _angle(key.rot_b[0], edited.characters[0].joint_rot_b[40, BODY["right_elbow"]]) < 1e-6
+    # the unedited export: nothing to key, one line, exit 2, no file
+    write_like_blender(base, tmp_path / "unedited.usda")
+    out2 = tmp_path / "keys2.usda"
+    rc = main(["key", "--from-dcc", str(tmp_path / "unedited.usda"), "--base", str(tmp_path / "refined.usda"),
+               "-o", str(out2)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "unedited.usda: no keys: " in err[0] and not out2.exists(), err
+
+
+def test_from_dcc_pairs_several_renamed_characters_by_their_root_paths(tmp_path, capsys):
+    base = make_duo_clip()
+    a, b = (c.name for c in base.characters)
+    save_clip(base, tmp_path / "base.usda")
+    edited = bent_elbow(base, character=1)
+    edited.characters.reverse()  # Blender writes its armatures in its own order
+    write_like_blender(edited, tmp_path / "edited.usda")
+    out = tmp_path / "keys.usda"
+    assert main(["key", "--from-dcc", str(tmp_path / "edited.usda"), "--base", str(tmp_path / "base.usda"),
+                 "-o", str(out)]) == 0
+    said = capsys.readouterr().out
+    assert f"'Skeleton' is the base's '{b}'" in said and f"'Skeleton_001' is the base's '{a}'" in said, said
+    layer = load_keys(out)
+    assert list(layer.keys) == [b] and list(layer.keys[b]) == ["right_elbow"]
+    np.testing.assert_array_equal(layer.keys[b]["right_elbow"].frames, [40])
+
+
+def _refused(capsys, tmp_path, edited, base) -> str:
+    out = tmp_path / "k.usda"
+    rc = main(["key", "--from-dcc", str(edited), "--base", str(base), "-o", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and str(edited) in err[0] and not out.exists(), (rc, err)
+    return err[0]
+
+
+def test_from_dcc_refuses_what_cannot_be_paired(tmp_path, capsys):
+    demo = make_demo_clip()
+    save_clip(demo, tmp_path / "demo.usda")
+    # two characters on one root path, both renamed: nothing tells them apart
+    twin = demo.characters[0].copy()
+    twin.name = "Twin"
+    twins = Clip(demo.fps, [demo.characters[0], twin], "twins")
+    save_clip(twins, tmp_path / "twins.usda")
+    write_like_blender(bent_elbow(twins), tmp_path / "twins_edited.usda")
+    assert "root paths do not tell which is which" in _refused(capsys, tmp_path, tmp_path / "twins_edited.usda",
+                                                               tmp_path / "twins.usda")
+    # another number of characters
+    write_like_blender(bent_elbow(demo), tmp_path / "one.usda")
+    assert "1 character(s) ['Skeleton'], the base has 2" in _refused(capsys, tmp_path, tmp_path / "one.usda",
+                                                                      tmp_path / "twins.usda")
+    # other frames: the time codes start at 1 (Blender's default scene), or Blender's 24 fps was left on
+    write_like_blender(bent_elbow(demo), tmp_path / "late.usda", start=1.0)
+    assert "(time codes 1..120), the base clip 120 frames at 30 fps (time codes 0..119)" in _refused(
+        capsys, tmp_path, tmp_path / "late.usda", tmp_path / "demo.usda")
+    write_like_blender(bent_elbow(demo), tmp_path / "24fps.usda", fps=24.0)
+    assert "set it to 30 fps before exporting" in _refused(capsys, tmp_path, tmp_path / "24fps.usda",
+                                                           tmp_path / "demo.usda")
 
 
 def test_other_skeleton_and_out_of_range_keys_are_refused(tmp_path, capsys):

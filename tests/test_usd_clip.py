@@ -242,6 +242,7 @@ def test_clip_from_another_tool(tmp_path):
 
     clip = load_clip(out)
     assert clip.fps == 50.0 and clip.frames == 6 and [c.name for c in clip.characters] == ["Dancer"]
+    assert clip.start_time_code == 10.0
     assert clip.asset is None  # the skeleton is defined in the clip itself: warpclean's humanoid is simulated
     rz = quat.from_axis_angle([0.0, 0.0, 1.0], np.pi / 2)
     expected = CharacterMotion("Dancer", quat.rotate(rz, motion.root_pos_w) + (1.0, 2.0, 0.0),

@@ -77,6 +77,7 @@ class Clip:
     props: list[Prop] = field(default_factory=list)
     meta: dict = field(default_factory=dict)  # free-form provenance (importer, corruptions applied, ...)
     asset: str | None = None  # the character asset the clip's characters reference; None: warpclean's humanoid
+    start_time_code: float = 0.0  # time code of frame 0 in the file read (a DCC export may start elsewhere)
 
     @property
     def frames(self) -> int:
@@ -93,7 +94,7 @@ class Clip:
 
     def copy(self) -> "Clip":
         return Clip(self.fps, [c.copy() for c in self.characters], self.name, self.source,
-                    [p.copy() for p in self.props], dict(self.meta), self.asset)
+                    [p.copy() for p in self.props], dict(self.meta), self.asset, self.start_time_code)
 
     def validate(self) -> "Clip":
         """Raise InputError (naming `source`) on zero frames, absurd fps, bad shapes or non-finite values."""
@@ -145,3 +146,50 @@ def identity_rotations(frames: int, bodies: int) -> np.ndarray:
     q = np.zeros((frames, bodies, 4))
     q[..., 3] = 1.0
     return q
+
+
+PAIR_RATIO = 0.5  # renamed characters pair by root path: the nearest base one, under half as far as the next
+
+
+def pair_characters(clip: Clip, base: Clip) -> list[tuple[CharacterMotion, CharacterMotion]]:
+    """(character of `clip`, the character of `base` it is) for every character of `clip`, e.g. a clip edited in a
+    DCC against the clip it came from (same frames). Characters pair by skeleton (the same joints and tree), not
+    by prim path: a DCC re-roots the stage and names a character after its armature (Blender:
+    /root/<character>/Skeleton/Skeleton, named 'Skeleton'). Where every name is the base's, by name; one character
+    each, the two; several renamed ones (a DCC may also reorder them), each with the base character whose root path
+    is nearest (median distance over the frames), which must be clearly nearer than the next. InputError (naming
+    `clip`) for another number of characters, a skeleton the base lacks, or a pairing the root paths cannot tell."""
+    src, mine, theirs = clip.source, clip.characters, base.characters
+    names, base_names = [c.name for c in mine], [c.name for c in theirs]
+    if len(mine) != len(theirs):
+        raise InputError(src, f"{len(mine)} character(s) {names}, the base has {len(theirs)} {base_names}: an edit "
+                              "must keep the characters")
+    fits = np.array([[m.character.joint_paths == b.character.joint_paths for b in theirs] for m in mine])
+    for i, m in enumerate(mine):
+        if not fits[i].any():
+            joints = m.character.joint_paths
+            raise InputError(src, f"character {m.name!r} has another skeleton than the base's characters "
+                                  f"({len(joints)} joints {', '.join(joints[:3])}, ...)")
+    if sorted(names) == sorted(base_names):
+        by_name = {b.name: b for b in theirs}
+        pairs = [(m, by_name[m.name]) for m in mine]
+    elif len(mine) == 1:
+        pairs = [(mine[0], theirs[0])]
+    else:
+        median = np.array([[np.median(np.linalg.norm(m.root_pos_w - b.root_pos_w, axis=-1)) if ok else np.inf
+                            for b, ok in zip(theirs, row)] for m, row in zip(mine, fits)])
+        nearest = median.argmin(axis=1)
+        for i, m in enumerate(mine):
+            j, k = (int(x) for x in np.argsort(median[i])[:2])
+            rival = next((mine[o].name for o in range(len(mine)) if o != i and nearest[o] == j), None)
+            if rival is not None or not median[i, j] < PAIR_RATIO * median[i, k]:
+                why = (f"{m.name!r}'s and {rival!r}'s both lie nearest {base_names[j]!r}'s" if rival else
+                       f"{m.name!r}'s lies {median[i, j]:.3g} m from {base_names[j]!r}'s and {median[i, k]:.3g} m "
+                       f"from {base_names[k]!r}'s")
+                raise InputError(src, f"characters {names} are named otherwise than the base's {base_names}, and "
+                                      f"their root paths do not tell which is which: {why}")
+        pairs = [(m, theirs[int(j)]) for m, j in zip(mine, nearest)]
+    for m, b in pairs:
+        if m.character.joint_paths != b.character.joint_paths:
+            raise InputError(src, f"character {m.name!r} has another skeleton than the base's {b.name!r}")
+    return pairs

@@ -20,7 +20,9 @@ key groups:  --frame F --joint NAME=VALUES [--joint NAME=VALUES ...] [--frame F2
   Angles outside the joint's limits are refused.
 joints: abdomen, neck, right/left_shoulder, right/left_elbow, right/left_hip, right/left_knee, right/left_ankle.
 --from-dcc: every frame and joint where EDITED differs from --base by more than --tolerance degrees becomes a key
-  (the edited rotation); root edits cannot be keyed and are reported."""
+  (the edited rotation); root edits cannot be keyed and are reported. EDITED must keep the frames (fps, time codes)
+  and characters; a DCC may rename and re-root them (Blender names a character after its armature): they pair with
+  the base's by skeleton, and several renamed ones by their root paths."""
 
 
 class _InOrder(argparse.Action):
@@ -88,6 +90,7 @@ def key_entries(items) -> list[tuple[str | None, int, str, tuple[float, ...]]]:
 
 def run(args) -> int:
     from ..atomic import check_output_path
+    from ..clip import pair_characters
     from ..errors import InputError
     from ..io.usd_clip import load_clip
     from ..keys import keys_from_edit, keys_from_values, root_edit_frames, save_keys
@@ -101,6 +104,9 @@ def run(args) -> int:
             raise InputError(None, "--from-dcc needs --base REFINED.usda (the clip before the edit)")
         edited, base = load_clip(args.from_dcc), load_clip(base_path)
         layer = keys_from_edit(edited, base, args.tolerance)
+        for mine, theirs in pair_characters(edited, base):
+            if mine.name != theirs.name:
+                print(f"{args.from_dcc}: character {mine.name!r} is the base's {theirs.name!r} (same skeleton)")
         moved = root_edit_frames(edited, base, args.tolerance)
         if moved:
             print(f"warning: the edit moves or turns the root at {len(moved)} frame(s) (first {moved[0]}): root "

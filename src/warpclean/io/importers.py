@@ -216,6 +216,7 @@ def _own_usd_clip(path: Path, start: int | None, end: int | None, name: str | No
         p.pos_w, p.rot_w = p.pos_w[keep], p.rot_w[keep]
     if clip.frames == 0:
         raise InputError(path, f"zero frames after trimming to [{start}, {end}) of {total}")
+    clip.start_time_code += range(total)[keep].start
     clip.name = name or clip.name
     if start is not None or end is not None:
         # the clip's own provenance (importer, trim, joint map: what `export --onto` replays) describes the untrimmed

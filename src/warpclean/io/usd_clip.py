@@ -316,7 +316,7 @@ def _read_clip(path: Path, stage: Usd.Stage, character: Character, stand_in: boo
         for p in props:
             turn_prop_z_up(p, up)
     clip = Clip(fps, motions, name=str(info.get("name", path.stem)), source=str(path), props=props, meta=meta,
-                asset=simulated_asset(stage, bound[0][1]))
+                asset=simulated_asset(stage, bound[0][1]), start_time_code=float(times[0]))
     clip.validate()
     for m in motions:  # after validation (which refuses non-unit ones): tidy the float32 rounding
         m.root_rot_w[:] = quat.normalize(m.root_rot_w)

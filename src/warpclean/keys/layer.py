@@ -9,7 +9,7 @@ import numpy as np
 
 from .. import quat
 from ..character import HUMANOID, REVOLUTE, SPHERICAL, Character
-from ..clip import Clip
+from ..clip import Clip, pair_characters
 from ..errors import InputError
 
 
@@ -130,12 +130,18 @@ def _as_joint_keys(found: dict[str, dict[str, dict[int, np.ndarray]]]) -> dict[s
 
 
 def _same_timing(edited: Clip, base: Clip) -> None:
-    if abs(edited.fps - base.fps) > 1e-6 or edited.frames != base.frames:
-        raise InputError(edited.source, f"{edited.frames} frames at {edited.fps:g} fps, the base clip has "
-                                        f"{base.frames} at {base.fps:g}: an edit must keep the timing")
-    if sorted(c.name for c in edited.characters) != sorted(c.name for c in base.characters):
-        raise InputError(edited.source, f"characters {[c.name for c in edited.characters]} differ from the base's "
-                                        f"{[c.name for c in base.characters]}")
+    """Refuse an edit on other frames: another fps, frame count or first time code (frame i is the same time code
+    in both, as when Blender exports the frame range its USD import set)."""
+    def span(c: Clip) -> str:
+        first = c.start_time_code
+        return f"{c.frames} frames at {c.fps:g} fps (time codes {first:g}..{first + c.frames - 1:g})"
+
+    same_frames = edited.frames == base.frames and abs(edited.start_time_code - base.start_time_code) < FRAME_TOLERANCE
+    if abs(edited.fps - base.fps) > 1e-6 or not same_frames:
+        hint = (f" (Blender's USD import keeps the scene's frame rate: set it to {base.fps:g} fps before exporting)"
+                if same_frames else "")
+        raise InputError(edited.source, f"{span(edited)}, the base clip {span(base)}: an edit must keep the "
+                                        f"timing{hint}")
 
 
 def keys_from_edit(edited: Clip, base: Clip, tolerance_deg: float = 0.5) -> KeyLayer:
@@ -144,15 +150,16 @@ def keys_from_edit(edited: Clip, base: Clip, tolerance_deg: float = 0.5) -> KeyL
     (the joint cannot do anything else). Root edits are not keys (see `root_edit_frames`)."""
     _same_timing(edited, base)
     character = base.characters[0].character
-    by_name = {c.name: c for c in base.characters}
     found: dict[str, dict[str, dict[int, np.ndarray]]] = {}
     tol = np.radians(tolerance_deg)
-    for motion in edited.characters:
-        ref = by_name[motion.name]
+    largest = (0.0, "", 0)  # radians, joint, frame: named in the refusal
+    for motion, ref in pair_characters(edited, base):
         for joint, body in keyable_joints(character).items():
             e = quat.normalize(motion.joint_rot_b[:, body])
             diff = quat.angle(quat.mul(quat.conj(quat.normalize(ref.joint_rot_b[:, body])), e))
             frames = np.flatnonzero(diff > tol)
+            if diff.max() > largest[0]:
+                largest = (float(diff.max()), joint, int(diff.argmax()))
             if frames.size == 0:
                 continue
             j = character.bodies[body].joint
@@ -161,20 +168,20 @@ def keys_from_edit(edited: Clip, base: Clip, tolerance_deg: float = 0.5) -> KeyL
                 axis = np.asarray(j.axis, np.float64) / np.linalg.norm(j.axis)
                 rot = quat.from_axis_angle(np.broadcast_to(axis, rot[:, :3].shape),
                                            2.0 * np.arctan2(rot[:, :3] @ axis, rot[:, 3]))
-            found.setdefault(motion.name, {})[joint] = dict(zip(frames.tolist(), rot))
+            found.setdefault(ref.name, {})[joint] = dict(zip(frames.tolist(), rot))  # the base's names
     if not found:
-        raise InputError(edited.source, f"no joint differs from the base by more than {tolerance_deg:g} deg: "
-                                        "nothing to key")
+        most = f"; the largest change is {np.degrees(largest[0]):.2g} deg ({largest[1]}, frame {largest[2]})" \
+            if largest[1] else ""
+        raise InputError(edited.source, f"no keys: no joint differs from the base by more than {tolerance_deg:g} "
+                                        f"deg{most}")
     return KeyLayer(base.fps, base.frames, _as_joint_keys(found), base.name, character)
 
 
 def root_edit_frames(edited: Clip, base: Clip, tolerance_deg: float = 0.5, tolerance_m: float = 1e-3) -> list[int]:
     """Frames where the edit moved or turned a root (which keys cannot carry)."""
     _same_timing(edited, base)
-    by_name = {c.name: c for c in base.characters}
     bad = np.zeros(base.frames, bool)
-    for motion in edited.characters:
-        ref = by_name[motion.name]
+    for motion, ref in pair_characters(edited, base):
         bad |= np.linalg.norm(motion.root_pos_w - ref.root_pos_w, axis=-1) > tolerance_m
         bad |= quat.angle(quat.mul(quat.conj(quat.normalize(ref.root_rot_w)),
                                    quat.normalize(motion.root_rot_w))) > np.radians(tolerance_deg)
