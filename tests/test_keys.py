@@ -15,7 +15,7 @@ from warpclean.errors import InputError
 from warpclean.io.usd_clip import save_clip
 from warpclean.keys import (JointKeys, KeyLayer, blend_keys, check_keys, displaced_stance_feet, inside_windows,
                             key_frame_weight, key_pose_weight, key_rotation, key_start_weight, keyable_joints,
-                            load_keys, save_keys)
+                            keys_for_clip, load_keys, save_keys)
 
 BODY = keyable_joints()
 TOL = 1e-9  # float64 blend vs the reference: rotation angle, rad
@@ -350,6 +350,25 @@ def test_from_dcc_refuses_what_cannot_be_paired(tmp_path, capsys):
     write_like_blender(bent_elbow(demo), tmp_path / "24fps.usda", fps=24.0)
     assert "set it to 30 fps before exporting" in _refused(capsys, tmp_path, tmp_path / "24fps.usda",
                                                            tmp_path / "demo.usda")
+
+
+def test_reclean_pairs_one_characters_keys_with_a_one_character_clip(tmp_path, capsys):
+    """Keys taken against a DCC's export of the clip carry its name for the character ('Skeleton')."""
+    demo = make_demo_clip()
+    src = save_clip(demo, tmp_path / "refined.usda")
+    layer = KeyLayer(demo.fps, demo.frames, {"Skeleton": {"neck": JointKeys(np.array([5]), quat.identity((1,)))}})
+    assert list(keys_for_clip(layer, demo).keys) == ["Performer"]
+    save_keys(layer, tmp_path / "keys.usda")
+    out = tmp_path / "refined2.usda"
+    rc = main(["reclean", str(src), "--keys", str(tmp_path / "keys.usda"), "--from", str(tmp_path / "no_run"),
+               "-o", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "not a warpclean run directory" in err[0], err  # past the keys' check
+    # with several characters a name the clip lacks stays refused
+    duo = make_duo_clip()
+    assert list(keys_for_clip(layer, duo).keys) == ["Skeleton"]
+    with pytest.raises(InputError, match="keys for character 'Skeleton'"):
+        check_keys(keys_for_clip(layer, duo), duo)
 
 
 def test_other_skeleton_and_out_of_range_keys_are_refused(tmp_path, capsys):

@@ -24,12 +24,12 @@ from __future__ import annotations
 
 from .blend import (blend_keys, blend_weights, displaced_stance_feet, inside_windows, key_errors_deg, key_frame_weight,
                     key_pose, key_pose_weight, key_start_weight, window_weight)
-from .io import check_keys, load_keys, save_keys
+from .io import check_keys, keys_for_clip, load_keys, save_keys
 from .layer import (FORMAT_VERSION, FRAME_TOLERANCE, KEY_PREFIX, KEYS_PRIM, LIMIT_SLACK_RAD, JointKeys, KeyLayer,
                     key_rotation, keyable_joints, keys_from_edit, keys_from_values, root_edit_frames)
 
 __all__ = ["window_weight", "key_pose", "blend_weights", "blend_keys", "displaced_stance_feet", "inside_windows",
            "key_frame_weight", "key_pose_weight", "key_start_weight", "key_errors_deg", "save_keys", "load_keys",
-           "check_keys", "FORMAT_VERSION", "KEYS_PRIM", "KEY_PREFIX", "FRAME_TOLERANCE", "LIMIT_SLACK_RAD",
-           "JointKeys", "KeyLayer", "keyable_joints", "key_rotation", "keys_from_values", "keys_from_edit",
-           "root_edit_frames"]
+           "check_keys", "keys_for_clip", "FORMAT_VERSION", "KEYS_PRIM", "KEY_PREFIX", "FRAME_TOLERANCE",
+           "LIMIT_SLACK_RAD", "JointKeys", "KeyLayer", "keyable_joints", "key_rotation", "keys_from_values",
+           "keys_from_edit", "root_edit_frames"]

@@ -3,6 +3,7 @@ that a layer fits the clip it is for."""
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from pathlib import Path
 
@@ -100,6 +101,18 @@ def load_keys(path: str | os.PathLike, character: Character = HUMANOID) -> KeyLa
         raise InputError(path, "key layer holds no keys")
     layer.keys = _as_joint_keys(found)
     return layer
+
+
+def keys_for_clip(layer: KeyLayer, clip: Clip) -> KeyLayer:
+    """`layer` with its characters paired with `clip`'s as `clip.pair_characters` pairs an edit with its base: by
+    name where the clip has every name the layer keys, and one character's keys to a clip of one character whatever
+    their names (keys taken against a DCC's export of the clip, which names the character after its armature). Any
+    other layer comes back as it is, for `check_keys` to refuse; so does a skeleton that differs."""
+    names = [c.name for c in clip.characters]
+    if set(layer.keys) <= set(names) or len(layer.keys) != 1 or len(names) != 1:
+        return layer
+    (keys,) = layer.keys.values()
+    return dataclasses.replace(layer, keys={names[0]: keys})
 
 
 def check_keys(layer: KeyLayer, clip: Clip) -> None:

@@ -29,7 +29,7 @@ import numpy as np
 from ..atomic import write_text_atomic
 from ..clip import Clip
 from ..errors import InputError, SettingError
-from . import (KeyLayer, blend_keys, check_keys, displaced_stance_feet, inside_windows, key_errors_deg,
+from . import (KeyLayer, blend_keys, check_keys, displaced_stance_feet, inside_windows, key_errors_deg, keys_for_clip,
                     key_frame_weight, key_pose_weight, key_start_weight)
 from ..train.config import CleanConfig, config_from_json
 
@@ -473,6 +473,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
     previous_run, run_dir = Path(previous_run), Path(run_dir)
     if run_dir.resolve() == previous_run.resolve():
         raise InputError(run_dir, "the re-clean needs its own run directory (it would overwrite the previous run)")
+    layer = keys_for_clip(layer, refined)
     check_keys(layer, refined)
     check_run_matches(previous_run, refined)
     clean_cfg = clean_cfg or warm_start_config(previous_run, cfg.warm_start)

@@ -196,13 +196,13 @@ def reclean_file(refined, keys, previous_run, output, settings=None, *, run_dir=
     """
     from ..atomic import check_output_path
     from ..io.usd_clip import load_clip, save_clip
-    from ..keys import check_keys, load_keys
+    from ..keys import check_keys, keys_for_clip, load_keys
     from ..keys.reclean import DEFAULT_MAX_MINUTES, RecleanCfg, reclean, warm_start_config
 
     settings = settings if settings is not None else RecleanCfg()
     out = check_output_path(output, force)
     clip = load_clip(refined)
-    layer = load_keys(keys)
+    layer = keys_for_clip(load_keys(keys), clip)
     check_keys(layer, clip)  # before the run directory: bad keys are the likelier mistake
     previous = Path(previous_run)
     cfg = warm_start_config(previous, settings.warm_start)
