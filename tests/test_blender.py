@@ -262,3 +262,93 @@ def test_blender_usd_export_imports_back(tmp_path, asset, rig, conversion):  # n
     print(f"Blender export ({'rig' if rig else 'ours'}, {'Y up, cm' if conversion else 'Z up, m'}): "
           f"max {err_pos * 1000:.4f} mm, {err_rot:.4f} deg")
     assert err_pos < 0.02 and err_rot < 3.0, (err_pos, err_rot)
+
+
+# ------------------------------------------------------------------------------- an animator's edit, keyed back
+#
+# The round trip of `warpclean key --from-dcc`: a refined clip (the demo stands in) into Blender, one elbow re-keyed
+# at one frame, Blender's USD export, keys taken against the refined clip. Blender 5.0.1 writes the character as
+# /root/Performer/Skeleton/Skeleton (its armature object and data, named after our Skeleton prim), so it loads as a
+# character named 'Skeleton'; it also leaves out samples that repeat the one before (the demo's still tail).
+
+KEY_FRAME, KEY_DEGREES = 40, 30.0
+KEY_TOLERANCE_DEG = 1e-3  # measured 1.2e-5 deg (float32 samples); the unedited export differs by 1.7e-5 deg at most
+
+BLENDER_EDIT_SCRIPT = textwrap.dedent("""
+    import json, math, sys
+    import bpy
+    from mathutils import Matrix, Vector
+
+    clip, unedited, edited, opts = sys.argv[-4], sys.argv[-3], sys.argv[-2], json.loads(sys.argv[-1])
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    assert bpy.ops.wm.usd_import(filepath=clip) == {"FINISHED"}
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = opts["fps"], 1.0  # the import keeps the scene's 24: set as a user must
+    assert bpy.ops.wm.usd_export(filepath=unedited, export_animation=True) == {"FINISHED"}
+    arm = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+    pb = arm.pose.bones[opts["bone"]]
+    scene.frame_set(opts["frame"])
+    # our body turned about its joint axis (in its own frame): M' = M R0^-1 T R0 with R0 the bone's rest orientation
+    r0 = pb.bone.matrix_local.to_3x3()
+    turn = Matrix.Rotation(math.radians(opts["degrees"]), 3, Vector(opts["axis"]))
+    pb.rotation_mode = "QUATERNION"
+    pb.rotation_quaternion = (pb.matrix_basis.to_3x3() @ r0.inverted() @ turn @ r0).to_quaternion()
+    pb.keyframe_insert("rotation_quaternion", frame=opts["frame"])
+    scene.frame_set(scene.frame_start)
+    assert bpy.ops.wm.usd_export(filepath=edited, export_animation=True) == {"FINISHED"}
+    print(json.dumps({"armature": arm.name, "parent": arm.parent.name if arm.parent else None}))
+""")
+
+
+def test_blender_edit_keys_against_the_refined_clip(tmp_path, asset, capsys):  # noqa: F811
+    from warpclean.cli import main
+    from warpclean.demos.step_reach import make_demo_clip
+    from warpclean.io.usd_clip import load_clip
+    from warpclean.keys import keyable_joints, load_keys
+
+    refined = save_clip(make_demo_clip(), tmp_path / "refined.usda", asset=asset)
+    base = load_clip(refined)
+    joint = "right_elbow"
+    body = keyable_joints()[joint]
+    bone = HUMANOID.body_names[body]
+    axis = HUMANOID.bodies[body].joint.axis
+    script = tmp_path / "blender_edit_clip.py"
+    script.write_text(BLENDER_EDIT_SCRIPT)
+    unedited, edited = tmp_path / "unedited.usda", tmp_path / "edited.usda"
+    opts = {"fps": int(base.fps), "bone": bone, "frame": KEY_FRAME, "degrees": KEY_DEGREES, "axis": list(axis)}
+    proc = subprocess.run([BPY_PYTHON, str(script), "--", str(refined), str(unedited), str(edited), json.dumps(opts)],
+                          check=False, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0 and edited.exists(), f"Blender failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    # what Blender wrote: re-rooted, renamed after its armature, the same time codes
+    stage = Usd.Stage.Open(str(edited))
+    assert stage.GetPrimAtPath("/root/Performer/Skeleton/Skeleton").IsA(UsdSkel.Skeleton)
+    assert (stage.GetStartTimeCode(), stage.GetEndTimeCode()) == (0.0, base.frames - 1.0)
+    back = load_clip(unedited)
+    assert [c.name for c in back.characters] == ["Skeleton"]
+    # Blender's own round trip, unedited: far inside the default tolerance (0.5 deg)
+    m, b = back.characters[0], base.characters[0]
+    joint_err = float(np.degrees(quat.angle(quat.mul(quat.conj(b.joint_rot_b), m.joint_rot_b))).max())
+    root_err = float(np.abs(m.root_pos_w - b.root_pos_w).max())
+    measured = [f"Blender round trip, unedited: joints {joint_err:.2g} deg, root {root_err * 1000:.2g} mm"]
+    assert joint_err < KEY_TOLERANCE_DEG and root_err < 1e-5
+
+    keys = tmp_path / "keys.usda"
+    assert main(["key", "--from-dcc", str(edited), "--base", str(refined), "-o", str(keys)]) == 0
+    assert "character 'Skeleton' is the base's 'Performer'" in capsys.readouterr().out
+    layer = load_keys(keys)
+    assert {c: list(j) for c, j in layer.keys.items()} == {"Performer": [joint]}, layer.keys
+    key = layer.keys["Performer"][joint]
+    np.testing.assert_array_equal(key.frames, [KEY_FRAME])
+    want = quat.mul(b.joint_rot_b[KEY_FRAME, body], quat.from_axis_angle(np.asarray(axis, float),
+                                                                        np.radians(KEY_DEGREES)))
+    err = float(np.degrees(quat.angle(quat.mul(quat.conj(want), key.rot_b[0]))))
+    measured.append(f"Blender re-key of {joint} at frame {KEY_FRAME}: {err:.2g} deg from the edit")
+    assert err < KEY_TOLERANCE_DEG
+
+    # the unedited export: no keys, one line, exit 2, nothing written
+    keys2 = tmp_path / "keys2.usda"
+    rc = main(["key", "--from-dcc", str(unedited), "--base", str(refined), "-o", str(keys2)])
+    err_lines = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err_lines) == 1 and f"{unedited}: no keys: " in err_lines[0], err_lines
+    assert not keys2.exists()
+    print("\n".join(measured + err_lines))  # after capsys has read the CLI's lines
