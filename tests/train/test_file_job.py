@@ -26,6 +26,7 @@ def demo_file(tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 def test_clean_file_writes_the_refined_clip_and_review_from_scratch_as_a_cpu_preview(demo_file, tmp_path, capsys):
     done = warpclean.clean_file(demo_file, tmp_path / "out.usda", tiny(), run_dir=tmp_path / "run", device="cpu",
                                 num_envs=2, from_scratch=True, quiet=True)
@@ -94,3 +95,17 @@ def test_reclean_settings_are_checked_by_their_config(bad):
 def test_reclean_settings_in_range_pass():
     RecleanCfg(window_s=0.0, key_weight=1.0, key_action_std=10.0, observation_clip=None, key_correction_gain=2.0,
                position_k=10000.0, pd_base="refined", start_velocity="refined")
+
+
+@pytest.mark.slow
+def test_each_clip_state_is_analysed_once(demo_file, tmp_path, monkeypatch):
+    """A clip at the control rate: its analysis serves the reference's rho too; the refined clip is analysed once,
+    and the review stage takes both reports: two analyses for the whole job."""
+    import warpclean.analysis.artifacts as artifacts
+
+    calls = []
+    analyze = artifacts.analyze
+    monkeypatch.setattr(artifacts, "analyze", lambda clip, *a, **k: calls.append(clip.name) or analyze(clip, *a, **k))
+    warpclean.clean_file(demo_file, tmp_path / "out.usda", tiny(), run_dir=tmp_path / "run", device="cpu",
+                         num_envs=2, from_scratch=True, quiet=True)
+    assert len(calls) == 2, calls

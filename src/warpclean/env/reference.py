@@ -79,14 +79,15 @@ def character_penetration(clip: Clip, device: str | None = None) -> np.ndarray:
     return _penetration_and_floating(clip, device)[0]
 
 
-def _penetration_and_floating(clip: Clip, device: str | None
+def _penetration_and_floating(clip: Clip, device: str | None, report=None
                               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """rho_t [M, T] (`character_penetration`), the inter-character part of it [T] (zeros for one character), how
     high each character floats where nothing holds it up [M, T] (the analysis' `unsupported_height_m`) and the
-    height of its lowest point [M, T] (negative: under the ground), m."""
-    from ..analysis.artifacts import analyze
+    height of its lowest point [M, T] (negative: under the ground), m. report: `analyze(clip)` where made already."""
+    if report is None:
+        from ..analysis.artifacts import analyze
 
-    report = analyze(clip, device=device)
+        report = analyze(clip, device=device)
     rho = np.asarray(report.self_penetration_m, dtype=np.float64).T.copy()
     inter = np.zeros(clip.frames)
     if report.inter_penetration_m is not None:  # any contact across characters counts for each of them
@@ -160,9 +161,11 @@ class ReferenceOverrides:
     """The clip whose root velocities and joint rates resets give."""
 
 
-def reference_for(clip: Clip, env_cfg, device, overrides: ReferenceOverrides | None = None) -> Reference:
+def reference_for(clip: Clip, env_cfg, device, overrides: ReferenceOverrides | None = None,
+                  analysis=None) -> Reference:
     """`build_reference` with the settings a `TrackingEnvCfg` holds (control rate, termination's slack and tail,
-    start's ground rest depth, action's velocity feed-forward), the config passed whole."""
+    start's ground rest depth, action's velocity feed-forward), the config passed whole; analysis: `analyze(clip)`
+    where made already."""
     o = overrides or ReferenceOverrides()
     term = env_cfg.termination
     return build_reference(clip, env_cfg.sim.control_hz, device, term.rsi_max_penetration,
@@ -171,7 +174,7 @@ def reference_for(clip: Clip, env_cfg, device, overrides: ReferenceOverrides | N
                            ground_rest_depth=env_cfg.start.ground_rest_depth, observed=o.observed,
                            feedforward_base=o.feedforward_base,
                            velocity_feedforward_gain=env_cfg.action.velocity_feedforward, tail_s=term.tail_s,
-                           pd_base=o.pd_base, start_velocity=o.start_velocity)
+                           pd_base=o.pd_base, start_velocity=o.start_velocity, analysis=analysis)
 
 
 def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: float = 0.02,
@@ -181,7 +184,7 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
                     ground_rest_depth: float = 0.004, observed: Clip | None = None,
                     feedforward_base: Clip | None = None, velocity_feedforward_gain: float = 0.0,
                     tail_s: float = 0.0, pd_base: Clip | None = None,
-                    start_velocity: Clip | None = None) -> Reference:
+                    start_velocity: Clip | None = None, analysis=None) -> Reference:
     """frame_weight: optional reward multiplier per character and clip frame [M, T] (keyed frames weigh more).
     pose_weight: optional weight of each body's pose error per character, clip frame and body [M, T, B] (the joints
     an animator keyed weigh more about their keys); None: 1 everywhere.
@@ -207,13 +210,16 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     previous reference with the keys in, the base its policy was trained on (`RecleanCfg.pd_base`); None: `clip`.
     start_velocity: optional clip (matching `clip` as `observed` does) whose root velocities and joint rates resets
     give, the pose still `clip`'s: a warm re-clean's previous reference with the keys in, so that its playback starts
-    as the previous run's did (`RecleanCfg.start_velocity`); None: `clip`."""
+    as the previous run's did (`RecleanCfg.start_velocity`); None: `clip`.
+    analysis: `analyze(clip)` where the caller made it already, used when the control-rate clip is `clip` itself
+    (at the control rate, no tail): each clip state is analysed once."""
     if float_slack > 0 and kappa <= 0:
         raise ValueError("float_slack needs kappa > 0: the relaxed error subtracts kappa times the slack array")
     layout = JointLayout.from_character(clip.characters[0].character)
     played = resampled_frame_count(clip.frames, clip.fps, control_hz)
     tail = int(np.ceil(tail_s * clip.fps - 1e-9)) if tail_s > 0 else 0
     if tail:  # every clip that must match `clip` frame for frame carries on the same way
+        analysis = None  # the caller's is of the clip without its tail
         extended = {}  # one extension per clip: a re-clean passes its observed clip as pd_base and start_velocity
 
         def carry_on(c: Clip | None) -> Clip | None:
@@ -223,8 +229,9 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
 
         clip, observed, feedforward_base, pd_base, start_velocity = map(
             carry_on, (clip, observed, feedforward_base, pd_base, start_velocity))
+    given = clip
     ctrl, host = _control_rate_arrays(clip, control_hz, layout)
-    rho, inter, floating, lowest = _penetration_and_floating(ctrl, device=str(device))
+    rho, inter, floating, lowest = _penetration_and_floating(ctrl, str(device), analysis if ctrl is given else None)
     f = ctrl.frames
     shown = host if observed is None else _matching_arrays(observed, clip, control_hz, layout)
 

@@ -209,7 +209,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     if cfg.separation.enabled and len(clip.characters) > 1:
         target, separation = separated_reference_clip(target, cfg.separation, wp_device, quiet)
     save_run_reference(target if observed_clip is None else observed_clip, run_dir)
-    reference = reference_for(target, cfg.env, wp_device, overrides)
+    reference = reference_for(target, cfg.env, wp_device, overrides, analysis=before if target is clip else None)
     if not quiet:
         eprint(f"reference: {reference.frames} control frames at {reference.fps:g} Hz, "
                f"{reference.start_frames.numel()} start frames for RSI, max rho {reference.rho_host.max():.3f} m")
