@@ -369,7 +369,8 @@ def markdown(table: dict, mode: str, commit: str) -> str:
     if failed := [r["run"] for r in rows if is_fresh(r, commit) and "error" in r]:
         lines += ["", f"Runs that failed at this commit (no figures, retried by --skip-done): {', '.join(failed)}"]
     lines += ["", "Per run (clean / input / refined where three; MPJPE input / refined; ✓ ✗ the per-clip target):",
-              "", "| run | held whole (training s to the first whole play) | self-pen cm | ground mm | held-up float mm | skate m/s | excess "
+              "", "| run | held whole (training s to the first whole play) | self-pen cm | ground mm | held-up float mm "
+              "| skate m/s | excess "
               "removed | chatter frames | jitter x clean in / out | MPJPE rr cm | MPJPE global cm | train min "
               "| card, date, commit |", "|" + "---|" * 13]
     for r in rows:

@@ -1,4 +1,5 @@
-"""Tiling a looping clip (`warpclean.edit.loop.loop_clip`): length, continuity at the seams, the cycles' own motion kept."""
+"""Tiling a looping clip (`warpclean.edit.loop.loop_clip`): length, continuity at the seams, the cycles' own motion
+kept."""
 
 import numpy as np
 

@@ -100,8 +100,8 @@ def test_three_characters_are_all_parted(duo):
 
 @pytest.mark.slow
 def test_clean_command_trains_on_the_parted_reference(tmp_path):
-    """`warpclean clean` with `[separation] enabled = true` in its --config: the reference the run keeps is the parted one, the result says by how
-    much, the refined clip is analysable; the input file is not touched."""
+    """`warpclean clean` with `[separation] enabled = true` in its --config: the reference the run keeps is the parted
+    one, the result says by how much, the refined clip is analysable; the input file is not touched."""
     from warpclean.cli import main
     from warpclean.io.usd_clip import load_clip, save_clip
 

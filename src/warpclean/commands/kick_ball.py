@@ -1,4 +1,5 @@
-"""`warpclean kick-ball`: put a ball into a clip with a kick, a phantom contact on purpose (`warpclean.edit.kicked_ball`)."""
+"""`warpclean kick-ball`: put a ball into a clip with a kick, a phantom contact on purpose
+(`warpclean.edit.kicked_ball`)."""
 
 from __future__ import annotations
 

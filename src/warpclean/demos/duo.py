@@ -1,11 +1,11 @@
 """The two-character demo clip: two walkers whose paths cross, with inter-character penetration on purpose.
 
 Walker A goes along +X through the origin, walker B along +Y through it, both at a steady walk (legs from
-`step_reach.leg_ik`, stance feet planted, pelvis bob and sway, arm swing). B reaches the crossing first, A a moment later,
-so at the closest approach their torso spheres' centres are `pass_gap_m` apart: less than the two radii (0.22 m),
+`step_reach.leg_ik`, stance feet planted, pelvis bob and sway, arm swing). B reaches the crossing first, A a moment
+later, so at the closest approach their torso spheres' centres are `pass_gap_m` apart: less than the two radii (0.22 m),
 so the torsos overlap (A's chest into B's left flank). Before that, A pushes its right arm out at B and the hand goes
-`push_depth_m` into B's chest (its torso sphere): an arm two-bone IK aims the hand at a point inside B's chest
-every frame of the push. At frame 0 the walkers are well apart (`warpclean.edit.compose.check_characters` accepts it).
+`push_depth_m` into B's chest (its torso sphere): an arm two-bone IK aims the hand at a point inside B's chest every
+frame of the push. At frame 0 the walkers are well apart (`warpclean.edit.compose.check_characters` accepts it).
 
 Each walker is authored in its own frame (facing +X, pelvis upright) and placed in the world by
 `compose.place_motion` (yaw, then offset), so the legs' IK stays in the frame `leg_ik` assumes.

@@ -1,11 +1,11 @@
 """The kick demo: our own keyframed kick with a ball whose recorded flight starts before the foot gets there.
 
-The motion (legs by `step_reach.leg_ik`, keys by `step_reach.keyed`, the pelvis upright facing +X): stand, the right foot
-swings back, then forward through the ball's place and up into a follow-through, and comes back beside the left
-foot; the arms counter-swing. The ball (a football: 0.11 m, 0.43 kg) is put in by `kicked_ball` as on any kicking
-clip: at rest on the ground in front of the right foot until the launch frame, where the foot's box is `foot_gap_m`
-(10 cm) short of it (the capture "missed" the contact, a phantom contact on purpose), then flying off at the speed
-the swinging foot (2.3 m/s) can give it, touching down ~0.8 m on and rolling.
+The motion (legs by `step_reach.leg_ik`, keys by `step_reach.keyed`, the pelvis upright facing +X): stand, the right
+foot swings back, then forward through the ball's place and up into a follow-through, and comes back beside the left
+foot; the arms counter-swing. The ball (a football: 0.11 m, 0.43 kg) is put in by `kicked_ball` as on any kicking clip:
+at rest on the ground in front of the right foot until the launch frame, where the foot's box is `foot_gap_m` (10 cm)
+short of it (the capture "missed" the contact, a phantom contact on purpose), then flying off at the speed the swinging
+foot (2.3 m/s) can give it, touching down ~0.8 m on and rolling.
 
 Recorded in `clip.meta["kick"]`: launch frame, foot gap, foot and launch velocities, landing frame and point.
 """

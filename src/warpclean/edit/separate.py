@@ -33,9 +33,10 @@ class SeparationCfg:
     """The pre-pass that moves characters apart (`separate_characters`); off unless enabled."""
 
     enabled: bool = False
-    """Apply it before training (`[separation] enabled = true` in `warpclean clean --config`). Off by default: the method's own answer
-    to inter-character penetration is the relaxed termination; this is for captures whose characters are gross
-    distances inside each other (the whole torso), which the relaxation alone leaves to the policy to undo."""
+    """Apply it before training (`[separation] enabled = true` in `warpclean clean --config`). Off by default: the
+    method's own answer to inter-character penetration is the relaxed termination; this is for captures whose
+    characters are gross distances inside each other (the whole torso), which the relaxation alone leaves to the
+    policy to undo."""
     tolerance_m: float = 0.01
     """Depth between two characters left to the physics (its relaxation is kappa times this), m. 1 cm: the duo
     demo parted to 0.0 cm was played whole; at 3 cm its walkers keep a contact to get through, for

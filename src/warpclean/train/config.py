@@ -91,9 +91,10 @@ class CleanConfig:
     0: off (the default, the paper's; `benchmarks/configs/ppo_smooth_reference.toml`). The before table still
     measures the input, s."""
     hold_stance_feet: bool = False
-    """Take out of the reference's root the drift that makes its planted feet slide (`warpclean.edit.stance_hold`) before
-    training, so the character walks the captured steps instead of shuffling after a drifting root. Off by default
-    and not the paper's (`benchmarks/configs/ppo_stance_hold.toml`); the before table still measures the input."""
+    """Take out of the reference's root the drift that makes its planted feet slide (`warpclean.edit.stance_hold`)
+    before training, so the character walks the captured steps instead of shuffling after a drifting root. Off by
+    default and not the paper's (`benchmarks/configs/ppo_stance_hold.toml`); the before table still measures the
+    input."""
     separation: SeparationCfg = field(default_factory=SeparationCfg)
     """With several characters: move them apart sideways before training where the capture put them through each
     other (`warpclean.edit.separate`; off by default)."""
