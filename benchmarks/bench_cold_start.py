@@ -33,6 +33,7 @@ def one_start(clip: Path, run_dir: Path, cache: Path, device: str) -> dict:
     cmd = [sys.executable, str(ROOT / "scripts" / "train.py"), "--usd", str(clip), "-o", str(run_dir / "out.usda"),
            "--run-dir", str(run_dir), "--max-iterations", "1", "--from-scratch", "--device", device, "--force",
            "--quiet"]
+    run_dir.mkdir(parents=True)
     t0 = time.monotonic()
     done = subprocess.run(cmd, env=env, capture_output=True, text=True)
     wall = time.monotonic() - t0

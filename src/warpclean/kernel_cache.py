@@ -14,6 +14,7 @@ def kernels_cached(device: str) -> bool | None:
 
         import warpclean.kernels.tracking as tracking
 
+        wp.init()  # the cache directory is known once Warp is initialised
         module = wp.get_module(tracking.__name__)
         block_dim = 1 if str(device).startswith("cpu") else 256  # Warp's default per device kind
         ident = module.get_module_identifier(block_dim)

@@ -186,7 +186,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     run_dir.mkdir(parents=True, exist_ok=True)
     check_resume_signature(clip, run_dir, resume)
     wp_device = "cuda:0" if cfg.device.startswith("cuda") else "cpu"
-    if not quiet and (notice := first_run_notice(wp_device)):
+    if notice := first_run_notice(wp_device):  # also when quiet: the wait it explains is not a progress bar's
         eprint(notice)
     t0 = time.monotonic()
     before = analyze(clip, device=wp_device)
