@@ -50,6 +50,9 @@ Choices written down here:
   different samples.
 """
 
+# Over 400 lines: one file format, its writer and its reader (with every bad-input check) side by side, so that
+# the two stay each other's inverse.
+
 from __future__ import annotations
 
 import json
