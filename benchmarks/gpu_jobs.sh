@@ -42,6 +42,8 @@
 #                         from frame 0), POSK: --position-k (the re-clean's k_pos), SEED: --seed, ASTD: --action-std (every joint's action std
 #                         at the warm start), OBSK: 1 for --observe-keys (a warm start observes the keys), e.g. reclean:walk10:warm:::0.6,
 #                         reclean:demo_first:warm::::s5, reclean:walk10:warm::::s10:refined, reclean:demo_first:warm::::s5::0
+#   bash benchmarks/gpu_jobs.sh coldstart   benchmarks/bench_cold_start.py on the GPU: the main job's time before its
+#       first iteration with an empty and then a warm kernel cache (run it first on a fresh machine)
 #   bash benchmarks/gpu_jobs.sh suite MODE [RUNS [CONFIG]]   benchmarks/bench_suite.py (MODE full|screen), one run
 #       after the other with the card to itself, optionally over benchmarks/configs/ppo_CONFIG.toml (its own table);
 #       rows accumulate in /tmp/suite while the machine stays warm. Set WARPCLEAN_COMMIT to the code commit
@@ -106,6 +108,9 @@ train_clip() {  # NAME CLIP MINUTES [CONFIG [INIT_POLICY]]
 }
 
 case "$1" in
+  coldstart)
+    python benchmarks/bench_cold_start.py --device cuda:0 --out "$OUT/cold_start_gpu.json" 2>&1 | tail -4
+    ;;
   pack)  # files come back at most 16 MiB each and 8 in all: figures in one archive, policies in chunks of <= 14 MB
     tar -czf "$PACK_TO/gpuout.tgz" --exclude='*.pt' --exclude='*_review.usda' --exclude='*.npz' -C "$OUT" .
     (cd "$OUT" && find . -name '*.pt' -printf '%s %p\n' | sort -n | python3 -c "
