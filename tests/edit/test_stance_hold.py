@@ -97,3 +97,24 @@ def test_clean_trains_on_the_held_reference_and_says_how_far_it_moved(tmp_path):
     clean(drifting, cfg, tmp_path / "run", quiet=True)
     summary = json.loads((tmp_path / "run" / "result.json").read_text())["stance_hold"]
     assert summary["offset_max_m"][0] == pytest.approx(0.3 * (t - 1) / fps, rel=1e-2)
+
+
+def test_slide_slack_adds_the_roots_drift_to_the_kernels_slack():
+    """TerminationCfg.slide_slack: the reference root's drift against its planted feet, added to the slack the
+    relaxed error subtracts (kappa times the slack array), the reference's own rho untouched."""
+    from warpclean.env.reference import build_reference
+
+    fps, t = 30.0, 90
+    velocity = (0.3, 0.1, 0.0)
+    drifting = Clip(fps, [standing(t, fps, velocity)])
+    plain = build_reference(drifting, 30.0, "cpu")
+    slack = build_reference(drifting, 30.0, "cpu", kappa=3.0, slide_slack=1.0)
+    np.testing.assert_array_equal(slack.rho_host, plain.rho_host)
+    added = 3.0 * (slack.rho.numpy() - plain.rho.numpy())
+    expected = np.hypot(*velocity[:2]) * np.arange(t) / fps  # how far the root has run from the still feet
+    np.testing.assert_allclose(added[:t], expected, atol=0.01)
+    still = Clip(fps, [standing(t, fps, (0.0, 0.0, 0.0))])
+    assert np.abs(build_reference(still, 30.0, "cpu", kappa=3.0, slide_slack=1.0).rho.numpy()
+                  - build_reference(still, 30.0, "cpu").rho.numpy()).max() < 1e-6
+    with pytest.raises(ValueError, match="kappa"):
+        build_reference(drifting, 30.0, "cpu", kappa=0.0, slide_slack=1.0)

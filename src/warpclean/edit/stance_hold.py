@@ -114,12 +114,17 @@ def drift_velocity(heights: np.ndarray, velocities: np.ndarray, fps: float, cfg:
     return lowpass_frames(drift, fps, cfg.smooth_s)
 
 
-def hold_stance_feet(clip: Clip, cfg: StanceHoldCfg = StanceHoldCfg()) -> tuple[Clip, dict]:
-    """A copy of `clip` with each character's root drift taken out (see the module); the summary says how far."""
-    out = clip.copy()
+def drift_offsets(clip: Clip, cfg: StanceHoldCfg = StanceHoldCfg()) -> list[np.ndarray | None]:
+    """Per character, the root's horizontal drift against its planted feet [T, 2] (m, zero at frame 0; see the
+    module), or None where no foot is ever planted."""
+    return [None if d is None else d[1] for d in _drifts(clip, cfg)]
+
+
+def _drifts(clip: Clip, cfg: StanceHoldCfg) -> list[tuple[np.ndarray, np.ndarray] | None]:
+    """Per character (drift velocity [T, 2], its offset [T, 2]), or None where no foot is ever planted."""
     fps = float(clip.fps)
-    summary = {"offset_max_m": [], "drift_mean_m_s": []}
-    for m in out.characters:
+    out = []
+    for m in clip.characters:
         corners = foot_corners(m)
         # contact and the turning corner read on the low-passed feet, that corner's velocity on feet low-passed less
         hv = [contact_velocity(lowpass_frames(c, fps, cfg.contact_denoise_s), fps,
@@ -127,12 +132,24 @@ def hold_stance_feet(clip: Clip, cfg: StanceHoldCfg = StanceHoldCfg()) -> tuple[
         drift = None if not corners else drift_velocity(np.stack([h for h, _ in hv], axis=1),
                                                        np.stack([v for _, v in hv], axis=1), fps, cfg)
         if drift is None:
-            summary["offset_max_m"].append(0.0)
-            summary["drift_mean_m_s"].append(0.0)
+            out.append(None)
             continue
         # the offset at frame t: the drift integrated over frames 0..t (trapezoids), zero at frame 0
         steps = 0.5 * (drift[1:] + drift[:-1]) / fps
-        offset = np.concatenate([np.zeros((1, 2)), np.cumsum(steps, axis=0)])
+        out.append((drift, np.concatenate([np.zeros((1, 2)), np.cumsum(steps, axis=0)])))
+    return out
+
+
+def hold_stance_feet(clip: Clip, cfg: StanceHoldCfg = StanceHoldCfg()) -> tuple[Clip, dict]:
+    """A copy of `clip` with each character's root drift taken out (see the module); the summary says how far."""
+    out = clip.copy()
+    summary = {"offset_max_m": [], "drift_mean_m_s": []}
+    for m, found in zip(out.characters, _drifts(clip, cfg)):
+        if found is None:
+            summary["offset_max_m"].append(0.0)
+            summary["drift_mean_m_s"].append(0.0)
+            continue
+        drift, offset = found
         m.root_pos_w[:, :2] -= offset
         summary["offset_max_m"].append(round(float(np.linalg.norm(offset, axis=1).max()), 6))
         summary["drift_mean_m_s"].append(round(float(np.linalg.norm(drift, axis=1).mean()), 6))

@@ -164,6 +164,12 @@ class TerminationCfg:
     ground must be that far under a floating reference, which the penetration slack does not forgive: the corrupted
     jump's smoothed root leaves its crouching feet 15-20 cm up (benchmarks/RESULTS.md). 0 is the paper; 1 forgives the
     whole height (benchmarks/configs/ppo_float_slack.toml)."""
+    slide_slack: float = 0.0
+    """Times the reference root's accumulated drift against its planted feet (`edit.stance_hold.drift_offsets`: how
+    far a capture's sliding root has run ahead of where its stance feet put the body) added to the slack
+    kappa*rho_t: the paper's relaxation carried over to foot sliding, so a character that stands on its feet may fall
+    behind a drifting root instead of shuffling after it. 0 is the paper; 1 forgives the whole drift
+    (benchmarks/configs/ppo_slide_slack.toml)."""
     rsi_max_penetration: float = 0.02
     """Reference state initialisation skips frames where the reference interpenetrates deeper than this, m:
     starting bodies inside each other makes contacts explode."""

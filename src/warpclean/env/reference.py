@@ -97,6 +97,15 @@ def _penetration_and_floating(clip: Clip, device: str | None, report=None
             np.asarray(report.lowest_point_m, dtype=np.float64).T.copy())
 
 
+def slide_slack_m(clip: Clip) -> np.ndarray:
+    """How far each character's root has drifted against its planted feet [M, T], m (`edit.stance_hold`; zero for
+    a character that never plants a foot)."""
+    from ..edit.stance_hold import drift_offsets
+
+    return np.stack([np.zeros(clip.frames) if d is None else np.linalg.norm(d, axis=1)
+                     for d in drift_offsets(clip)])
+
+
 def start_lift(lowest_m: np.ndarray, rest_depth_m: float) -> np.ndarray:
     """How far resets raise each character's root at each frame [M, F], m: its reference's depth under the ground
     beyond `rest_depth_m` (`StartCfg.ground_rest_depth`).
@@ -174,7 +183,8 @@ def reference_for(clip: Clip, env_cfg, device, overrides: ReferenceOverrides | N
                            ground_rest_depth=env_cfg.start.ground_rest_depth, observed=o.observed,
                            feedforward_base=o.feedforward_base,
                            velocity_feedforward_gain=env_cfg.action.velocity_feedforward, tail_s=term.tail_s,
-                           pd_base=o.pd_base, start_velocity=o.start_velocity, analysis=analysis)
+                           pd_base=o.pd_base, start_velocity=o.start_velocity, analysis=analysis,
+                           slide_slack=term.slide_slack)
 
 
 def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: float = 0.02,
@@ -184,7 +194,7 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
                     ground_rest_depth: float = 0.004, observed: Clip | None = None,
                     feedforward_base: Clip | None = None, velocity_feedforward_gain: float = 0.0,
                     tail_s: float = 0.0, pd_base: Clip | None = None,
-                    start_velocity: Clip | None = None, analysis=None) -> Reference:
+                    start_velocity: Clip | None = None, analysis=None, slide_slack: float = 0.0) -> Reference:
     """frame_weight: optional reward multiplier per character and clip frame [M, T] (keyed frames weigh more).
     pose_weight: optional weight of each body's pose error per character, clip frame and body [M, T, B] (the joints
     an animator keyed weigh more about their keys); None: 1 everywhere.
@@ -212,9 +222,12 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     give, the pose still `clip`'s: a warm re-clean's previous reference with the keys in, so that its playback starts
     as the previous run's did (`RecleanCfg.start_velocity`); None: `clip`.
     analysis: `analyze(clip)` where the caller made it already, used when the control-rate clip is `clip` itself
-    (at the control rate, no tail): each clip state is analysed once."""
-    if float_slack > 0 and kappa <= 0:
-        raise ValueError("float_slack needs kappa > 0: the relaxed error subtracts kappa times the slack array")
+    (at the control rate, no tail): each clip state is analysed once.
+    slide_slack: times the reference root's drift against its planted feet (`slide_slack_m`) added to the slack
+    kappa*rho; 0: the paper (needs kappa > 0)."""
+    if (float_slack > 0 or slide_slack > 0) and kappa <= 0:
+        raise ValueError("float_slack and slide_slack need kappa > 0: the relaxed error subtracts kappa times the "
+                         "slack array")
     layout = JointLayout.from_character(clip.characters[0].character)
     played = resampled_frame_count(clip.frames, clip.fps, control_hz)
     tail = int(np.ceil(tail_s * clip.fps - 1e-9)) if tail_s > 0 else 0
@@ -269,6 +282,8 @@ def build_reference(clip: Clip, control_hz: float, device, rsi_max_penetration: 
     slack_rho = spread_penetration(rho, slack_speed / (kappa * control_hz)) if kappa > 0 else rho
     if float_slack > 0:  # in rho's units: the kernels subtract kappa * slack_rho
         slack_rho = slack_rho + float_slack * floating / kappa
+    if slide_slack > 0:
+        slack_rho = slack_rho + slide_slack * slide_slack_m(ctrl) / kappa
     lift_z = np.zeros_like(host.root_pos_w)  # resets put the root here above the reference's (`start_lift`)
     lift_z[:, 2] = start_lift(lowest, ground_rest_depth).reshape(-1)
     body_pos, body_lin_vel = arr(host.body_pos_w, wp.vec3), arr(host.body_lin_vel_w, wp.vec3)
