@@ -1,5 +1,7 @@
 """rsl-rl's PPO runner under a budget: its config dict from our typed PPO config, and its learning loop run for at
-most M minutes or K iterations with a callback per iteration (progress, evaluations, checkpoints)."""
+most M minutes or K iterations with a callback per iteration (progress, evaluations, checkpoints). rsl-rl's own
+`OnPolicyRunner.learn(num_learning_iterations)` takes neither a time budget nor a callback, so the loop body is
+rsl-rl's, run here."""
 
 from __future__ import annotations
 
