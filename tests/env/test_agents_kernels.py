@@ -12,25 +12,14 @@ import warp as wp
 
 from warpclean.kernels import agents
 
+from kernel_arrays import as64, f32, i32
+
 W, M, B, Q = 3, 2, 4, 5
 EXTRA_BODIES, EXTRA_COORDS, EXTRA_DOFS = 1, 7, 6
 BODIES_PER_WORLD = M * B + EXTRA_BODIES
 COORDS_PER_WORLD = M * (7 + Q) + EXTRA_COORDS
 DOFS_PER_WORLD = M * (6 + Q) + EXTRA_DOFS
 A = W * M
-
-
-def f32(x, dtype=wp.float32, device="cpu"):
-    return wp.array(np.asarray(x, np.float32), dtype=dtype, device=device)
-
-
-def i32(x, device):
-    return wp.array(np.asarray(x, np.int32), dtype=wp.int32, device=device)
-
-
-def as64(x):
-    """Float32-rounded inputs, in float64: the reference sees exactly what the kernel reads."""
-    return np.asarray(x, np.float32).astype(np.float64)
 
 
 def make_layout(rng):

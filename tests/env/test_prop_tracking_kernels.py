@@ -11,25 +11,14 @@ import warp as wp
 from warpclean import quat
 from warpclean.kernels import prop_tracking
 
+from kernel_arrays import as64, f32, i32
+
 W, M, P, F, B = 4, 2, 2, 6, 3
 A = W * M
 BODIES_PER_WORLD = M * B + P + 1  # characters, the props, one more body
 PROP_BODY = [8, 6]  # prop p's body, local to a world: not in prop order
 COORDS_PER_WORLD, DOFS_PER_WORLD = 40, 37
 PROP_COORD, PROP_DOF = [30, 12], [25, 3]  # FREE joints: 7 coordinates, 6 DOFs each
-
-
-def f32(x, dtype=wp.float32, device="cpu"):
-    return wp.array(np.asarray(x, np.float32), dtype=dtype, device=device)
-
-
-def i32(x, device):
-    return wp.array(np.asarray(x, np.int32), dtype=wp.int32, device=device)
-
-
-def as64(x):
-    """Float32-rounded inputs, in float64: the reference sees exactly what the kernel reads."""
-    return np.asarray(x, np.float32).astype(np.float64)
 
 
 def rotate_inv(q, v):

@@ -10,17 +10,11 @@ from warpclean.env.layout import KIND_SPHERICAL, JointLayout
 from warpclean.env.reference_math import euler_xyz_near
 from warpclean.kernels import rotations, tracking
 
+from kernel_arrays import f32, i32
+
 LAYOUT = JointLayout.from_character(HUMANOID)
 B, Q = HUMANOID.body_count, LAYOUT.num_coords
 HIP_Y = LAYOUT.coord_start[LAYOUT.names.index("right_hip")] + 1
-
-
-def f32(x, dtype=wp.float32, device="cpu"):
-    return wp.array(np.asarray(x, np.float32), dtype=dtype, device=device)
-
-
-def i32(x, device):
-    return wp.array(np.asarray(x, np.int32), dtype=wp.int32, device=device)
 
 
 def test_layout_matches_character():

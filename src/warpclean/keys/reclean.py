@@ -194,28 +194,16 @@ def load_reclean_settings(path=None, **given) -> RecleanCfg:
     """A RecleanCfg from a TOML file of its fields (`warpclean reclean --config`), type-checked, with the `given`
     fields that are not None over it; its own check refuses values out of range. observation_clip 0 in the file is
     None (not clipped): TOML has no null."""
-    import dataclasses
-    import tomllib
     import typing
 
-    from ..train.config import _matches, _type_text
+    from ..train.config import check_setting, read_toml
 
     values = {}
     if path is not None:
-        path = Path(path)
-        if not path.is_file():
-            raise InputError(path, "re-clean config file not found")
-        try:
-            values = tomllib.loads(path.read_text())
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-            raise InputError(path, f"malformed TOML: {err}") from None
+        values = read_toml(path, "re-clean config file")
         hints = typing.get_type_hints(RecleanCfg)
-        names = [f.name for f in dataclasses.fields(RecleanCfg)]
         for key, value in values.items():
-            if key not in hints:
-                raise InputError(path, f"unknown setting {key!r} (known: {', '.join(names)})")
-            if not _matches(value, hints[key]):
-                raise InputError(path, f"setting {key!r} must be {_type_text(hints[key])}, got {value!r}")
+            check_setting(hints, key, value, str(path))
         if values.get("observation_clip") == 0:
             values["observation_clip"] = None
     values.update({k: v for k, v in given.items() if v is not None})

@@ -147,21 +147,37 @@ def _type_text(hint) -> str:
         hint, getattr(hint, "__name__", str(hint)))
 
 
+def check_setting(hints: dict, key: str, value, where: str) -> None:
+    """A setting `key` of a dataclass whose type hints are `hints`: InputError naming `where` for an unknown key or
+    a value of the wrong type."""
+    if key not in hints:
+        raise InputError(where, f"unknown setting {key!r} (known: {', '.join(hints)})")
+    if not _matches(value, hints[key]):
+        raise InputError(where, f"setting {key!r} must be {_type_text(hints[key])}, got {value!r}")
+
+
+def read_toml(path: str | Path, what: str = "config file") -> dict:
+    """The tables of a TOML file; InputError for a missing file or malformed TOML."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, f"{what} not found")
+    try:
+        return tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise InputError(path, f"malformed TOML: {err}") from None
+
+
 def _override(obj, values: dict, where: str):
-    names = {f.name: f for f in dataclasses.fields(obj)}
     hints = typing.get_type_hints(type(obj))
     for key, value in values.items():
-        if key not in names:
-            raise InputError(where, f"unknown setting {key!r} (known: {', '.join(names)})")
-        current = getattr(obj, key)
-        if dataclasses.is_dataclass(current):
+        current = getattr(obj, key, None)
+        if key in hints and dataclasses.is_dataclass(current):
             if not isinstance(value, dict):
                 raise InputError(where, f"setting {key!r} must be a table")
             _override(current, value, where)
-        elif not _matches(value, hints[key]):
-            raise InputError(where, f"setting {key!r} must be {_type_text(hints[key])}, got {value!r}")
-        else:
-            setattr(obj, key, tuple(value) if isinstance(current, tuple) else value)
+            continue
+        check_setting(hints, key, value, where)
+        setattr(obj, key, tuple(value) if isinstance(current, tuple) else value)
 
 
 def load_config(path: str | Path | None, base: CleanConfig | None = None) -> CleanConfig:
@@ -169,14 +185,7 @@ def load_config(path: str | Path | None, base: CleanConfig | None = None) -> Cle
     cfg = base or CleanConfig()
     if path is None:
         return cfg
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "config file not found")
-    try:
-        values = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise InputError(path, f"malformed TOML: {err}") from None
-    _override(cfg, values, str(path))
+    _override(cfg, read_toml(path), str(path))
     return cfg
 
 
