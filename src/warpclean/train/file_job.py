@@ -94,6 +94,8 @@ class PreparedClean:
     resume: bool
     preview: bool
     force: bool
+    own_policy: bool = False
+    """The start policy is the caller's own (`init_policy`), not one chosen for the clip."""
 
 
 @dataclass
@@ -142,13 +144,11 @@ def prepare_clean(source, output=None, config: CleanConfig | None = None, *, run
         choose_start_policy(cfg, clip, init_policy, from_scratch, shipped_policies)
     run_dir = Path(run_dir) if run_dir else Path("runs") / source.stem
     return PreparedClean(source=source, clip=clip, config=cfg, output=out, review=review_path, run_dir=run_dir,
-                         resume=resume, preview=is_preview(cfg), force=force)
+                         resume=resume, preview=is_preview(cfg), force=force, own_policy=bool(init_policy))
 
 
-def run_clean(job: PreparedClean, quiet: bool = False, profile: bool = False,
-              explicit_policy: bool = False) -> CleanedFile:
-    """Train, play back and write the refined clip, then the review stage. explicit_policy: the start policy was
-    the caller's own (--init-policy, --resume), for the CPU run's notice."""
+def run_clean(job: PreparedClean, quiet: bool = False, profile: bool = False) -> CleanedFile:
+    """Train, play back and write the refined clip, then the review stage."""
     from ..io.usd_clip import save_clip
     from ..review.stage import write_review_stage
     from .clean import clean
@@ -158,7 +158,7 @@ def run_clean(job: PreparedClean, quiet: bool = False, profile: bool = False,
     if job.preview:
         eprint(PREVIEW_NOTICE)
     elif on_cpu(cfg):
-        which = "the policy" if explicit_policy or job.resume else "the shipped policy"
+        which = "the policy" if job.own_policy or job.resume else "the shipped policy"
         eprint(f"warpclean: CPU run fine-tuning {which} {cfg.init_policy}")
     result = clean(job.clip, cfg, job.run_dir, resume=job.resume, quiet=quiet, preview=job.preview,
                    profile=profile)
@@ -172,7 +172,7 @@ def clean_file(source, output=None, config: CleanConfig | None = None, *, quiet:
                profile: bool = False, **choices) -> CleanedFile:
     """Clean one clip file: `prepare_clean(source, output, config, **choices)`, then `run_clean`."""
     job = prepare_clean(source, output, config, **choices)
-    return run_clean(job, quiet=quiet, profile=profile, explicit_policy=bool(choices.get("init_policy")))
+    return run_clean(job, quiet=quiet, profile=profile)
 
 
 @dataclass
