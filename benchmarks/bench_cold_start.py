@@ -25,12 +25,32 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 BEFORE_FIRST_ITERATION = ("imports", "setup", "runner_setup")
+# train.py run with Warp's module loads timed: what still compiles one by one at first launch after the preload
+TIMED_LOADS = """
+import json, sys, time
+from warp._src import context
+loads, load = [], context.Module.load
+def timed(self, *a, **k):
+    t = time.perf_counter(); out = load(self, *a, **k); loads.append((self.name, time.perf_counter() - t)); return out
+context.Module.load = timed
+sys.argv = sys.argv[1:]
+sys.path.insert(0, sys.argv[0].rsplit('/', 1)[0])
+import train
+try:
+    code = train.main(sys.argv[1:])
+finally:
+    slow = sorted((x for x in loads if x[1] > 0.5), key=lambda x: -x[1])
+    json.dump([[n, round(t, 2)] for n, t in slow], open(LOG, 'w'))
+sys.exit(code)
+"""
 
 
 def one_start(clip: Path, run_dir: Path, cache: Path, device: str) -> dict:
     env = dict(os.environ, WARP_CACHE_PATH=str(cache),
                PYTHONPATH=str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    cmd = [sys.executable, str(ROOT / "scripts" / "train.py"), "--usd", str(clip), "-o", str(run_dir / "out.usda"),
+    log = run_dir / "module_loads.json"
+    cmd = [sys.executable, "-c", TIMED_LOADS.replace("LOG", repr(str(log))), str(ROOT / "scripts" / "train.py"),
+           "--usd", str(clip), "-o", str(run_dir / "out.usda"),
            "--run-dir", str(run_dir), "--max-iterations", "1", "--from-scratch", "--device", device, "--force",
            "--quiet"]
     run_dir.mkdir(parents=True)
@@ -42,13 +62,16 @@ def one_start(clip: Path, run_dir: Path, cache: Path, device: str) -> dict:
     phases = json.loads((run_dir / "result.json").read_text())["wall_phases_s"]
     return {"process_wall_s": round(wall, 2), "phases_s": phases,
             "before_first_iteration_s": round(sum(phases.get(k, 0.0) for k in BEFORE_FIRST_ITERATION), 2),
-            "notice": next((line for line in done.stderr.splitlines() if "first run on this machine" in line), None)}
+            "notice": next((line for line in done.stderr.splitlines() if "first run on this machine" in line), None),
+            "module_loads_over_0_5_s": json.loads(log.read_text())}
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--device", default=None, help="cpu or cuda:0 (default: cuda:0 when a GPU is present)")
     p.add_argument("--out", type=Path, help="result file (default benchmarks/results/cold_start_<cpu|gpu>.json)")
+    p.add_argument("--cache", type=Path, help="an empty or absent kernel cache directory to fill and keep (later "
+                   "runs on this machine start warm); default: a temporary one")
     args = p.parse_args(argv)
     import torch
 
@@ -61,7 +84,9 @@ def main(argv=None) -> int:
         clip = tmp / "demo.usda"
         subprocess.run([sys.executable, "-m", "warpclean", "demo", "-o", str(clip), "--force"], check=True,
                        env=dict(os.environ, PYTHONPATH=str(ROOT / "src")), capture_output=True)
-        cache = tmp / "warp_cache"  # empty: a fresh machine
+        cache = args.cache or tmp / "warp_cache"  # empty: a fresh machine
+        if cache.exists() and any(cache.iterdir()):
+            p.error(f"{cache}: not empty, a cold start needs an empty kernel cache")
         cold = one_start(clip, tmp / "cold", cache, device)
         warm = one_start(clip, tmp / "warm", cache, device)
     record = {"card": card, "platform": platform.platform(), "device": device,

@@ -17,8 +17,8 @@ worlds on a GPU) for the mode's training budget, alone on the card, and writes o
 - root-relative and global MPJPE of the refined clip and of the input to the clean clip;
 - the issue's targets checked per row, and over the rows (median / worst clip) in the table's head.
 
-Rows accumulate in `--out/suite_<mode>.json` (`suite_<mode>_<config stem>.json` with `--config`, so rows of one
-config never replace another's; a run replaces its own row), each with its code commit (the last commit that
+Rows accumulate in `--out/suite_<mode>.json` (`suite_<mode>_<config stem>.json` with `--config`, `..._seed<N>` with a
+training `--seed` other than 0, so rows of one config or seed never replace another's; a run replaces its own row), each with its code commit (the last commit that
 touched the code, `-dirty` when the tree differs from it there), its input's definition, card and date; the
 Markdown table beside it marks rows of another code commit or definition stale and leaves them out of the summary.
 
@@ -396,10 +396,10 @@ def markdown(table: dict, mode: str, commit: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def table_name(mode: str, config: Path | None) -> str:
-    """suite_<mode> for the defaults, suite_<mode>_<config file's stem> for a config over them: rows of one config
-    never replace another's."""
-    return f"suite_{mode}" + ("" if config is None else f"_{Path(config).stem}")
+def table_name(mode: str, config: Path | None, seed: int = 0) -> str:
+    """suite_<mode> for the defaults, suite_<mode>_<config file's stem> for a config over them, `_seed<N>` after
+    either for a training seed other than 0: rows of one config or seed never replace another's."""
+    return f"suite_{mode}" + ("" if config is None else f"_{Path(config).stem}") + (f"_seed{seed}" if seed else "")
 
 
 def write_table(out: Path, name: str, mode: str, table: dict, commit: str) -> None:
@@ -435,7 +435,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     commit = code_commit()
-    name = table_name(args.mode, args.config)
+    name = table_name(args.mode, args.config, args.seed)
     table = load_table(args.out / f"{name}.json")
     if args.render:
         write_table(args.out, name, args.mode, table, commit)
@@ -475,7 +475,8 @@ def main(argv=None) -> int:
             failed += 1
         row.update(definition=run.definition(), commit=commit, card=card,
                    date=datetime.now(timezone.utc).isoformat(timespec="seconds"),
-                   command=command, mode=args.mode, config=None if args.config is None else args.config.name)
+                   command=command, mode=args.mode, config=None if args.config is None else args.config.name,
+                   seed=args.seed)
         table = load_table(args.out / f"{name}.json")  # another call may have added rows meanwhile
         table["rows"][run.name] = row
         write_table(args.out, name, args.mode, table, commit)

@@ -46,7 +46,8 @@
 #       first iteration with an empty and then a warm kernel cache (run it first on a fresh machine)
 #   bash benchmarks/gpu_jobs.sh suite MODE [RUNS [CONFIG]]   benchmarks/bench_suite.py (MODE full|screen), one run
 #       after the other with the card to itself, optionally over benchmarks/configs/ppo_CONFIG.toml (its own table);
-#       rows accumulate in /tmp/suite while the machine stays warm. Set WARPCLEAN_COMMIT to the code commit
+#       rows accumulate in /tmp/suite while the machine stays warm; SEED=N before it: training seed N (its own table).
+#       Set WARPCLEAN_COMMIT to the code commit
 #       (`git log -1 --format=%h -- src kernels assets scripts pyproject.toml`): the machine's copy has no git
 #   bash benchmarks/gpu_jobs.sh resume NAME TOTAL_MINUTES    continue /tmp/runs/NAME to a new total budget
 #   bash benchmarks/gpu_jobs.sh reclean NAME MAX_MINUTES     bench_reclean.py warm vs scratch on /tmp/runs/NAME
@@ -109,7 +110,7 @@ train_clip() {  # NAME CLIP MINUTES [CONFIG [INIT_POLICY]]
 
 case "$1" in
   coldstart)
-    python benchmarks/bench_cold_start.py --device cuda:0 --out "$OUT/cold_start_gpu.json" 2>&1 | tail -4
+    python benchmarks/bench_cold_start.py --device cuda:0 --out "$OUT/cold_start_gpu.json" --cache "$WARP_CACHE_PATH" 2>&1 | tail -4
     ;;
   pack)  # files come back at most 16 MiB each and 8 in all: figures in one archive, policies in chunks of <= 14 MB
     tar -czf "$PACK_TO/gpuout.tgz" --exclude='*.pt' --exclude='*_review.usda' --exclude='*.npz' -C "$OUT" .
@@ -258,11 +259,13 @@ print(f'$1: imports {time.monotonic() - t:.2f} s')" | tee -a "$OUT/pyc.txt"; }
     mode=$2; runs=${3:-}; conf=${4:-}
     [ -d .gpu/data/cmu-cc ] && export WARPCLEAN_CMU_CC_DIR=$PWD/.gpu/data/cmu-cc
     python benchmarks/bench_suite.py --mode "$mode" ${runs:+--runs "$runs"} --out /tmp/suite \
-      ${conf:+--config "benchmarks/configs/ppo_$conf.toml"} --run-root "/tmp/runs/suite${conf:+_$conf}" \
+      ${conf:+--config "benchmarks/configs/ppo_$conf.toml"} ${SEED:+--seed "$SEED"} \
+      --run-root "/tmp/runs/suite${conf:+_$conf}${SEED:+_seed$SEED}" \
       >> "$OUT/suite_$mode.log" 2>&1 || true
     mkdir -p "$OUT/suite"; cp /tmp/suite/suite_* "$OUT/suite/" 2>/dev/null || true
-    for r in "/tmp/runs/suite${conf:+_$conf}"/*/; do
-      [ -f "$r/refined.usda" ] && cp "$r/refined.usda" "$OUT/suite/$(basename "$r")${conf:+_$conf}_refined.usda" || true
+    for r in "/tmp/runs/suite${conf:+_$conf}${SEED:+_seed$SEED}"/*/; do
+      [ -f "$r/refined.usda" ] && cp "$r/refined.usda" \
+        "$OUT/suite/$(basename "$r")${conf:+_$conf}${SEED:+_seed$SEED}_refined.usda" || true
     done
     tr '\r' '\n' < "$OUT/suite_$mode.log" | grep -v overflow | tail -8 || true
     ;;

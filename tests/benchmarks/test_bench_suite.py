@@ -61,6 +61,7 @@ def test_relative_figures_and_checks_by_hand():
 def test_a_config_gets_a_table_of_its_own():
     assert bs.table_name("full", None) == "suite_full"
     assert bs.table_name("screen", Path("benchmarks/configs/ppo_stance_hold.toml")) == "suite_screen_ppo_stance_hold"
+    assert bs.table_name("screen", None, seed=1) == "suite_screen_seed1"
 
 
 def test_summary_takes_medians_and_worsts():

@@ -21,7 +21,7 @@ from ..clip import Clip
 from ..errors import InputError
 from .config import CleanConfig, config_to_dict
 from ..console import eprint
-from ..kernel_cache import first_run_notice
+from ..kernel_cache import first_run_notice, preload_kernels
 from .rollout import first_lost_frame, refined_clip_from_rollout, rollout, save_rollout
 from .runner import train_policy
 
@@ -188,6 +188,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     wp_device = "cuda:0" if cfg.device.startswith("cuda") else "cpu"
     if notice := first_run_notice(wp_device):  # also when quiet: the wait it explains is not a progress bar's
         eprint(notice)
+        preload_kernels(wp_device)  # the known modules compiled side by side, not one by one at first launch
     t0 = time.monotonic()
     before = analyze(clip, device=wp_device)
     analyze_s = time.monotonic() - t0
