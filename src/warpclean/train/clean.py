@@ -193,6 +193,13 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     before = analyze(clip, device=wp_device)
     analyze_s = time.monotonic() - t0
     target = repaired_reference_clip(clip, before, quiet) if cfg.repair_pops else clip
+    if cfg.align_ground:  # heights from the input's analysis: the pops' repair and the smoothing hardly move them
+        from ..edit.ground_align import align_ground
+
+        target, aligned = align_ground(target, before.lowest_point_m)
+        if not quiet:
+            moved = ", ".join(f"{m.name} {d * 100:+.1f} cm" for m, d in zip(clip.characters, aligned["offset_mean_m"]))
+            eprint(f"reference: the ground level taken out of the root height (mean {moved})")
     if cfg.smooth_reference_s > 0:  # before the stance hold, which then reads feet without the jitter
         from ..edit.smoothing import smooth_clip
 

@@ -90,6 +90,11 @@ class CleanConfig:
     maximum before training (`warpclean.edit.smoothing`): a capture's joint jitter then does not reach the PD targets.
     0: off (the default, the paper's; `benchmarks/configs/ppo_smooth_reference.toml`). The before table still
     measures the input, s."""
+    align_ground: bool = False
+    """Take a floating or sunken root (a misestimated ground plane) out of the reference before training
+    (`warpclean.edit.ground_align`): the clip's contacts put back on the ground, so the character need not bend or
+    stretch its legs after a root it cannot follow. Off by default and not the paper's
+    (`benchmarks/configs/ppo_ground_align.toml`); the before table still measures the input."""
     hold_stance_feet: bool = False
     """Take out of the reference's root the drift that makes its planted feet slide (`warpclean.edit.stance_hold`)
     before training, so the character walks the captured steps instead of shuffling after a drifting root. Off by
