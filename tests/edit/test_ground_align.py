@@ -72,3 +72,19 @@ def test_the_config_file_turns_it_on():
 
     path = Path(__file__).resolve().parents[2] / "benchmarks" / "configs" / "ppo_ground_align.toml"
     assert load_config(path).align_ground and not CleanConfig().align_ground
+
+
+@pytest.mark.slow
+def test_clean_trains_on_the_aligned_reference_and_says_how_far_it_moved(tmp_path):
+    import json
+
+    from warpclean.train.clean import clean
+    from warpclean.train.config import CleanConfig
+
+    fps, t = 30.0, 45
+    floating = Clip(fps, [still_motion("a", t, root_z=FOOT_DROP + 0.04)])
+    cfg = CleanConfig(device="cpu", max_iterations=1, max_minutes=None, align_ground=True, eval_every_s=None)
+    cfg.env.num_envs, cfg.ppo.num_steps_per_env, cfg.ppo.hidden_dims = 2, 4, (64, 64)
+    clean(floating, cfg, tmp_path / "run", quiet=True)
+    summary = json.loads((tmp_path / "run" / "result.json").read_text())["ground_align"]
+    assert summary["offset_mean_m"][0] == pytest.approx(0.04, abs=0.005)

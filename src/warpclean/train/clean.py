@@ -193,6 +193,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     before = analyze(clip, device=wp_device)
     analyze_s = time.monotonic() - t0
     target = repaired_reference_clip(clip, before, quiet) if cfg.repair_pops else clip
+    aligned = None
     if cfg.align_ground:  # heights from the input's analysis: the pops' repair and the smoothing hardly move them
         from ..edit.ground_align import align_ground
 
@@ -299,6 +300,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
                "max_relaxed_error_m": float(np.max(roll["max_relaxed_d"])), "preview": preview,
                "before": before.to_json()["summary"], "after": after.to_json()["summary"],
                "props_vs_input": props, "separation": separation, "stance_hold": stance_hold,
+               "ground_align": aligned,
                "key_correction": corrections,
                "config": config_to_dict(cfg)}
     write_text_atomic(run_dir / "result.json", json.dumps(summary, indent=1))
