@@ -154,6 +154,14 @@ def _ratio(a, b):
     return None if a is None or b is None or b <= 0 else a / b
 
 
+def body_errors_cm(clip, clean_clip, device: str = "cpu") -> dict:
+    """{body: root-relative error to the clean clip (cm)} of the clip's first character (the suite's clips have one)."""
+    from warpclean.analysis.mpjpe import per_body_mpjpe
+
+    errors = next(iter(per_body_mpjpe(clip, clean_clip, device).values()))
+    return {body: round(100.0 * e, 2) for body, e in errors.items()}
+
+
 def suite_input(run: SuiteRun, device: str = "cpu"):
     """(clean clip, the run's input: the clean clip through `warpclean corrupt` with the run's artifacts and seed)."""
     from warpclean.edit.corrupt import CorruptConfig, corrupt_clip
@@ -289,6 +297,9 @@ def one_run(run: SuiteRun, args, run_root: Path) -> dict:
         "figures": relative_figures(*reports, clip_mpjpe(given, clean_clip, device),
                                     clip_mpjpe(result.refined, clean_clip, device), skates),
         "foot_skate_on_clean_stances_m_s": [_round(v) for v in on_clean],
+        # where the root-relative MPJPE comes from: a pose artifact's limb (as given) or the cleanup's own error
+        "mpjpe_rr_per_body_cm": {"input": body_errors_cm(given, clean_clip, device),
+                                 "refined": body_errors_cm(result.refined, clean_clip, device)},
         "summaries": dict(zip(("clean", "input", "refined"), reports)),
     }
     row["checks"] = row_checks(row)

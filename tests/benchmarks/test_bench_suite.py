@@ -4,6 +4,7 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
@@ -92,6 +93,9 @@ def test_one_run_end_to_end_on_the_cpu_and_stale_rows(tmp_path, monkeypatch):
     assert skate_input > skate_clean + 0.2  # the 0.3-m/s drift shows in the input's feet
     assert f["mpjpe_rr_cm"][0] == pytest.approx(0.0, abs=1e-3)  # a drift moves the whole body: the pose is clean
     assert f["mpjpe_global_cm"][0] > 10.0
+    bodies = row["mpjpe_rr_per_body_cm"]
+    assert max(bodies["input"].values()) < 1e-3 and "pelvis" not in bodies["refined"]  # the root is left out
+    assert np.mean(list(bodies["refined"].values())) == pytest.approx(f["mpjpe_rr_cm"][1], abs=0.01)
     assert set(row["checks"]) == set(bs.TARGETS)
     md = (out / "suite_full.md").read_text()
     assert "| walk_drift |" in md and "1 current rows" in md
