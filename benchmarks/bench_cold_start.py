@@ -83,7 +83,8 @@ def main(argv=None) -> int:
         tmp = Path(tmp)
         clip = tmp / "demo.usda"
         subprocess.run([sys.executable, "-m", "warpclean", "demo", "-o", str(clip), "--force"], check=True,
-                       env=dict(os.environ, PYTHONPATH=str(ROOT / "src")), capture_output=True)
+                       env=dict(os.environ, PYTHONPATH=str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", "")),
+                       capture_output=True)
         cache = args.cache or tmp / "warp_cache"  # empty: a fresh machine
         if cache.exists() and any(cache.iterdir()):
             p.error(f"{cache}: not empty, a cold start needs an empty kernel cache")

@@ -110,7 +110,7 @@ train_clip() {  # NAME CLIP MINUTES [CONFIG [INIT_POLICY]]
 
 case "$1" in
   coldstart)
-    python benchmarks/bench_cold_start.py --device cuda:0 --out "$OUT/cold_start_gpu.json" --cache "$WARP_CACHE_PATH" 2>&1 | tail -4
+    python benchmarks/bench_cold_start.py --device cuda:0 --out "$OUT/cold_start_gpu.json" $([ -d "$WARP_CACHE_PATH" ] || echo --cache "$WARP_CACHE_PATH") 2>&1 | tail -4
     ;;
   pack)  # files come back at most 16 MiB each and 8 in all: figures in one archive, policies in chunks of <= 14 MB
     tar -czf "$PACK_TO/gpuout.tgz" --exclude='*.pt' --exclude='*_review.usda' --exclude='*.npz' -C "$OUT" .
