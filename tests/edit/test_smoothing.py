@@ -22,9 +22,10 @@ def test_a_straight_path_and_a_steady_turn_come_through():
     clip = moving(90, 30.0)
     out = smooth_clip(clip, 0.1)
     m0, m1 = clip.characters[0], out.characters[0]
-    inner = slice(10, -10)  # the mirrored ends bend a linear path; inside the window's reach it is kept
-    np.testing.assert_allclose(m1.root_pos_w[inner], m0.root_pos_w[inner], atol=1e-9)
-    np.testing.assert_allclose(np.abs(np.sum(m1.root_rot_w[inner] * m0.root_rot_w[inner], axis=1)), 1.0, atol=1e-6)
+    # the ends are point-reflected: a straight path comes through to its first and last frames, speed and all (an
+    # episode from frame 0 starts at the clip's own speed), and a steady turn to second order
+    np.testing.assert_allclose(m1.root_pos_w, m0.root_pos_w, atol=1e-9)
+    np.testing.assert_allclose(np.abs(np.sum(m1.root_rot_w * m0.root_rot_w, axis=1)), 1.0, atol=1e-6)
     assert smooth_clip(clip, 0.0).characters[0].root_pos_w is not m0.root_pos_w  # a copy, never the input
 
 
@@ -64,3 +65,27 @@ def test_the_config_file_turns_it_on():
 
     path = Path(__file__).resolve().parents[2] / "benchmarks" / "configs" / "ppo_smooth_reference.toml"
     assert load_config(path).smooth_reference_s == 0.1 and CleanConfig().smooth_reference_s == 0.0
+
+
+def test_the_low_pass_matches_a_float64_reference_with_either_end():
+    from warpclean.curves import gaussian_lowpass
+
+    rng = np.random.default_rng(11)
+    x, sigma = rng.standard_normal(40).cumsum(), 1.7
+    r = int(np.ceil(3 * sigma))
+    w = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
+    w /= w.sum()
+    for keep_trend in (False, True):
+        n = 2 * r + 1
+        line_start = np.polyfit(np.arange(n), x[:n], 1) @ [0.0, 1.0]  # the fitted line at the first sample
+        line_end = np.polyfit(np.arange(n), x[-n:], 1) @ [n - 1.0, 1.0]  # ... and at the last
+
+        def at(i):  # x beyond its ends: mirrored, or point-reflected about the line fitted at that end
+            if 0 <= i < x.size:
+                return x[i]
+            end, k = (0, -i) if i < 0 else (x.size - 1, i - (x.size - 1))
+            inside = x[end + k if end == 0 else end - k]
+            mirrored = x[end + k - 1 if end == 0 else end - k + 1]
+            return 2 * (line_start if end == 0 else line_end) - inside if keep_trend else mirrored
+        want = np.array([sum(w[j + r] * at(i + j) for j in range(-r, r + 1)) for i in range(x.size)])
+        np.testing.assert_allclose(gaussian_lowpass(x, sigma, keep_trend), want, atol=1e-12)

@@ -17,13 +17,15 @@ from ..curves import lowpass_frames
 
 def smooth_clip(clip: Clip, fwhm_s: float) -> Clip:
     """A copy of `clip` with every character's root position and root and joint rotations low-passed by a Gaussian
-    of full width at half maximum `fwhm_s` (ends mirrored); `fwhm_s` <= 0 returns an unchanged copy."""
+    of full width at half maximum `fwhm_s` (ends point-reflected, keeping their speed); `fwhm_s` <= 0 returns an unchanged copy."""
     out = clip.copy()
     if fwhm_s <= 0:
         return out
     fps = float(clip.fps)
     for m in out.characters:
-        m.root_pos_w[:] = lowpass_frames(m.root_pos_w, fps, fwhm_s)
-        m.root_rot_w[:] = quat.normalize(lowpass_frames(quat.continuous(m.root_rot_w), fps, fwhm_s))
-        m.joint_rot_b[:] = quat.normalize(lowpass_frames(quat.continuous(m.joint_rot_b), fps, fwhm_s))
+        # ends point-reflected: the clip's first frame keeps its pose and speed, where an episode from frame 0 starts
+        m.root_pos_w[:] = lowpass_frames(m.root_pos_w, fps, fwhm_s, keep_trend=True)
+        m.root_rot_w[:] = quat.normalize(lowpass_frames(quat.continuous(m.root_rot_w), fps, fwhm_s, keep_trend=True))
+        m.joint_rot_b[:] = quat.normalize(lowpass_frames(quat.continuous(m.joint_rot_b), fps, fwhm_s,
+                                                         keep_trend=True))
     return out
