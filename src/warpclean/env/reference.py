@@ -56,6 +56,9 @@ class Reference:
     prop_vel: wp.array = None
     prop_ang_vel: wp.array = None
     played_frames: int | None = None  # the clip's own control frames; the rest of `frames` is the tail past its end
+    # [F] per frame, the last frame an episode started there may reach (several clips one after the other: its own
+    # clip's end, `prior.reference_set`); None: frames - 1
+    episode_last: torch.Tensor | None = None
 
     def __post_init__(self):
         if self.played_frames is None:

@@ -114,6 +114,10 @@ class TrackingEnv(VecEnv):
         self.max_relaxed_d = wp.to_torch(self.max_relaxed_d_wp).view(n, m)
         self.alpha_t = wp.to_torch(self.alpha).view(n, m)
         self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=self.device)
+        # the frame each world's episode times out at: the reference's last, or its start clip's (`episode_last`)
+        self.last_frame = torch.full((n,), reference.frames - 1, dtype=torch.long, device=self.device)
+        self.episode_last = (None if reference.episode_last is None
+                             else reference.episode_last.to(device=self.device, dtype=torch.long))
         self.start_frames = reference.start_frames.to(self.device)
         self.start_prob = None if reference.start_prob is None else reference.start_prob.to(self.device)
         self.start_q = reference.q  # the joint coordinates resets put a character at: the reference's, or resolved
@@ -183,7 +187,7 @@ class TrackingEnv(VecEnv):
             blown = ~torch.isfinite(rewards)
             rewards = torch.where(blown, torch.zeros_like(rewards), rewards)
             terminated = terminated | blown
-        time_out = (self.frame >= self.reference.frames - 1).any(dim=1)
+        time_out = (self.frame >= self.last_frame[:, None]).any(dim=1)
         if self.rollout_mode:
             terminated = torch.zeros_like(terminated)
             time_out = torch.zeros_like(time_out)
@@ -240,6 +244,8 @@ class TrackingEnv(VecEnv):
     def _put_at_frames(self, worlds: torch.Tensor, starts: torch.Tensor) -> None:
         """The flagged worlds at the reference state (`start_q`) of `starts`, one frame per flagged world."""
         self.frame[worlds] = starts[:, None].expand(-1, self.num_characters)
+        if self.episode_last is not None:
+            self.last_frame[worlds] = self.episode_last[starts.long()]
         self.episode_length_buf[worlds] = 0
         self.reset_world.copy_(worlds.to(torch.int32))
         self._reference_reset_coords()
