@@ -241,6 +241,12 @@ class TrackingEnv(VecEnv):
         self._gather()
         self._observe()
 
+    def reset_at(self, worlds: torch.Tensor, frames: torch.Tensor) -> None:
+        """Put the flagged worlds at the reference state of their own frames (one per flagged world, in order)."""
+        self._put_at_frames(worlds, frames.to(device=self.device, dtype=torch.int32))
+        self._gather()
+        self._observe()
+
     def _put_at_frames(self, worlds: torch.Tensor, starts: torch.Tensor) -> None:
         """The flagged worlds at the reference state (`start_q`) of `starts`, one frame per flagged world."""
         self.frame[worlds] = starts[:, None].expand(-1, self.num_characters)

@@ -1,0 +1,68 @@
+"""The prior end to end on the CPU: a training set from clip files (pieces, mirrored and corrupted copies), a few
+iterations on the clips laid end to end, every clip played once, and a cleanup that starts from the prior."""
+
+import json
+
+import numpy as np
+import pytest
+
+from warpclean.demos.step_reach import make_demo_clip
+from warpclean.errors import InputError
+from warpclean.io.usd_clip import save_clip
+from warpclean.prior.training_set import TrainingSetCfg, motion_files, pieces, training_clips
+
+
+def tiny(cfg):
+    cfg.env.num_envs, cfg.ppo.num_steps_per_env, cfg.ppo.hidden_dims = 2, 4, (64, 64)
+    return cfg
+
+
+def test_pieces_cover_the_clip_and_a_short_tail_joins_the_last():
+    clip = make_demo_clip()  # 4 s at 30 fps
+    assert [c.frames for c in pieces(clip, 1.5, 1.0)] == [45, 45, 30]  # the 1.0 s left is a piece
+    cut = pieces(clip, 1.5, 1.5)
+    assert [c.frames for c in cut] == [45, clip.frames - 45]  # ... shorter than 1.5 s, it joins the one before
+    assert sum(c.frames for c in pieces(clip, 1.0, 0.5)) == clip.frames
+    np.testing.assert_array_equal(cut[1].characters[0].root_pos_w, clip.characters[0].root_pos_w[45:])
+    assert len(pieces(clip, 10.0, 1.0)) == 1
+
+
+def test_the_training_set_holds_pieces_mirrors_and_corrupted_copies(tmp_path):
+    save_clip(make_demo_clip(), tmp_path / "demo.usda")
+    clips = training_clips([tmp_path], TrainingSetCfg(piece_s=2.0, corrupted_copies=2), device="cpu")
+    names = [c.name for c in clips]
+    assert len(clips) == 2 * 2 * 3  # 2 pieces, each as captured and mirrored, each clean and twice corrupted
+    assert "demo_0" in names and "demo_0_mirrored" in names and "demo_1_mirrored_corrupt1" in names
+    corrupted = clips[names.index("demo_0_corrupt1")]
+    assert "sink" in corrupted.meta["corruptions"]["order"]  # every second copy sinks instead of floating
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(InputError, match="no motion files"):
+        motion_files([tmp_path / "empty"])
+    with pytest.raises(ValueError, match="piece_s"):
+        TrainingSetCfg(piece_s=0.0)
+
+
+@pytest.mark.slow
+def test_train_a_prior_and_start_a_cleanup_from_it(tmp_path):
+    from warpclean.train.clean import clean
+    from warpclean.train.config import CleanConfig
+    from warpclean.prior.train import train_prior
+
+    clip = make_demo_clip()
+    clips = pieces(clip, 2.0, 1.0)
+    cfg = tiny(CleanConfig(device="cpu", max_iterations=2, max_minutes=None))
+    summary = train_prior(clips, cfg, tmp_path / "prior", quiet=True)
+    assert summary["iterations"] == 2 and len(summary["clips"]) == 2
+    assert all(isinstance(c["held_whole"], bool) for c in summary["clips"])
+    assert json.loads((tmp_path / "prior" / "prior.json").read_text())["held_whole_fraction"] == \
+        summary["held_whole_fraction"]
+    policy = tmp_path / "prior" / summary["policy"]
+    assert policy.is_file()
+    # resumed: two more iterations on top of the first two
+    cfg.max_iterations = 4
+    assert train_prior(clips, cfg, tmp_path / "prior", resume=True, quiet=True)["iterations"] == 4
+    # a cleanup of another clip starts from it
+    other = tiny(CleanConfig(device="cpu", max_iterations=1, max_minutes=None, eval_every_s=None,
+                             init_policy=str(policy)))
+    result = clean(pieces(clip, 3.0, 1.0)[0], other, tmp_path / "clean", quiet=True)
+    assert result.iterations == 1
