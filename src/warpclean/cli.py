@@ -12,7 +12,7 @@ from .errors import InputError
 # Subcommand modules, in the order --help lists them. Each defines `register(subparsers)` that adds its parser and
 # sets `func(args) -> int`.
 COMMANDS = ["demo", "import_", "compose", "export", "analyze", "corrupt", "kick_ball", "clean", "key", "reclean",
-            "batch", "review", "report", "render"]
+            "prior", "batch", "review", "report", "render"]
 
 
 def build_parser() -> argparse.ArgumentParser:

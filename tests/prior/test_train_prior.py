@@ -66,3 +66,35 @@ def test_train_a_prior_and_start_a_cleanup_from_it(tmp_path):
                              init_policy=str(policy)))
     result = clean(pieces(clip, 3.0, 1.0)[0], other, tmp_path / "clean", quiet=True)
     assert result.iterations == 1
+
+
+def test_the_command_refuses_bad_input_in_one_line(tmp_path, capsys):
+    from warpclean.cli import main
+
+    assert main(["prior", str(tmp_path / "missing.usda"), "-o", str(tmp_path / "p.pt"), "--device", "cpu"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "missing.usda" in err[0] and "no such file" in err[0]
+    (tmp_path / "p.pt").write_bytes(b"x")
+    assert main(["prior", str(tmp_path), "-o", str(tmp_path / "p.pt"), "--device", "cpu"]) == 2
+    assert "exists" in capsys.readouterr().err
+    assert (tmp_path / "p.pt").read_bytes() == b"x"  # left as it was
+    save_clip(make_demo_clip(), tmp_path / "demo.usda")
+    assert main(["prior", str(tmp_path / "demo.usda"), "-o", str(tmp_path / "q.pt"), "--device", "cpu",
+                 "--piece-seconds", "0"]) == 2
+    assert "piece_s" in capsys.readouterr().err and not (tmp_path / "q.pt").exists()
+
+
+@pytest.mark.slow
+def test_the_command_writes_the_policy_and_its_clips(tmp_path):
+    import torch
+
+    from warpclean.cli import main
+
+    save_clip(make_demo_clip(), tmp_path / "demo.usda")
+    out = tmp_path / "prior.pt"
+    assert main(["prior", str(tmp_path / "demo.usda"), "-o", str(out), "--run-dir", str(tmp_path / "run"),
+                 "--max-iterations", "1", "--num-envs", "2", "--device", "cpu", "--corrupted-copies", "0",
+                 "--piece-seconds", "2", "--quiet"]) == 0
+    info = json.loads(out.with_suffix(".json").read_text())
+    assert [c["name"] for c in info["clips"]] == ["demo_0", "demo_0_mirrored", "demo_1", "demo_1_mirrored"]
+    assert set(torch.load(out, weights_only=False)) == {"actor_state_dict", "critic_state_dict", "iter"}
