@@ -42,6 +42,9 @@
 #                         from frame 0), POSK: --position-k (the re-clean's k_pos), SEED: --seed, ASTD: --action-std (every joint's action std
 #                         at the warm start), OBSK: 1 for --observe-keys (a warm start observes the keys), e.g. reclean:walk10:warm:::0.6,
 #                         reclean:demo_first:warm::::s5, reclean:walk10:warm::::s10:refined, reclean:demo_first:warm::::s5::0
+#   bash benchmarks/gpu_jobs.sh prior MINUTES   `warpclean prior` on the carried DeepMimic and CMU clips to a total of
+#       MINUTES training minutes, resumed from this machine's run or from .gpu/prior/ (what an earlier call brought
+#       back: copy its prior/latest.pt and prior/progress.json there)
 #   bash benchmarks/gpu_jobs.sh coldstart   benchmarks/bench_cold_start.py on the GPU: the main job's time before its
 #       first iteration with an empty and then a warm kernel cache (run it first on a fresh machine)
 #   bash benchmarks/gpu_jobs.sh suite MODE [RUNS [CONFIG]]   benchmarks/bench_suite.py (MODE full|screen), one run
@@ -109,6 +112,19 @@ train_clip() {  # NAME CLIP MINUTES [CONFIG [INIT_POLICY]]
 }
 
 case "$1" in
+  prior)  # prior MINUTES: train the tracking prior on the carried clips, resuming the run this machine holds or the
+          # one brought back earlier (.gpu/prior/: latest.pt and progress.json); brought back under prior/
+    minutes=$2; run=/tmp/runs/prior; mkdir -p "$OUT/prior"
+    if [ ! -f "$run/checkpoints/latest.pt" ] && [ -f .gpu/prior/latest.pt ]; then
+      mkdir -p "$run/checkpoints"; cp .gpu/prior/latest.pt "$run/checkpoints/"; cp .gpu/prior/progress.json "$run/"
+    fi
+    resume=$([ -f "$run/checkpoints/latest.pt" ] && echo --resume || true)
+    sources=(.gpu/data/deepmimic); [ -d .gpu/data/cmu-cc ] && sources+=(.gpu/data/cmu-cc)
+    python -m warpclean prior "${sources[@]}" -o "$OUT/prior/prior.pt" --run-dir "$run" --max-minutes "$minutes" \
+      $resume --force --quiet > "$OUT/prior/prior.log" 2>&1 || true
+    cp "$run/checkpoints/latest.pt" "$run/progress.json" "$run/prior.json" "$OUT/prior/" 2>/dev/null || true
+    tail -3 "$OUT/prior/prior.log"
+    ;;
   coldstart)
     python benchmarks/bench_cold_start.py --device cuda:0 --out "$OUT/cold_start_gpu.json" $([ -d "$WARP_CACHE_PATH" ] || echo --cache "$WARP_CACHE_PATH") 2>&1 | tail -4
     ;;

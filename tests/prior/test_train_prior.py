@@ -98,3 +98,17 @@ def test_the_command_writes_the_policy_and_its_clips(tmp_path):
     info = json.loads(out.with_suffix(".json").read_text())
     assert [c["name"] for c in info["clips"]] == ["demo_0", "demo_0_mirrored", "demo_1", "demo_1_mirrored"]
     assert set(torch.load(out, weights_only=False)) == {"actor_state_dict", "critic_state_dict", "iter"}
+
+
+def test_a_looping_cycle_is_tiled_and_a_too_short_clip_refused(tmp_path):
+    clip = make_demo_clip()
+    cycle = pieces(clip, 1.0, 0.5)[0]  # 1 s
+    cycle.meta["loop"] = "wrap"
+    save_clip(cycle, tmp_path / "cycle.usda")
+    cfg = TrainingSetCfg(piece_s=3.0, mirror=False, corrupted_copies=0)
+    tiled = training_clips([tmp_path / "cycle.usda"], cfg, device="cpu")
+    assert len(tiled) == 1 and tiled[0].duration >= 3.0 - 1e-9
+    blip = pieces(clip, 0.3, 0.1)[0]
+    save_clip(blip, tmp_path / "blip.usda")
+    with pytest.raises(InputError, match="too short"):
+        training_clips([tmp_path / "blip.usda"], cfg, device="cpu")

@@ -1,6 +1,6 @@
 """The clips a tracking prior learns from: motion files read as warpclean clips (`io.importers.import_motion`: our
-USD clips, DeepMimic JSON, BVH and UsdSkel), each character on its own, cut into pieces of a few seconds, with
-mirrored copies and copies carrying video-capture artifacts (`edit.corrupt`), so the prior has seen floating,
+USD clips, DeepMimic JSON, BVH and UsdSkel), each character on its own, looping cycles tiled to a piece
+(`edit.loop`), cut into pieces of a few seconds, with mirrored copies and copies carrying video-capture artifacts (`edit.corrupt`), so the prior has seen floating,
 sliding, drifting and interpenetrating references as well as clean ones.
 """
 
@@ -16,6 +16,7 @@ from ..clip import CharacterMotion, Clip
 from ..errors import InputError
 
 MOTION_SUFFIXES = (".usda", ".usd", ".usdc", ".usdz", ".bvh", ".txt", ".json")
+MIN_CLIP_S = 0.5  # a clip shorter than this (and not looping) is refused: an episode would hardly start
 
 
 @dataclass
@@ -86,6 +87,7 @@ def training_clips(paths: list[str | os.PathLike], cfg: TrainingSetCfg = Trainin
                    device: str | None = None) -> list[Clip]:
     """Every clip of the training set (see the module), named after its file, piece, mirror and copy."""
     from ..edit.corrupt import CorruptConfig, corrupt_clip
+    from ..edit.loop import loop_clip
     from ..edit.mirror import mirror_clip
     from ..io.importers import import_motion
 
@@ -94,8 +96,9 @@ def training_clips(paths: list[str | os.PathLike], cfg: TrainingSetCfg = Trainin
     out: list[Clip] = []
     for path in files:
         for clip in single_characters(import_motion(path, name=path.stem)):  # named after its file
-            if clip.duration < min(cfg.min_piece_s, cfg.piece_s):
-                raise InputError(path, f"{clip.duration:.2f} s: shorter than a piece ({cfg.min_piece_s:g} s)")
+            clip = loop_clip(clip, cfg.piece_s)  # a looping cycle (a DeepMimic walk's 1.3 s) tiled to a piece
+            if clip.duration < MIN_CLIP_S:
+                raise InputError(path, f"{clip.duration:.2f} s: too short to track (at least {MIN_CLIP_S:g} s)")
             for piece in pieces(clip, cfg.piece_s, cfg.min_piece_s):
                 sides = [piece, mirror_clip(piece)] if cfg.mirror else [piece]
                 for side in sides:
