@@ -112,3 +112,28 @@ def test_a_looping_cycle_is_tiled_and_a_too_short_clip_refused(tmp_path):
     save_clip(blip, tmp_path / "blip.usda")
     with pytest.raises(InputError, match="too short"):
         training_clips([tmp_path / "blip.usda"], cfg, device="cpu")
+
+
+def test_a_shipped_prior_starts_every_one_character_clip_the_clip_s_own_policy_first(tmp_path):
+    import copy
+
+    from warpclean.prior.files import prior_record
+    from warpclean.train.config import CleanConfig, config_to_dict
+    from warpclean.train.shipped import use_shipped_policy
+
+    trained = CleanConfig()
+    trained.ppo.hidden_dims, trained.env.action.residual_scale = (256, 128), 0.2
+    (tmp_path / "prior.pt").write_bytes(b"weights")
+    record = prior_record({"config": config_to_dict(trained), "clips": []}, "prior.pt")
+    (tmp_path / "prior.json").write_text(json.dumps(record))
+    clip = make_demo_clip()
+    cfg = CleanConfig()
+    assert use_shipped_policy(cfg, pieces(clip, 2.0, 1.0)[0], folder=tmp_path)
+    assert cfg.init_policy == str(tmp_path / "prior.pt")
+    assert tuple(cfg.ppo.hidden_dims) == (256, 128) and cfg.env.action.residual_scale == 0.2  # its networks
+    duo = copy.deepcopy(clip)
+    duo.characters.append(copy.deepcopy(clip.characters[0]))
+    duo.characters[1].name = "b"
+    assert not use_shipped_policy(CleanConfig(), duo, folder=tmp_path)  # a prior tracks one character
+    (tmp_path / "prior.pt").unlink()
+    assert not use_shipped_policy(CleanConfig(), clip, folder=tmp_path)  # a record without its policy is not one

@@ -22,5 +22,15 @@ def write_prior(run_dir: str | Path, summary: dict, out: str | Path) -> tuple[Pa
     with atomic_path(out) as tmp:
         torch.save({k: checkpoint[k] for k in KEPT if k in checkpoint}, tmp)
     info = out.with_suffix(".json")
-    write_text_atomic(info, json.dumps(dict(summary, policy=out.name), indent=1) + "\n")
+    write_text_atomic(info, json.dumps(prior_record(summary, out.name), indent=1) + "\n")
     return out, info
+
+
+def prior_record(summary: dict, policy_name: str) -> dict:
+    """The JSON beside a prior's policy: its summary, with the networks and the action it was trained with in the
+    shipped policies' record fields ("ppo", "action"), so that a cleanup starting from it builds the same ones
+    (`train.shipped.use_shipped_policy`)."""
+    cfg = summary["config"]
+    return dict(summary, kind="prior", policy=policy_name,
+                ppo={k: cfg["ppo"][k] for k in ("hidden_dims", "activation")},
+                action={k: cfg["env"]["action"][k] for k in ("residual_scale", "pd_base", "velocity_feedforward")})

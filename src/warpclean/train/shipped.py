@@ -1,4 +1,5 @@
-"""Policies trained on the GPU by our own code and shipped under assets/policies/, found by clip fingerprint.
+"""Policies trained on the GPU by our own code and shipped under assets/policies/, found by clip fingerprint, and
+the tracking prior (`warpclean prior`, `prior.json` there when one is shipped) for every other one-character clip.
 
 A CPU machine cannot learn a clip in minutes (60–80 control steps/s), so the main job on the bundled demo clip
 starts from the policy we trained for exactly that clip; `assets/policies/<name>.json` records the fingerprint of
@@ -27,9 +28,14 @@ def clip_fingerprint(clip: Clip) -> str:
     return h.hexdigest()[:16]
 
 
-def shipped_policy_info(clip: Clip) -> dict | None:
-    """The record (`assets/policies/<name>.json`, with "path" added) of a policy shipped for this very clip."""
-    folder = assets_dir() / "policies"
+PRIOR_RECORD = "prior.json"  # the shipped tracking prior's record (`warpclean prior`), beside its policy
+
+
+def shipped_policy_info(clip: Clip, folder=None) -> dict | None:
+    """The record (`assets/policies/<name>.json`, with "path" added) of a policy shipped for this very clip, else
+    that of the shipped tracking prior where the clip is one the prior can track (one character, no props), else
+    None. folder: where the policies are (default: the package's)."""
+    folder = assets_dir() / "policies" if folder is None else folder
     if not folder.is_dir():
         return None
     fp = clip_fingerprint(clip)
@@ -37,14 +43,20 @@ def shipped_policy_info(clip: Clip) -> dict | None:
         info = json.loads(meta.read_text())
         if info.get("clip_fingerprint") == fp and (folder / info["policy"]).is_file():
             return dict(info, path=str(folder / info["policy"]))
+    prior = folder / PRIOR_RECORD
+    if prior.is_file() and len(clip.characters) == 1 and not clip.props:
+        info = json.loads(prior.read_text())
+        if (folder / info["policy"]).is_file():
+            return dict(info, path=str(folder / info["policy"]))
     return None
 
 
-def use_shipped_policy(cfg, clip: Clip) -> bool:
-    """Start a CleanConfig from the policy shipped for this very clip, with the networks it was trained with
-    (hidden_dims, activation) and the action it was trained to output (residual scale, PD base, velocity
-    feed-forward), whatever the defaults and the config are now. False when none is shipped for it."""
-    info = shipped_policy_info(clip)
+def use_shipped_policy(cfg, clip: Clip, folder=None) -> bool:
+    """Start a CleanConfig from the policy shipped for this very clip (else the shipped prior,
+    `shipped_policy_info`), with the networks it was trained with (hidden_dims, activation) and the action it was
+    trained to output (residual scale, PD base, velocity feed-forward), whatever the defaults and the config are
+    now. False when none is shipped for it."""
+    info = shipped_policy_info(clip, folder)
     if info is None:
         return False
     cfg.init_policy = info["path"]
