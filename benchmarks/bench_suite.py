@@ -255,9 +255,6 @@ def suite_summary(rows: list[dict]) -> dict:
 
 def one_run(run: SuiteRun, args, run_root: Path) -> dict:
     """Corrupt the run's clean clip, clean it with the main job's defaults, and measure all three clips."""
-    from warpclean.analysis.artifacts import analyze
-    from warpclean.analysis.mpjpe import clip_mpjpe
-    from warpclean.io.usd_clip import save_clip
     from warpclean.train.clean import clean
     from warpclean.train.config import load_config
 
@@ -278,7 +275,17 @@ def one_run(run: SuiteRun, args, run_root: Path) -> dict:
     run_dir = run_root / run.name
     t0 = time.monotonic()
     result = clean(given, cfg, run_dir, quiet=not args.progress)
-    wall = time.monotonic() - t0
+    return row_for(run, clean_clip, given, result, run_dir, time.monotonic() - t0, cfg.env.num_envs, device)
+
+
+def row_for(run: SuiteRun, clean_clip, given, result, run_dir: Path, wall: float, num_envs: int,
+            device: str) -> dict:
+    """A suite row of one cleanup (`train.clean.clean`'s result, its run directory) of the run's input: every
+    figure against the clean clip, and the targets checked. The refined clip is kept in the run directory."""
+    from warpclean.analysis.artifacts import analyze
+    from warpclean.analysis.mpjpe import clip_mpjpe
+    from warpclean.io.usd_clip import save_clip
+
     save_clip(result.refined, run_dir / "refined.usda", force=True)  # the input is the suite's to make again
     summary = json.loads((run_dir / "result.json").read_text())
     analysed = [analyze(clean_clip, device), result.before, result.after]
@@ -293,7 +300,7 @@ def one_run(run: SuiteRun, args, run_root: Path) -> dict:
         "held_whole": result.lost_at_frame is None, "lost_at_frame": result.lost_at_frame,
         "first_whole_play_train_s": None if first is None else round(first, 1),
         "train_minutes": round(result.train_seconds / 60.0, 3), "iterations": result.iterations,
-        "wall_minutes": round(wall / 60.0, 3), "num_envs": cfg.env.num_envs,
+        "wall_minutes": round(wall / 60.0, 3), "num_envs": num_envs,
         "figures": relative_figures(*reports, clip_mpjpe(given, clean_clip, device),
                                     clip_mpjpe(result.refined, clean_clip, device), skates),
         "foot_skate_on_clean_stances_m_s": [_round(v) for v in on_clean],
