@@ -45,6 +45,8 @@
 #   bash benchmarks/gpu_jobs.sh prior MINUTES   `warpclean prior` on the carried DeepMimic and CMU clips to a total of
 #       MINUTES training minutes, resumed from this machine's run or from .gpu/prior/ (what an earlier call brought
 #       back: copy its prior/latest.pt and prior/progress.json there)
+#   bash benchmarks/gpu_jobs.sh priorbench RUNS [BUDGETS]   benchmarks/bench_prior.py on suite RUNS with the prior a
+#       `prior` call on this warm machine wrote (BUDGETS: training minutes, default 1,2,5)
 #   bash benchmarks/gpu_jobs.sh coldstart   benchmarks/bench_cold_start.py on the GPU: the main job's time before its
 #       first iteration with an empty and then a warm kernel cache (run it first on a fresh machine)
 #   bash benchmarks/gpu_jobs.sh suite MODE [RUNS [CONFIG]]   benchmarks/bench_suite.py (MODE full|screen), one run
@@ -119,11 +121,22 @@ case "$1" in
       mkdir -p "$run/checkpoints"; cp .gpu/prior/latest.pt "$run/checkpoints/"; cp .gpu/prior/progress.json "$run/"
     fi
     resume=$([ -f "$run/checkpoints/latest.pt" ] && echo --resume || true)
-    sources=(.gpu/data/deepmimic); [ -d .gpu/data/cmu-cc ] && sources+=(.gpu/data/cmu-cc)
+    # the DeepMimic clips but two kinds held out (the dance spin, the get-up from the floor) and no CMU take, so
+    # that bench_prior has suite runs of kinds the prior never saw (dance_all, getup_all, the cc_* runs)
+    sources=(); for f in .gpu/data/deepmimic/*.txt; do
+      case "$f" in *dance_a*|*getup_faceup*) ;; *) sources+=("$f");; esac
+    done
     python -m warpclean prior "${sources[@]}" -o "$OUT/prior/prior.pt" --run-dir "$run" --max-minutes "$minutes" \
       $resume --force --quiet > "$OUT/prior/prior.log" 2>&1 || true
     cp "$run/checkpoints/latest.pt" "$run/progress.json" "$run/prior.json" "$OUT/prior/" 2>/dev/null || true
     tail -3 "$OUT/prior/prior.log"
+    ;;
+  priorbench)  # priorbench RUNS [BUDGETS]: bench_prior.py with the prior this machine trained (`prior` first)
+    [ -d .gpu/data/cmu-cc ] && export WARPCLEAN_CMU_CC_DIR=$PWD/.gpu/data/cmu-cc
+    python benchmarks/bench_prior.py --prior "$OUT/prior/prior.pt" --runs "$2" --budgets "${3:-1,2,5}" \
+      --out /tmp/priorbench --run-root /tmp/runs/priorbench >> "$OUT/priorbench.log" 2>&1 || true
+    mkdir -p "$OUT/priorbench"; cp /tmp/priorbench/prior_vs_scratch.* "$OUT/priorbench/" 2>/dev/null || true
+    tail -12 "$OUT/priorbench.log"
     ;;
   coldstart)
     python benchmarks/bench_cold_start.py --device cuda:0 --out "$OUT/cold_start_gpu.json" $([ -d "$WARP_CACHE_PATH" ] || echo --cache "$WARP_CACHE_PATH") 2>&1 | tail -4
