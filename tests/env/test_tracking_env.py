@@ -396,3 +396,42 @@ def test_the_playback_env_plays_as_world_0_of_the_training_env(env):
         np.testing.assert_allclose(alone["body_pos_w"][steps], together["body_pos_w"][steps], atol=1e-5)
         np.testing.assert_allclose(alone["world_q"][steps], together["world_q"][steps], atol=1e-4)
         assert np.abs(alone["body_pos_w"] - together["body_pos_w"]).max() < 0.01
+
+
+def test_a_longer_future_window_shows_each_frame_ahead():
+    """ObsCfg.future_offsets of any length: each offset's block of the observation holds the reference bodies that
+    many frames ahead in the root frame (clamped at the clip's last frame), and the TOML config sets it."""
+    from pathlib import Path
+
+    from warpclean.train.config import load_config
+
+    clip = make_demo_clip()
+    cfg = TrackingEnvCfg(num_envs=1)
+    cfg.obs.future_offsets = (1, 5, 15)
+    ref = build_reference(clip, cfg.sim.control_hz, "cpu")
+    env = TrackingEnv(ref, cfg, device="cpu", seed=0)
+    nb = env.scene.character.body_count
+    assert env.own_obs_dim == observation_dim(nb, env.q_dim, 3)
+    f = ref.frames - 10  # the last offset reaches past the clip's end: clamped to its last frame
+    env.reset(torch.ones(1, dtype=torch.bool), random_start=False, frame=f)
+    host = ref.host
+    root_p, root_q = host.body_pos_w[f, 0], host.body_rot_w[f, 0]
+    start = 1 + 6 + 6 + 6 * (nb - 1) + env.q_dim
+    for n, k in enumerate((1, 5, 15)):
+        row = min(f + k, ref.frames - 1)
+        expected = quat.rotate(quat.conj(root_q)[None], host.body_pos_w[row] - root_p).reshape(-1)
+        block = start + n * 6 * nb
+        np.testing.assert_allclose(env.obs.numpy()[0, block:block + 3 * nb], expected, atol=1e-4)
+    config = Path(__file__).resolve().parents[2] / "benchmarks" / "configs" / "ppo_future_window.toml"
+    assert load_config(config).env.obs.future_offsets == (1, 2, 3, 5, 10, 15)
+
+
+def test_clean_refuses_a_future_window_that_looks_back(tmp_path):
+    from warpclean.errors import InputError
+    from warpclean.train.clean import clean
+    from warpclean.train.config import CleanConfig
+
+    cfg = CleanConfig(device="cpu", max_iterations=1, max_minutes=None)
+    cfg.env.obs.future_offsets = (0, 1)
+    with pytest.raises(InputError, match="future_offsets"):
+        clean(make_demo_clip(), cfg, tmp_path / "run", quiet=True)

@@ -100,8 +100,10 @@ class ActionCfg:
 
 @dataclass
 class ObsCfg:
-    future_offsets: tuple[int, int, int] = (1, 2, 3)
-    """Reference frames ahead (in control steps) whose joint positions/velocities the policy sees."""
+    future_offsets: tuple[int, ...] = (1, 2, 3)
+    """Reference frames ahead (in control steps, each >= 1) whose joint positions/velocities the policy sees: the
+    paper's three next frames; a longer window (e.g. 1, 2, 3, 5, 10, 15: half a second at 30 Hz) shows the policy a
+    landing or a turn before it comes (`benchmarks/configs/ppo_future_window.toml`)."""
 
 
 @dataclass

@@ -178,6 +178,10 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
 
     cfg = config or CleanConfig()
     check_trainable(clip)
+    offsets = cfg.env.obs.future_offsets
+    if not offsets or min(offsets) < 1:
+        raise InputError(None, f"env.obs.future_offsets must be one or more frames ahead (each >= 1), got "
+                               f"{list(offsets)}")
     if not (0.0 <= cfg.env.action.target_lowpass < 1.0):
         raise InputError(None, f"env.action.target_lowpass must be in [0, 1), got {cfg.env.action.target_lowpass}")
     if not (math.isfinite(cfg.smooth_reference_s) and cfg.smooth_reference_s >= 0):
