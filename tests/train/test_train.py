@@ -125,7 +125,7 @@ def test_toml_config_overrides_defaults(tmp_path):
     ('[ppo]\nlearning_rate = "fast"\n', "'learning_rate' must be a number, got 'fast'"),
     ("hold_stance_feet = 1\n", "'hold_stance_feet' must be true or false, got 1"),
     ('[ppo]\nhidden_dims = [64, "a"]\n', "'hidden_dims' must be a list, each a whole number"),
-    ("[env.obs]\nfuture_offsets = [1, 2]\n", "'future_offsets' must be a list of 3, each a whole number"),
+    ("[env.obs]\nfuture_offsets = [1, 2.5]\n", "'future_offsets' must be a list, each a whole number"),
     ("max_iterations = 2.5\n", "'max_iterations' must be a whole number or none, got 2.5"),
 ])
 def test_toml_value_of_the_wrong_type_is_one_line(tmp_path, text, message):
