@@ -62,7 +62,9 @@ def one_start(clip: Path, run_dir: Path, cache: Path, device: str) -> dict:
     phases = json.loads((run_dir / "result.json").read_text())["wall_phases_s"]
     return {"process_wall_s": round(wall, 2), "phases_s": phases,
             "before_first_iteration_s": round(sum(phases.get(k, 0.0) for k in BEFORE_FIRST_ITERATION), 2),
-            "notice": next((line for line in done.stderr.splitlines() if "first run on this machine" in line), None),
+            # the notice names the cache directory, a temporary path of this machine: kept out of the record
+            "notice": next((line.replace(str(cache), "<kernel cache>") for line in done.stderr.splitlines()
+                            if "first run on this machine" in line), None),
             "module_loads_over_0_5_s": json.loads(log.read_text())}
 
 

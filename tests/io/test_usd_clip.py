@@ -41,7 +41,7 @@ def author_skeleton_asset(path: Path, joints: list[str] | None = None) -> Path:
     return path
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def asset(tmp_path_factory) -> Path:
     """The committed character asset once it exists; a stand-in with the same contract until then."""
     try:
