@@ -16,7 +16,7 @@ from .analysis.artifacts import analyze  # noqa: E402
 
 __all__ = ["quat", "HUMANOID", "Character", "CharacterMotion", "Clip", "InputError", "load_clip", "save_clip", "analyze"]
 
-__all__ += ["clean", "CleanConfig", "clean_file", "reclean_file"]
+__all__ += ["clean", "CleanConfig", "clean_file", "reclean_file", "training_clips", "train_prior"]
 
 
 def __getattr__(name):
@@ -29,6 +29,10 @@ def __getattr__(name):
         from .train import file_job
 
         return getattr(file_job, name)
+    if name in ("training_clips", "train_prior"):
+        from .prior import train as prior_train, training_set
+
+        return getattr(training_set if name == "training_clips" else prior_train, name)
     if name == "CleanConfig":
         from .train.config import CleanConfig
 

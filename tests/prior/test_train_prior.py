@@ -137,3 +137,12 @@ def test_a_shipped_prior_starts_every_one_character_clip_the_clip_s_own_policy_f
     assert not use_shipped_policy(CleanConfig(), duo, folder=tmp_path)  # a prior tracks one character
     (tmp_path / "prior.pt").unlink()
     assert not use_shipped_policy(CleanConfig(), clip, folder=tmp_path)  # a record without its policy is not one
+
+
+def test_the_package_face_has_the_prior():
+    import warpclean
+    from warpclean.prior.train import train_prior
+    from warpclean.prior.training_set import training_clips as clips_of
+
+    assert {"train_prior", "training_clips"} <= set(warpclean.__all__)
+    assert warpclean.train_prior is train_prior and warpclean.training_clips is clips_of
