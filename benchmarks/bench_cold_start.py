@@ -45,9 +45,14 @@ sys.exit(code)
 """
 
 
+def with_our_sources() -> dict:
+    """This process's environment with our sources first on PYTHONPATH (the caller's paths kept: a GPU machine's
+    staged stack is there)."""
+    return dict(os.environ, PYTHONPATH=str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""))
+
+
 def one_start(clip: Path, run_dir: Path, cache: Path, device: str) -> dict:
-    env = dict(os.environ, WARP_CACHE_PATH=str(cache),
-               PYTHONPATH=str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = dict(with_our_sources(), WARP_CACHE_PATH=str(cache))
     log = run_dir / "module_loads.json"
     cmd = [sys.executable, "-c", TIMED_LOADS.replace("LOG", repr(str(log))), str(ROOT / "scripts" / "train.py"),
            "--usd", str(clip), "-o", str(run_dir / "out.usda"),
@@ -85,8 +90,7 @@ def main(argv=None) -> int:
         tmp = Path(tmp)
         clip = tmp / "demo.usda"
         subprocess.run([sys.executable, "-m", "warpclean", "demo", "-o", str(clip), "--force"], check=True,
-                       env=dict(os.environ, PYTHONPATH=str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", "")),
-                       capture_output=True)
+                       env=with_our_sources(), capture_output=True)
         cache = args.cache or tmp / "warp_cache"  # empty: a fresh machine
         if cache.exists() and any(cache.iterdir()):
             p.error(f"{cache}: not empty, a cold start needs an empty kernel cache")

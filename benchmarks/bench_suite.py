@@ -18,8 +18,8 @@ worlds on a GPU) for the mode's training budget, alone on the card, and writes o
 - the issue's targets checked per row, and over the rows (median / worst clip) in the table's head.
 
 Rows accumulate in `--out/suite_<mode>.json` (`suite_<mode>_<config stem>.json` with `--config`, `..._seed<N>` with a
-training `--seed` other than 0, so rows of one config or seed never replace another's; a run replaces its own row), each with its code commit (the last commit that
-touched the code, `-dirty` when the tree differs from it there), its input's definition, card and date; the
+training `--seed` other than 0, so rows of one config or seed never replace another's; a run replaces its own row),
+each with its code commit (the last commit that touched the code, `-dirty` when the tree differs from it there), its input's definition, card and date; the
 Markdown table beside it marks rows of another code commit or definition stale and leaves them out of the summary.
 
     PYTHONPATH=src python benchmarks/bench_suite.py [--mode full|screen] [--runs walk_all,...] [--skip-done]

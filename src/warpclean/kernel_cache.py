@@ -3,7 +3,9 @@ compiles Warp's and mujoco-warp's kernels (minutes on a GPU machine), and the us
 
 from __future__ import annotations
 
+import importlib
 import os
+import pkgutil
 
 
 def kernels_cached(device: str) -> bool | None:
@@ -59,9 +61,6 @@ def preload_kernels(device: str, max_workers: int | None = None) -> list[str]:
     per core by default; returns their names. Compilation runs in native code, so threads overlap; a module that
     fails here is left to fail where it is first launched, with Warp's own error."""
     import warp as wp
-
-    import importlib
-    import pkgutil
 
     import warpclean.kernels as kernel_package
 

@@ -17,7 +17,8 @@ from ..curves import lowpass_frames
 
 def smooth_clip(clip: Clip, fwhm_s: float) -> Clip:
     """A copy of `clip` with every character's root position and root and joint rotations low-passed by a Gaussian
-    of full width at half maximum `fwhm_s` (ends point-reflected, keeping their speed); `fwhm_s` <= 0 returns an unchanged copy."""
+    of full width at half maximum `fwhm_s` (ends point-reflected, keeping their speed); `fwhm_s` <= 0 returns an
+    unchanged copy."""
     out = clip.copy()
     if fwhm_s <= 0:
         return out

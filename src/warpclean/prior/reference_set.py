@@ -67,8 +67,7 @@ def concatenate_references(refs: list[Reference], names: list[str], reach: int) 
         return wp.array(np.concatenate([p.numpy() for p in parts]), dtype=parts[0].dtype, device=device)
 
     def frames_of(name: str) -> torch.Tensor:  # start frames in the set, each clip's own only where it may start
-        return torch.cat([getattr(r, name) + int(offsets[k]) for k, r in enumerate(refs)]
-                         + [torch.zeros(0, dtype=torch.long)])
+        return torch.cat([getattr(r, name) + int(offsets[k]) for k, r in enumerate(refs)])
 
     host = ReferenceArrays(refs[0].host.fps, **{f.name: np.concatenate([getattr(r.host, f.name) for r in refs])
                                                 for f in fields(ReferenceArrays) if f.name != "fps"})
@@ -77,6 +76,7 @@ def concatenate_references(refs: list[Reference], names: list[str], reach: int) 
 
     def playable(frames: torch.Tensor) -> torch.Tensor:  # an episode needs a frame to play
         return frames[last_t[frames] > frames]
+
     return Reference(
         frames=total, fps=refs[0].fps, num_characters=1, host=host,
         rho_host=np.concatenate([r.rho_host for r in refs], axis=1), asset=refs[0].asset,

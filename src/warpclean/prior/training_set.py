@@ -1,7 +1,8 @@
 """The clips a tracking prior learns from: motion files read as warpclean clips (`io.importers.import_motion`: our
 USD clips, DeepMimic JSON, BVH and UsdSkel), each character on its own, looping cycles tiled to a piece
-(`edit.loop`), cut into pieces of a few seconds, with mirrored copies and copies carrying video-capture artifacts (`edit.corrupt`), so the prior has seen floating,
-sliding, drifting and interpenetrating references as well as clean ones.
+(`edit.loop`), cut into pieces of a few seconds, with mirrored copies and copies carrying video-capture artifacts
+(`edit.corrupt`), so the prior has seen floating, sliding, drifting and interpenetrating references as well as clean
+ones.
 """
 
 from __future__ import annotations
