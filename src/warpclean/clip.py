@@ -96,6 +96,18 @@ class Clip:
         return Clip(self.fps, [c.copy() for c in self.characters], self.name, self.source,
                     [p.copy() for p in self.props], dict(self.meta), self.asset, self.start_time_code)
 
+    def cut(self, start: int | None, end: int | None) -> "Clip":
+        """A copy of frames [start, end) (Python slice bounds, None: the clip's own end) of every character and prop,
+        its time code of frame 0 moved with the start."""
+        keep = slice(start, end)
+        out = self.copy()
+        for m in out.characters:
+            m.root_pos_w, m.root_rot_w, m.joint_rot_b = m.root_pos_w[keep], m.root_rot_w[keep], m.joint_rot_b[keep]
+        for p in out.props:
+            p.pos_w, p.rot_w = p.pos_w[keep], p.rot_w[keep]
+        out.start_time_code += range(self.frames)[keep].start
+        return out
+
     def validate(self) -> "Clip":
         """Raise InputError (naming `source`) on zero frames, absurd fps, bad shapes or non-finite values."""
         src = self.source

@@ -424,3 +424,19 @@ def test_bad_input_is_refused_with_one_line(tmp_path, saved, case):
     message = str(err.value)
     assert message.startswith(f"{bad}: ") and "\n" not in message
     assert snapshot(tmp_path) == before  # input unchanged, nothing written
+
+
+def test_cut_keeps_the_frames_of_every_character_and_prop_and_moves_the_time_code():
+    from warpclean.clip import Prop
+
+    rng = np.random.default_rng(9)
+    ball = Prop("ball", 0.11, 0.43, rng.normal(size=(30, 3)), quat.identity((30,)))
+    clip = Clip(30.0, [random_motion(rng, "a", 30), random_motion(rng, "b", 30)], props=[ball], start_time_code=4.0)
+    cut = clip.cut(5, 12)
+    assert cut.frames == 7 and cut.props[0].frames == 7 and cut.start_time_code == 9.0
+    np.testing.assert_array_equal(cut.characters[1].joint_rot_b, clip.characters[1].joint_rot_b[5:12])
+    np.testing.assert_array_equal(cut.props[0].pos_w, ball.pos_w[5:12])
+    cut.characters[0].root_pos_w[:] = 0.0  # a copy: the clip it came from keeps its frames
+    assert np.abs(clip.characters[0].root_pos_w[5:12]).sum() > 0
+    tail = clip.cut(20, None)
+    assert tail.frames == 10 and tail.start_time_code == 24.0 and clip.cut(None, None).frames == 30

@@ -209,14 +209,9 @@ def _own_usd_clip(path: Path, start: int | None, end: int | None, name: str | No
 
     clip = load_clip(path)
     total = clip.frames
-    keep = slice(start, end)
-    for m in clip.characters:
-        m.root_pos_w, m.root_rot_w, m.joint_rot_b = m.root_pos_w[keep], m.root_rot_w[keep], m.joint_rot_b[keep]
-    for p in clip.props:
-        p.pos_w, p.rot_w = p.pos_w[keep], p.rot_w[keep]
+    clip = clip.cut(start, end)
     if clip.frames == 0:
         raise InputError(path, f"zero frames after trimming to [{start}, {end}) of {total}")
-    clip.start_time_code += range(total)[keep].start
     clip.name = name or clip.name
     if start is not None or end is not None:
         # the clip's own provenance (importer, trim, joint map: what `export --onto` replays) describes the untrimmed

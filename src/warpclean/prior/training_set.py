@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..clip import CharacterMotion, Clip
+from ..clip import Clip
 from ..errors import InputError
 
 MOTION_SUFFIXES = (".usda", ".usd", ".usdc", ".usdz", ".bvh", ".txt", ".json")
@@ -76,11 +76,9 @@ def pieces(clip: Clip, piece_s: float, min_piece_s: float) -> list[Clip]:
         del bounds[-2]
     out = []
     for k, (a, b) in enumerate(zip(bounds[:-1], bounds[1:])):
-        m = clip.characters[0]
-        cut = CharacterMotion(m.name, m.root_pos_w[a:b].copy(), m.root_rot_w[a:b].copy(), m.joint_rot_b[a:b].copy(),
-                              m.character)
-        name = clip.name if len(bounds) == 2 else f"{clip.name}_{k}"
-        out.append(Clip(clip.fps, [cut], name, clip.source, [], dict(clip.meta), clip.asset))
+        piece = clip.cut(a, b)
+        piece.name = clip.name if len(bounds) == 2 else f"{clip.name}_{k}"
+        out.append(piece)
     return out
 
 
