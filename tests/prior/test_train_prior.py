@@ -146,3 +146,14 @@ def test_the_package_face_has_the_prior():
 
     assert {"train_prior", "training_clips"} <= set(warpclean.__all__)
     assert warpclean.train_prior is train_prior and warpclean.training_clips is clips_of
+
+
+def test_train_prior_checks_its_settings_as_clean_does(tmp_path):
+    from warpclean.train.config import CleanConfig
+    from warpclean.prior.train import train_prior
+
+    cfg = tiny(CleanConfig(device="cpu", max_iterations=1, max_minutes=None))
+    cfg.env.action.target_lowpass = 1.0
+    with pytest.raises(InputError, match="target_lowpass"):
+        train_prior(pieces(make_demo_clip(), 2.0, 1.0), cfg, tmp_path / "prior", quiet=True)
+    assert not (tmp_path / "prior").exists()  # refused before anything is written

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ..atomic import write_text_atomic
 from ..errors import InputError
-from ..train.config import CleanConfig
+from ..train.config import CleanConfig, warp_device
 
 CRASH_HOOK_ENV = "WARPCLEAN_BATCH_CRASH_ONCE"
 """Test hook: a clip name; its first attempt kills its worker (os._exit) right after its first checkpoint."""
@@ -100,7 +100,7 @@ def clean_one(job: ClipJob) -> dict:
         raise TrainingFailed(str(err) if isinstance(err, InputError) else f"{type(err).__name__}: {err}") from None
     result = done.result
     files = {"refined": done.output, "result": run_dir / "result.json", "run_dir": run_dir, "review": done.review}
-    device = "cuda:0" if cfg.device.startswith("cuda") else "cpu"
+    device = warp_device(cfg.device)
     try:
         from ..review.report import write_report
     except ImportError:  # matplotlib (the `plots` extra) is missing: no report pages

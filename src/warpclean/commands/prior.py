@@ -39,7 +39,7 @@ def run(args) -> int:
     from ..prior.files import write_prior
     from ..prior.train import train_prior
     from ..prior.training_set import TrainingSetCfg, training_clips
-    from ..train.config import CleanConfig, load_config
+    from ..train.config import CleanConfig, load_config, warp_device
     from ..train.file_job import choose_device, size_for_device
     from .clean import apply_run_arguments
 
@@ -56,7 +56,7 @@ def run(args) -> int:
                                  seed=cfg.seed)
     except ValueError as err:
         raise InputError(None, str(err)) from None
-    clips = training_clips(args.clips, set_cfg, device="cuda:0" if cfg.device.startswith("cuda") else "cpu")
+    clips = training_clips(args.clips, set_cfg, device=warp_device(cfg.device))
     run_dir = Path(args.run_dir or Path("runs") / f"prior_{out.stem}")
     if args.resume and not (run_dir / "checkpoints" / "latest.pt").is_file():
         raise InputError(run_dir, "nothing to resume (no checkpoints/latest.pt)")

@@ -31,7 +31,7 @@ from ..clip import Clip
 from ..errors import InputError, SettingError
 from . import (KeyLayer, blend_keys, check_keys, displaced_stance_feet, inside_windows, key_errors_deg, keys_for_clip,
                     key_frame_weight, key_pose_weight, key_start_weight)
-from ..train.config import CleanConfig, config_from_json
+from ..train.config import CleanConfig, config_from_json, warp_device
 
 DEFAULT_MAX_MINUTES = 3.0  # a warm start is meant to need a fraction of the 10-minute cleanup (target >= 3x faster)
 RUN_PD_BASE = "pd_base.usdc"  # in a re-clean's run directory: the clip its PD base read, the keys in (a plain
@@ -474,7 +474,7 @@ def reclean(refined: Clip, layer: KeyLayer, previous_run: str | Path, run_dir: s
             clean_cfg.env.reward.k_pos = cfg.position_k
         clean_cfg.ppo.observation_clip = clip
     t0 = time.monotonic()
-    wp_device = "cuda:0" if clean_cfg.device.startswith("cuda") else "cpu"
+    wp_device = warp_device(clean_cfg.device)
     before = analyze(refined, device=wp_device)
     blended = blend_keys(refined, layer, cfg.window_s)
     displaced = displaced_stance_feet(blended, refined, layer, before.stance_by_foot())

@@ -21,7 +21,7 @@ import torch
 
 from ..atomic import write_text_atomic
 from ..clip import Clip
-from ..train.config import CleanConfig, config_to_dict
+from ..train.config import CleanConfig, check_values, config_to_dict, warp_device
 
 
 def reach_frames(cfg: CleanConfig) -> int:
@@ -81,9 +81,10 @@ def train_prior(clips: list[Clip], cfg: CleanConfig, run_dir: str | Path, resume
     from ..env.tracking_env import TrackingEnv
     from ..train.runner import train_policy
 
+    check_values(cfg)
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    device = "cuda:0" if cfg.device.startswith("cuda") else "cpu"
+    device = warp_device(cfg.device)
     t0 = time.monotonic()
     reference, segments = set_reference(clips, cfg, device)
     env = TrackingEnv(reference, cfg.env, device=device, seed=cfg.seed)

@@ -7,7 +7,6 @@ roll the policy out from frame 0 -> the refined clip (what the simulator did) ->
 from __future__ import annotations
 
 import json
-import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -19,7 +18,7 @@ import numpy as np
 from ..atomic import write_text_atomic
 from ..clip import Clip
 from ..errors import InputError
-from .config import CleanConfig, config_to_dict
+from .config import CleanConfig, check_values, config_to_dict, warp_device
 from ..console import eprint
 from ..kernel_cache import first_run_notice, preload_kernels
 from .rollout import first_lost_frame, refined_clip_from_rollout, rollout, save_rollout
@@ -178,18 +177,11 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
 
     cfg = config or CleanConfig()
     check_trainable(clip)
-    offsets = cfg.env.obs.future_offsets
-    if not offsets or min(offsets) < 1:
-        raise InputError(None, f"env.obs.future_offsets must be one or more frames ahead (each >= 1), got "
-                               f"{list(offsets)}")
-    if not (0.0 <= cfg.env.action.target_lowpass < 1.0):
-        raise InputError(None, f"env.action.target_lowpass must be in [0, 1), got {cfg.env.action.target_lowpass}")
-    if not (math.isfinite(cfg.smooth_reference_s) and cfg.smooth_reference_s >= 0):
-        raise InputError(None, f"smooth_reference_s must be a finite number >= 0, got {cfg.smooth_reference_s}")
+    check_values(cfg)
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     check_resume_signature(clip, run_dir, resume)
-    wp_device = "cuda:0" if cfg.device.startswith("cuda") else "cpu"
+    wp_device = warp_device(cfg.device)
     if notice := first_run_notice(wp_device):  # also when quiet: the wait it explains is not a progress bar's
         eprint(notice)
         preload_kernels(wp_device)  # the known modules compiled side by side, not one by one at first launch

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 import types
 import typing
@@ -150,6 +151,24 @@ def _type_text(hint) -> str:
         return f"a list of {len(args)}, each {_type_text(args[0])}"
     return {float: "a number", int: "a whole number", bool: "true or false", str: "a string"}.get(
         hint, getattr(hint, "__name__", str(hint)))
+
+
+def check_values(cfg: CleanConfig) -> None:
+    """InputError, in one line, for a setting of the right type whose value no run can use (what the type check of
+    a config file cannot see); every job that trains on a CleanConfig calls it first."""
+    offsets = cfg.env.obs.future_offsets
+    if not offsets or min(offsets) < 1:
+        raise InputError(None, f"env.obs.future_offsets must be one or more frames ahead (each >= 1), got "
+                               f"{list(offsets)}")
+    if not (0.0 <= cfg.env.action.target_lowpass < 1.0):
+        raise InputError(None, f"env.action.target_lowpass must be in [0, 1), got {cfg.env.action.target_lowpass}")
+    if not (math.isfinite(cfg.smooth_reference_s) and cfg.smooth_reference_s >= 0):
+        raise InputError(None, f"smooth_reference_s must be a finite number >= 0, got {cfg.smooth_reference_s}")
+
+
+def warp_device(device: str) -> str:
+    """The Warp device of a run on `device` (a CleanConfig's torch device): "cuda:0" for a CUDA device, else "cpu"."""
+    return "cuda:0" if device.startswith("cuda") else "cpu"
 
 
 def check_setting(hints: dict, key: str, value, where: str) -> None:
