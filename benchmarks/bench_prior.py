@@ -113,9 +113,10 @@ def main(argv=None) -> int:
 
     from warpclean.atomic import write_text_atomic
     from warpclean.train.clean import clean
+    from warpclean.train.config import warp_device
 
     args.device = args.device or ("cuda:0" if torch.cuda.is_available() else "cpu")
-    device = "cuda:0" if args.device.startswith("cuda") else "cpu"
+    device = warp_device(args.device)
     card = torch.cuda.get_device_name(0) if device.startswith("cuda") else platform.processor() or "cpu"
     commit = bs.code_commit()
     root = args.run_root or args.out / "prior_runs"

@@ -256,9 +256,9 @@ def suite_summary(rows: list[dict]) -> dict:
 def one_run(run: SuiteRun, args, run_root: Path) -> dict:
     """Corrupt the run's clean clip, clean it with the main job's defaults, and measure all three clips."""
     from warpclean.train.clean import clean
-    from warpclean.train.config import load_config
+    from warpclean.train.config import load_config, warp_device
 
-    device = "cuda:0" if args.device.startswith("cuda") else "cpu"
+    device = warp_device(args.device)
     clean_clip, given = suite_input(run, device)
     cfg = load_config(args.config)
     cfg.device, cfg.seed = args.device, args.seed
