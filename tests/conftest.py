@@ -1,4 +1,4 @@
-"""Shared fixtures: the Warp device(s) to test on, and where ../shared/ lies."""
+"""Shared fixtures: the Warp device(s) to test on, where ../shared/ lies, and a config CPU tests train in seconds."""
 
 from __future__ import annotations
 
@@ -19,6 +19,16 @@ SHARED = ROOT.parent / "shared"
 DEEPMIMIC = SHARED / "data" / "motions" / "deepmimic"
 CMU_BVH = SHARED / "data" / "motions" / "cmu" / "01_01.bvh"
 HUMANOID_MJCF = SHARED / "data" / "characters" / "humanoid.xml"
+
+
+def tiny_config(iterations: int = 1, hidden_dims: tuple[int, ...] = (64, 64), **fields):
+    """A CleanConfig a CPU test trains in seconds: `iterations` PPO iterations (no time limit), 2 worlds, rollouts of
+    4 steps, small networks; `fields` are CleanConfig fields over that."""
+    from warpclean.train.config import CleanConfig
+
+    cfg = CleanConfig(**{"device": "cpu", "max_iterations": iterations, "max_minutes": None, **fields})
+    cfg.env.num_envs, cfg.ppo.num_steps_per_env, cfg.ppo.hidden_dims = 2, 4, hidden_dims
+    return cfg
 
 
 def _devices() -> list[str]:

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from conftest import DEEPMIMIC, needs_shared
+from conftest import DEEPMIMIC, needs_shared, tiny_config
 from test_ground_feet import FOOT_DROP, still_motion
 from warpclean.clip import Clip
 from warpclean.edit.ground_align import GroundAlignCfg, align_ground, ground_level
@@ -79,12 +79,10 @@ def test_clean_trains_on_the_aligned_reference_and_says_how_far_it_moved(tmp_pat
     import json
 
     from warpclean.train.clean import clean
-    from warpclean.train.config import CleanConfig
 
     fps, t = 30.0, 45
     floating = Clip(fps, [still_motion("a", t, root_z=FOOT_DROP + 0.04)])
-    cfg = CleanConfig(device="cpu", max_iterations=1, max_minutes=None, align_ground=True, eval_every_s=None)
-    cfg.env.num_envs, cfg.ppo.num_steps_per_env, cfg.ppo.hidden_dims = 2, 4, (64, 64)
+    cfg = tiny_config(1, align_ground=True, eval_every_s=None)
     clean(floating, cfg, tmp_path / "run", quiet=True)
     summary = json.loads((tmp_path / "run" / "result.json").read_text())["ground_align"]
     assert summary["offset_mean_m"][0] == pytest.approx(0.04, abs=0.005)

@@ -4,7 +4,7 @@ brought back onto its planted feet (a synthetic stand and the shared walk)."""
 import numpy as np
 import pytest
 
-from conftest import DEEPMIMIC, needs_shared
+from conftest import DEEPMIMIC, needs_shared, tiny_config
 from test_ground_feet import FOOT_DROP, still_motion
 from warpclean import quat
 from warpclean.clip import Clip
@@ -88,12 +88,10 @@ def test_clean_trains_on_the_held_reference_and_says_how_far_it_moved(tmp_path):
     import json
 
     from warpclean.train.clean import clean
-    from warpclean.train.config import CleanConfig
 
     fps, t = 30.0, 45
     drifting = Clip(fps, [standing(t, fps, (0.3, 0.0, 0.0))])
-    cfg = CleanConfig(device="cpu", max_iterations=1, max_minutes=None, hold_stance_feet=True, eval_every_s=None)
-    cfg.env.num_envs, cfg.ppo.num_steps_per_env, cfg.ppo.hidden_dims = 2, 4, (64, 64)
+    cfg = tiny_config(1, hold_stance_feet=True, eval_every_s=None)
     clean(drifting, cfg, tmp_path / "run", quiet=True)
     summary = json.loads((tmp_path / "run" / "result.json").read_text())["stance_hold"]
     assert summary["offset_max_m"][0] == pytest.approx(0.3 * (t - 1) / fps, rel=1e-2)

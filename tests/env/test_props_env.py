@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import torch
 
+from conftest import tiny_config
 from warpclean import quat
 from warpclean.clip import Prop
 from warpclean.demos.step_reach import make_demo_clip
@@ -68,10 +69,8 @@ def test_ball_away_from_its_record_lowers_the_object_term():
 @pytest.mark.slow
 def test_refined_clip_carries_the_simulated_ball(tmp_path):
     from warpclean.train.clean import clean
-    from warpclean.train.config import CleanConfig
 
-    cfg = CleanConfig(device="cpu", max_iterations=1, max_minutes=None, eval_every_s=None)
-    cfg.env.num_envs, cfg.ppo.num_steps_per_env, cfg.ppo.hidden_dims = 2, 4, (32, 32)
+    cfg = tiny_config(1, hidden_dims=(32, 32), eval_every_s=None)
     clip = clip_with_ball(roll_speed=0.5)
     result = clean(clip, cfg, tmp_path / "ball", quiet=True)
     ball = result.refined.props[0]
@@ -109,10 +108,8 @@ def test_clean_ranks_its_evaluations_with_the_ball(tmp_path):
     import json
 
     from warpclean.train.clean import clean
-    from warpclean.train.config import CleanConfig
 
-    cfg = CleanConfig(device="cpu", max_iterations=1, max_minutes=None, eval_every_s=0.0)
-    cfg.env.num_envs, cfg.ppo.num_steps_per_env, cfg.ppo.hidden_dims = 2, 4, (32, 32)
+    cfg = tiny_config(1, hidden_dims=(32, 32), eval_every_s=0.0)
     clean(clip_with_ball(roll_speed=0.5), cfg, tmp_path / "ranked", quiet=True)
     evals = json.loads((tmp_path / "ranked" / "progress.json").read_text())["evaluations"]
     assert evals and all(e["playback_score"] > e["mean_relaxed_d"] for e in evals)  # the ball's error is in it

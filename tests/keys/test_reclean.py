@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch
 
+from conftest import tiny_config
 from warpclean.cli import main
 from warpclean.demos.step_reach import DemoConfig, make_demo_clip
 from warpclean.errors import InputError
@@ -19,11 +20,7 @@ from warpclean.keys.reclean import (RecleanCfg, distance_to_checks, keyed_action
 
 
 def small_config(iterations=1) -> CleanConfig:
-    cfg = CleanConfig(device="cpu", max_iterations=iterations, max_minutes=None, eval_every_s=None)
-    cfg.env.num_envs = 2
-    cfg.ppo.num_steps_per_env = 4
-    cfg.ppo.hidden_dims = (32, 32)
-    return cfg
+    return tiny_config(iterations, hidden_dims=(32, 32), eval_every_s=None)
 
 
 @pytest.fixture(scope="module")

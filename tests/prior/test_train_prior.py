@@ -6,15 +6,11 @@ import json
 import numpy as np
 import pytest
 
+from conftest import tiny_config
 from warpclean.demos.step_reach import make_demo_clip
 from warpclean.errors import InputError
 from warpclean.io.usd_clip import save_clip
 from warpclean.prior.training_set import TrainingSetCfg, motion_files, pieces, training_clips
-
-
-def tiny(cfg):
-    cfg.env.num_envs, cfg.ppo.num_steps_per_env, cfg.ppo.hidden_dims = 2, 4, (64, 64)
-    return cfg
 
 
 def test_pieces_cover_the_clip_and_a_short_tail_joins_the_last():
@@ -45,12 +41,11 @@ def test_the_training_set_holds_pieces_mirrors_and_corrupted_copies(tmp_path):
 @pytest.mark.slow
 def test_train_a_prior_and_start_a_cleanup_from_it(tmp_path):
     from warpclean.train.clean import clean
-    from warpclean.train.config import CleanConfig
     from warpclean.prior.train import train_prior
 
     clip = make_demo_clip()
     clips = pieces(clip, 2.0, 1.0)
-    cfg = tiny(CleanConfig(device="cpu", max_iterations=2, max_minutes=None))
+    cfg = tiny_config(2)
     summary = train_prior(clips, cfg, tmp_path / "prior", quiet=True)
     assert summary["iterations"] == 2 and len(summary["clips"]) == 2
     assert all(isinstance(c["held_whole"], bool) for c in summary["clips"])
@@ -62,8 +57,7 @@ def test_train_a_prior_and_start_a_cleanup_from_it(tmp_path):
     cfg.max_iterations = 4
     assert train_prior(clips, cfg, tmp_path / "prior", resume=True, quiet=True)["iterations"] == 4
     # a cleanup of another clip starts from it
-    other = tiny(CleanConfig(device="cpu", max_iterations=1, max_minutes=None, eval_every_s=None,
-                             init_policy=str(policy)))
+    other = tiny_config(1, eval_every_s=None, init_policy=str(policy))
     result = clean(pieces(clip, 3.0, 1.0)[0], other, tmp_path / "clean", quiet=True)
     assert result.iterations == 1
 
@@ -149,10 +143,9 @@ def test_the_package_face_has_the_prior():
 
 
 def test_train_prior_checks_its_settings_as_clean_does(tmp_path):
-    from warpclean.train.config import CleanConfig
     from warpclean.prior.train import train_prior
 
-    cfg = tiny(CleanConfig(device="cpu", max_iterations=1, max_minutes=None))
+    cfg = tiny_config(1)
     cfg.env.action.target_lowpass = 1.0
     with pytest.raises(InputError, match="target_lowpass"):
         train_prior(pieces(make_demo_clip(), 2.0, 1.0), cfg, tmp_path / "prior", quiet=True)

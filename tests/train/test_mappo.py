@@ -5,6 +5,7 @@ import pytest
 import torch
 import warp as wp
 
+from conftest import tiny_config
 from warpclean import quat
 from warpclean.kernels.agents import other_characters_obs
 from warpclean.train.config import PPOCfg
@@ -167,8 +168,7 @@ def test_mappo_smoke_training_on_two_characters(tmp_path):
     from warpclean.train.clean import clean
     from warpclean.train.config import CleanConfig
 
-    cfg = CleanConfig(device="cpu", max_iterations=2, max_minutes=None)
-    cfg.env.num_envs, cfg.ppo.num_steps_per_env, cfg.ppo.hidden_dims = 2, 4, (32, 32)
+    cfg = tiny_config(2, hidden_dims=(32, 32))
     result = clean(_crowd(2), cfg, tmp_path / "duo", quiet=True)
     assert [c.name for c in result.refined.characters] == ["P0", "P1"]
     rep = analyze(result.refined, device="cpu")

@@ -9,6 +9,7 @@ import pytest
 import torch
 import warp as wp
 
+from conftest import tiny_config
 from warpclean.demos.step_reach import DemoConfig, make_demo_clip
 from warpclean.env.config import TrackingEnvCfg
 from warpclean.env.reference import build_reference
@@ -123,10 +124,8 @@ def test_a_25_fps_clip_interpolates_between_the_two_nearest_physics_steps(played
 @pytest.mark.slow
 def test_clean_plays_a_60_fps_clip_back_from_the_physics_steps(clip60, tmp_path):
     from warpclean.train.clean import clean
-    from warpclean.train.config import CleanConfig
 
-    cfg = CleanConfig(device="cpu", max_iterations=1, max_minutes=None, seed=0)
-    cfg.env.num_envs, cfg.ppo.num_steps_per_env, cfg.ppo.hidden_dims = 2, 4, (64, 64)
+    cfg = tiny_config(1, seed=0)
     result = clean(clip60, cfg, tmp_path / "run", quiet=True)
     assert result.refined.fps == 60.0 and result.refined.frames == clip60.frames
     with np.load(tmp_path / "run" / "rollout.npz") as roll:

@@ -4,13 +4,13 @@ the playback kept to the clip's own frames."""
 import numpy as np
 import pytest
 
+from conftest import tiny_config
 from warpclean import HUMANOID, quat
 from warpclean.clip import CharacterMotion, Clip, Prop
 from warpclean.demos.step_reach import DemoConfig, make_demo_clip
 from warpclean.env.reference import build_reference
 from warpclean.retime import extend_past_end, resample
 from warpclean.train.clean import clean
-from warpclean.train.config import CleanConfig
 
 B = HUMANOID.body_count
 
@@ -76,8 +76,7 @@ def test_reference_with_a_tail_starts_and_plays_in_the_clip():
 @pytest.mark.slow
 def test_training_with_a_tail_plays_back_the_clips_frames(tmp_path):
     clip = make_demo_clip(DemoConfig(seconds=1.5))
-    cfg = CleanConfig(device="cpu", max_iterations=1, max_minutes=None, eval_every_s=None)
-    cfg.env.num_envs, cfg.ppo.num_steps_per_env, cfg.ppo.hidden_dims = 2, 4, (32, 32)
+    cfg = tiny_config(1, hidden_dims=(32, 32), eval_every_s=None)
     cfg.env.termination.tail_s = 0.2
     result = clean(clip, cfg, tmp_path / "run", quiet=True)
     assert result.refined.frames == clip.frames

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import tiny_config
 from warpclean.analysis.artifacts import analyze
 from warpclean.demos.step_reach import make_demo_clip
 from warpclean.errors import InputError
@@ -17,11 +18,7 @@ from warpclean.train.config import CleanConfig, load_config
 
 
 def small_config(iterations: int = 2, seed: int = 0) -> CleanConfig:
-    cfg = CleanConfig(device="cpu", max_iterations=iterations, max_minutes=None, seed=seed)
-    cfg.env.num_envs = 2
-    cfg.ppo.num_steps_per_env = 4
-    cfg.ppo.hidden_dims = (64, 64)
-    return cfg
+    return tiny_config(iterations, seed=seed)
 
 
 @pytest.fixture(scope="module")
