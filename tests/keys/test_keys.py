@@ -407,6 +407,10 @@ def test_other_skeleton_and_out_of_range_keys_are_refused(tmp_path, capsys):
         load_keys(off)
     with pytest.raises(InputError, match="not a warpclean key layer"):
         load_keys(src)
+    junk = tmp_path / "junk_keys.usda"
+    junk.write_text("this is not USD\n")
+    with pytest.raises(InputError, match="not a readable USD layer .*is not a valid usda layer"):
+        load_keys(junk)
     root_key = KeyLayer(clip.fps, clip.frames, {"Performer": {"root": JointKeys(np.array([1]), quat.identity((1,)))}})
     save_keys(root_key, tmp_path / "root.usda")
     with pytest.raises(InputError, match="unknown or unkeyable joint 'root'"):

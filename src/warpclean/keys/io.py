@@ -55,16 +55,13 @@ def load_keys(path: str | os.PathLike, character: Character = HUMANOID) -> KeyLa
     """Read a key layer written by `save_keys` (or by hand in the same layout). Raises InputError naming the file
     for a missing or unreadable file, a layer that is not a key layer, another skeleton, an unknown joint, a sample
     off the integer frames or a non-finite or zero rotation."""
-    from pxr import Tf, Usd
+    from ..io.usd_clip import open_stage
 
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "key layer not found")
-    try:
-        stage = Usd.Stage.Open(str(path))
-    except Tf.ErrorException as e:
-        raise InputError(path, f"not a readable USD layer ({str(e).strip().splitlines()[0]})") from None
-    root = stage.GetDefaultPrim() if stage else None
+    stage = open_stage(path)  # InputError for an unreadable or non-USD file, in USD's own words
+    root = stage.GetDefaultPrim()
     info = root.GetCustomData().get("warpclean") if root else None
     if not info or info.get("kind") != "keys":
         raise InputError(path, "not a warpclean key layer (no default prim with warpclean keys customData)")
