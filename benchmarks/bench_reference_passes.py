@@ -8,6 +8,10 @@ clean clip's stances.
 Reference low-pass (`warpclean.edit.smoothing`, `CleanConfig.smooth_reference_s`) at each `--widths` FWHM: jitter of the
 low-passed input and of the low-passed clean clip over the clean clip's, and their root-relative MPJPE to it.
 
+Arm depenetration (`warpclean.edit.depenetrate`, `CleanConfig.depenetrate_arms`), after the 0.1-s low-pass as
+clean() runs it: root-relative MPJPE to the clean clip of the input and the depenetrated input (each also low-passed
+first), how far it moves the clean clip itself, the arms' self-penetration before and after, and the jitter it adds.
+
 Training figures with either pass come from bench_suite.py --config benchmarks/configs/ppo_stance_hold.toml /
 ppo_smooth_reference.toml.
 
@@ -33,6 +37,7 @@ def one_run(run, widths: list[float]) -> dict:
     import bench_suite as bs
     from warpclean.analysis.artifacts import analyze
     from warpclean.analysis.mpjpe import clip_mpjpe
+    from warpclean.edit.depenetrate import depenetrate_arms
     from warpclean.edit.smoothing import smooth_clip
     from warpclean.edit.stance_hold import hold_stance_feet
 
@@ -57,6 +62,17 @@ def one_run(run, widths: list[float]) -> dict:
             entry[f"jitter_x_clean_{name}"] = round(analyze(s, "cpu").summary.jitter_m_s2 / jitter_clean, 3)
             entry[f"mpjpe_rr_cm_{name}"] = round(clip_mpjpe(s, clean, "cpu")["root_relative_m"] * 100, 2)
         row["smoothing"][f"{w:g}"] = entry
+    smoothed = smooth_clip(given, 0.1)
+    turned = {"input": depenetrate_arms(given)[0], "smoothed_input": depenetrate_arms(smoothed)[0],
+              "clean": depenetrate_arms(clean)[0]}
+    reports = {k: analyze(c, "cpu").summary for k, c in
+               {"input": given, "smoothed_input": smoothed, **{f"turned_{k}": c for k, c in turned.items()}}.items()}
+    row["depenetration"] = {
+        "mpjpe_rr_cm": {k: round(clip_mpjpe(c, clean, "cpu")["root_relative_m"] * 100, 2) for k, c in
+                        {"input": given, "smoothed_input": smoothed,
+                         **{f"turned_{k}": c for k, c in turned.items()}}.items()},
+        "self_penetration_max_cm": {k: round(r.self_penetration_max_m * 100, 2) for k, r in reports.items()},
+        "jitter_x_clean": {k: round(r.jitter_m_s2 / jitter_clean, 3) for k, r in reports.items()}}
     return row
 
 
@@ -78,6 +94,17 @@ def markdown(rows: list[dict], widths: list[float]) -> str:
         cells = [f"{e['jitter_x_clean_input']:.2f}x / {e['jitter_x_clean_clean']:.2f}x, {e['mpjpe_rr_cm_input']:.1f}"
                  f" / {e['mpjpe_rr_cm_clean']:.1f}" for e in (r["smoothing"][k] for k in keys)]
         lines.append(f"| {r['run']} | " + " | ".join(cells) + " |")
+    lines += ["", "Arm depenetration, after the 0.1-s low-pass (as clean() runs them): root-relative MPJPE to the clean "
+              "clip, cm, input / low-passed / low-passed and turned (turned alone); the clean clip turned; "
+              "self-penetration max, cm, input / low-passed and turned; jitter over the clean clip's, low-passed / "
+              "low-passed and turned:", "",
+              "| run | MPJPE rr cm | clean clip moved cm | self-pen cm | jitter x clean |", "|---|---|---|---|---|"]
+    for r in rows:
+        m, pen, jit = (r["depenetration"][k] for k in ("mpjpe_rr_cm", "self_penetration_max_cm", "jitter_x_clean"))
+        lines.append(f"| {r['run']} | {m['input']:.2f} / {m['smoothed_input']:.2f} / {m['turned_smoothed_input']:.2f}"
+                     f" ({m['turned_input']:.2f}) | {m['turned_clean']:.2f} | {pen['input']:.2f} / "
+                     f"{pen['turned_smoothed_input']:.2f} | {jit['smoothed_input']:.2f} / "
+                     f"{jit['turned_smoothed_input']:.2f} |")
     return "\n".join(lines) + "\n"
 
 

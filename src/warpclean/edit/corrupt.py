@@ -42,14 +42,13 @@ import warp as wp
 
 from .. import quat
 from ..analysis import artifacts as art
-from ..kernels import penetration as pen_k
-from ..sim import shapes as sim_shapes
 from ..analysis.pops import runs_of
 from ..character import REVOLUTE, SPHERICAL
 from ..clip import CharacterMotion, Clip
 from ..curves import fwhm_sigma_frames, gaussian_lowpass, smoothstep
 from ..errors import InputError
-from ..kinematics import body_transforms, body_transforms_wp
+from ..kinematics import body_transforms
+from .arm_sweep import first_reach, subtree, swung_depths
 
 ORDER = ("arm_penetration", "slide", "root_drift", "smooth_root", "float", "sink", "jitter", "pops")
 FLAGS = {"arm_penetration_m": "--arm-penetration", "slide_m_s": "--slide", "root_drift_m_s": "--root-drift",
@@ -118,70 +117,6 @@ class CorruptConfig:
 # ------------------------------------------------------------------------------------------------ arm penetration
 
 
-def _subtree(ch, root: int) -> list[int]:
-    out = [root]
-    for b in range(root + 1, ch.body_count):
-        if ch.parents[b] in out:
-            out.append(b)
-    return out
-
-
-def _arm_depths(motion: CharacterMotion, ua: int, chain: list[int], axis_w: np.ndarray, angles: np.ndarray,
-                device) -> np.ndarray:
-    """Depth [T, K] (m) of the arm's shapes against the rest of the body, the arm swung by each angle about axis_w
-    [T, 3] at the shoulder; the analysis' pairs and kernels."""
-    ch = motion.character
-    shapes = sim_shapes.build_shape_table([(motion.name, ch)])
-    pairs = sim_shapes.build_pairs([(motion.name, ch)], art.AnalysisConfig().rest_overlap_m, device)
-    in_chain = np.isin(shapes.body, chain)
-    keep = np.flatnonzero(in_chain[pairs.a] != in_chain[pairs.b])
-    t, k = motion.frames, angles.size
-    if keep.size == 0:
-        return np.zeros((t, k))
-    pa = wp.array(pairs.a[keep], dtype=wp.int32, device=device)
-    pb = wp.array(pairs.b[keep], dtype=wp.int32, device=device)
-    _, rot = body_transforms(motion, device)
-    parent_w = quat.normalize(rot[:, ch.parents[ua]])
-    ua_w = quat.normalize(rot[:, ua])
-    out = np.zeros((t, k))
-    chunk = max(1, 100_000 // k)  # frames per launch: keeps the batch near 1.5 M body poses
-    for s in range(0, t, chunk):
-        e = min(s + chunk, t)
-        n = (e - s) * k
-        swing = quat.from_rotvec(axis_w[s:e, None, :] * angles[None, :, None])  # [n_t, K, 4]
-        local = quat.mul(quat.conj(parent_w[s:e, None]), quat.mul(swing, ua_w[s:e, None]))
-        joint = np.repeat(motion.joint_rot_b[s:e], k, axis=0)
-        joint[:, ua] = local.reshape(n, 4)
-        batch = CharacterMotion(motion.name, np.repeat(motion.root_pos_w[s:e], k, 0),
-                                np.repeat(motion.root_rot_w[s:e], k, 0), joint, ch)
-        pos_w, rot_w = body_transforms_wp(batch, device)
-        dev = sim_shapes.DeviceShapes(shapes, [ch.body_count], n, device)
-        seg0, seg1 = sim_shapes.shape_segments(dev, pos_w.flatten(), rot_w.flatten(), n, device)
-        depth = wp.zeros((n, keep.size), dtype=float, device=device)
-        wp.launch(pen_k.pair_depths, dim=(n, keep.size), inputs=[seg0, seg1, dev.radius, pa, pb],
-                  outputs=[depth], device=device)
-        out[s:e] = depth.numpy().max(axis=1).reshape(e - s, k)
-    return out
-
-
-def _first_reach(depth: np.ndarray, angles: np.ndarray, target: float) -> np.ndarray:
-    """Per frame the smallest swing (rad) whose depth reaches target, linearly interpolated; NaN if none does."""
-    t = depth.shape[0]
-    out = np.full(t, np.nan)
-    reached = depth >= target
-    for i in range(t):
-        hits = np.flatnonzero(reached[i])
-        if not hits.size:
-            continue
-        j = int(hits[0])
-        if j == 0:
-            out[i] = 0.0
-            continue
-        d0, d1 = depth[i, j - 1], depth[i, j]
-        out[i] = angles[j - 1] + (target - d0) / max(d1 - d0, 1e-12) * (angles[j] - angles[j - 1])
-    return out
-
-
 def _arm_penetration(motion: CharacterMotion, fps: float, cfg: CorruptConfig, device) -> dict:
     ch = motion.character
     record = {"depth_m": cfg.arm_penetration_m, "arms": {}}
@@ -191,7 +126,7 @@ def _arm_penetration(motion: CharacterMotion, fps: float, cfg: CorruptConfig, de
     for hand in ch.hand_bodies:
         side = hand.split("_")[0]
         ua = ch.body_index(f"{side}_upper_arm")
-        chain = _subtree(ch, ua)
+        chain = subtree(ch, ua)
         pos, _ = body_transforms(motion, device)
         # swing axis: the arm (shoulder -> hand) turns towards the closest point of the spine (pelvis -> head)
         shoulder, hand_p = pos[:, ua], pos[:, ch.body_index(hand)]
@@ -202,7 +137,7 @@ def _arm_penetration(motion: CharacterMotion, fps: float, cfg: CorruptConfig, de
         axis = np.cross(hand_p - shoulder, closest - shoulder)
         norm = np.linalg.norm(axis, axis=-1, keepdims=True)
         axis = np.where(norm > 1e-9, axis / np.maximum(norm, 1e-12), 0.0)
-        need = _first_reach(_arm_depths(motion, ua, chain, axis, angles, device), angles, cfg.arm_penetration_m)
+        need = first_reach(swung_depths(motion, ua, chain, axis, angles, device), angles, cfg.arm_penetration_m)
         near = np.nan_to_num(need, nan=np.inf) <= cfg.arm_max_adduction_rad
         if not near.any():
             record["arms"][side] = {"frames": [], "max_swing_rad": 0.0}

@@ -201,6 +201,18 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
         from ..edit.smoothing import smooth_clip
 
         target = smooth_clip(target, cfg.smooth_reference_s)
+    depenetration = None
+    if cfg.depenetrate_arms:  # after the low-pass, which would shave the turn's peaks back into the body
+        from ..edit.depenetrate import DepenetrateCfg, depenetrate_arms
+
+        target, depenetration = depenetrate_arms(target, DepenetrateCfg(device=wp_device))
+        if not quiet:
+            def deepest(c, k):
+                return max((a["depth_max_m"][k] for a in c["arms"].values()), default=0.0) * 100
+
+            moved = ", ".join(f"{c['name']} {deepest(c, 'before'):.1f} -> {deepest(c, 'after'):.1f} cm"
+                              for c in depenetration["characters"])
+            eprint(f"reference: the arms turned out of the body (deepest arm penetration {moved})")
     stance_hold = None
     if cfg.hold_stance_feet:
         from ..edit.stance_hold import hold_stance_feet
@@ -296,6 +308,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
                "max_relaxed_error_m": float(np.max(roll["max_relaxed_d"])), "preview": preview,
                "before": before.to_json()["summary"], "after": after.to_json()["summary"],
                "props_vs_input": props, "separation": separation, "stance_hold": stance_hold,
+               "depenetration": depenetration,
                "ground_align": aligned,
                "key_correction": corrections,
                "config": config_to_dict(cfg)}

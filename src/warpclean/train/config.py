@@ -96,6 +96,11 @@ class CleanConfig:
     (`warpclean.edit.ground_align`): the clip's contacts put back on the ground, so the character need not bend or
     stretch its legs after a root it cannot follow. Off by default and not the paper's
     (`benchmarks/configs/ppo_ground_align.toml`); the before table still measures the input."""
+    depenetrate_arms: bool = False
+    """Turn each arm out of the body at its shoulder where the reference has it inside (`warpclean.edit.depenetrate`)
+    before training, so the character tracks the capture's arm on the body's surface instead of its error pressed
+    against the body. Off by default and not the paper's (`benchmarks/configs/ppo_depenetrate.toml`); the before table
+    still measures the input."""
     hold_stance_feet: bool = False
     """Take out of the reference's root the drift that makes its planted feet slide (`warpclean.edit.stance_hold`)
     before training, so the character walks the captured steps instead of shuffling after a drifting root. Off by

@@ -1,0 +1,85 @@
+"""An arm swung about its root joint: how deep its capsules go into the rest of the body, per frame and angle.
+
+The arm artifact of `warpclean corrupt` swings each arm into the body until it reaches a depth; the depenetration
+pass (`edit.depenetrate`) swings it out until it clears. Both search the same table: the analysis' self pairs of
+the arm's shapes against every other shape, evaluated by the analysis' penetration kernel on a batch of poses (each
+frame's pose once per angle).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from .. import quat
+from ..analysis import artifacts as art
+from ..character import Character
+from ..clip import CharacterMotion
+from ..kernels import penetration as pen_k
+from ..kinematics import body_transforms, body_transforms_wp
+from ..sim import shapes as sim_shapes
+
+
+def subtree(ch: Character, root: int) -> list[int]:
+    """Body `root` and every body below it (bodies are in topological order)."""
+    out = [root]
+    for b in range(root + 1, ch.body_count):
+        if ch.parents[b] in out:
+            out.append(b)
+    return out
+
+
+def swung_depths(motion: CharacterMotion, root: int, chain: list[int], axis_w: np.ndarray, angles: np.ndarray,
+                 device) -> np.ndarray:
+    """Depth [T, K] (m) of the chain's shapes against the rest of the body, the chain swung by each angle about
+    axis_w [T, 3] (world, unit or zero) at its root joint; the analysis' pairs and kernels."""
+    ch = motion.character
+    shapes = sim_shapes.build_shape_table([(motion.name, ch)])
+    pairs = sim_shapes.build_pairs([(motion.name, ch)], art.AnalysisConfig().rest_overlap_m, device)
+    in_chain = np.isin(shapes.body, chain)
+    keep = np.flatnonzero(in_chain[pairs.a] != in_chain[pairs.b])
+    t, k = motion.frames, angles.size
+    if keep.size == 0:
+        return np.zeros((t, k))
+    pa = wp.array(pairs.a[keep], dtype=wp.int32, device=device)
+    pb = wp.array(pairs.b[keep], dtype=wp.int32, device=device)
+    _, rot = body_transforms(motion, device)
+    parent_w = quat.normalize(rot[:, ch.parents[root]])
+    root_w = quat.normalize(rot[:, root])
+    out = np.zeros((t, k))
+    chunk = max(1, 100_000 // k)  # frames per launch: keeps the batch near 1.5 M body poses
+    for s in range(0, t, chunk):
+        e = min(s + chunk, t)
+        n = (e - s) * k
+        swing = quat.from_rotvec(axis_w[s:e, None, :] * angles[None, :, None])  # [n_t, K, 4]
+        local = quat.mul(quat.conj(parent_w[s:e, None]), quat.mul(swing, root_w[s:e, None]))
+        joint = np.repeat(motion.joint_rot_b[s:e], k, axis=0)
+        joint[:, root] = local.reshape(n, 4)
+        batch = CharacterMotion(motion.name, np.repeat(motion.root_pos_w[s:e], k, 0),
+                                np.repeat(motion.root_rot_w[s:e], k, 0), joint, ch)
+        pos_w, rot_w = body_transforms_wp(batch, device)
+        dev = sim_shapes.DeviceShapes(shapes, [ch.body_count], n, device)
+        seg0, seg1 = sim_shapes.shape_segments(dev, pos_w.flatten(), rot_w.flatten(), n, device)
+        depth = wp.zeros((n, keep.size), dtype=float, device=device)
+        wp.launch(pen_k.pair_depths, dim=(n, keep.size), inputs=[seg0, seg1, dev.radius, pa, pb],
+                  outputs=[depth], device=device)
+        out[s:e] = depth.numpy().max(axis=1).reshape(e - s, k)
+    return out
+
+
+def first_reach(depth: np.ndarray, angles: np.ndarray, target: float) -> np.ndarray:
+    """Per frame the smallest swing (rad) whose depth reaches target, linearly interpolated; NaN if none does."""
+    t = depth.shape[0]
+    out = np.full(t, np.nan)
+    reached = depth >= target
+    for i in range(t):
+        hits = np.flatnonzero(reached[i])
+        if not hits.size:
+            continue
+        j = int(hits[0])
+        if j == 0:
+            out[i] = 0.0
+            continue
+        d0, d1 = depth[i, j - 1], depth[i, j]
+        out[i] = angles[j - 1] + (target - d0) / max(d1 - d0, 1e-12) * (angles[j] - angles[j - 1])
+    return out
