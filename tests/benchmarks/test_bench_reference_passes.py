@@ -1,0 +1,22 @@
+"""bench_reference_passes end to end on one suite input: its table has the three passes, and the arm depenetration
+takes the compound walk's arms out of the body and its pose towards the clean clip."""
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+
+import bench_reference_passes as brp  # noqa: E402
+from conftest import DEEPMIMIC, needs_shared  # noqa: E402
+
+
+@needs_shared(DEEPMIMIC / "humanoid3d_walk.txt")
+def test_one_run_of_the_reference_passes(tmp_path):
+    assert brp.main(["--runs", "walk_all", "--widths", "0.1", "--out", str(tmp_path)]) == 0
+    row = json.loads((tmp_path / "reference_passes.json").read_text())["rows"][0]
+    assert row["run"] == "walk_all" and set(row) >= {"stance_hold", "smoothing", "depenetration"}
+    dp = row["depenetration"]
+    assert dp["self_penetration_max_cm"]["input"] > 5.0 > 1.0 > dp["self_penetration_max_cm"]["turned_smoothed_input"]
+    assert dp["mpjpe_rr_cm"]["turned_smoothed_input"] < dp["mpjpe_rr_cm"]["smoothed_input"] - 0.5
+    assert dp["mpjpe_rr_cm"]["turned_clean"] < 0.05  # the clean walk's arms are not in its body: nothing moves
+    assert "Arm depenetration" in (tmp_path / "reference_passes.md").read_text()
