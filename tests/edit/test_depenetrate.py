@@ -24,7 +24,7 @@ def test_the_clearing_turn_is_interpolated_where_the_depth_crosses_the_clearance
     angles = np.array([0.0, 0.1, 0.2])
     depth = np.array([[[0.03, 0.01, -0.01], [0.03, 0.02, 0.01], [-0.01, 0.02, 0.03]]])  # [T=1, D=3, K=3]
     turn, clears = clearing_turns(depth, angles, 0.0)
-    np.testing.assert_allclose(turn, [[0.15, 0.2, 0.0]], atol=1e-12)  # axis 1 never clears: its shallowest angle
+    np.testing.assert_allclose(turn, [[0.15, 0.0, 0.0]], atol=1e-12)  # axis 1 never clears: no turn
     np.testing.assert_array_equal(clears, [[True, False, True]])
     turn, _ = clearing_turns(depth, angles, 0.02)
     np.testing.assert_allclose(turn, [[0.05, 0.1, 0.0]], atol=1e-12)
@@ -106,3 +106,17 @@ def test_clean_trains_on_the_turned_reference_and_records_it(tmp_path, demo):
     clean(short, tiny_config(1, depenetrate_arms=True, eval_every_s=None), tmp_path / "run", quiet=True)
     record = json.loads((tmp_path / "run" / "result.json").read_text())["depenetration"]
     assert record["characters"][0]["arms"]["right_upper_arm"]["depth_max_m"]["after"] < 0.01
+
+
+def test_a_hand_pushed_into_another_character_is_turned_out_of_it():
+    from warpclean.demos.duo import make_duo_clip
+
+    duo = make_duo_clip()
+    out, record = depenetrate_arms(duo)
+    arms = {c["name"]: c["arms"] for c in record["characters"]}
+    pushing = arms["WalkerA"]["right_upper_arm"]["depth_max_m"]
+    assert pushing["before"] > 0.03 and pushing["after"] < 0.01  # A's hand out of B's chest
+    a, b = duo.characters[0], out.characters[0]
+    moved = np.flatnonzero(np.any(np.abs(np.abs(np.sum(a.joint_rot_b * b.joint_rot_b, -1)) - 1) > 1e-9, axis=0))
+    assert set(moved) <= set(arm_roots(a.character)) and moved.size
+    np.testing.assert_array_equal(out.characters[0].root_pos_w, a.root_pos_w)  # the walkers' paths as they were

@@ -1,9 +1,10 @@
 """An arm swung about its root joint: how deep its capsules go into the rest of the body, per frame and angle.
 
 The arm artifact of `warpclean corrupt` swings each arm into the body until it reaches a depth; the depenetration
-pass (`edit.depenetrate`) swings it out until it clears. Both search the same table: the analysis' self pairs of
-the arm's shapes against every other shape, evaluated by the analysis' penetration kernel on a batch of poses (each
-frame's pose once per angle).
+pass (`edit.depenetrate`) swings it out of its own body and the other characters' until it clears. Both search the
+same table: the analysis' pairs of the arm's shapes against every other shape (its own character's and every other
+character's), evaluated by the analysis' penetration kernel on a batch of poses (each frame's poses once per
+angle).
 """
 
 from __future__ import annotations
@@ -14,9 +15,9 @@ import warp as wp
 from .. import quat
 from ..analysis import artifacts as art
 from ..character import Character
-from ..clip import CharacterMotion
+from ..clip import CharacterMotion, Clip
 from ..kernels import penetration as pen_k
-from ..kinematics import body_transforms, body_transforms_wp
+from ..kinematics import body_transforms
 from ..sim import shapes as sim_shapes
 
 
@@ -29,15 +30,20 @@ def subtree(ch: Character, root: int) -> list[int]:
     return out
 
 
-def swung_depths(motion: CharacterMotion, root: int, chain: list[int], axis_w: np.ndarray, angles: np.ndarray,
-                 device) -> np.ndarray:
-    """Depth [T, K] (m) of the chain's shapes against the rest of the body, the chain swung by each angle about
-    axis_w [T, 3] (world, unit or zero) at its root joint; the analysis' pairs and kernels."""
-    ch = motion.character
-    shapes = sim_shapes.build_shape_table([(motion.name, ch)])
-    pairs = sim_shapes.build_pairs([(motion.name, ch)], art.AnalysisConfig().rest_overlap_m, device)
-    in_chain = np.isin(shapes.body, chain)
+def swung_depths(motions: list[CharacterMotion], c: int, root: int, chain: list[int], axis_w: np.ndarray,
+                 angles: np.ndarray, device) -> np.ndarray:
+    """Depth [T, K] (m) of character c's chain against the rest of its body and every other character's, the chain
+    swung by each angle about axis_w [T, 3] (world, unit or zero) at its root joint, the other characters as they
+    are; the analysis' pairs (self and between characters) and kernels."""
+    from ..analysis.artifacts import device_poses
+
+    chars = [(m.name, m.character) for m in motions]
+    shapes = sim_shapes.build_shape_table(chars)
+    pairs = sim_shapes.build_pairs(chars, art.AnalysisConfig().rest_overlap_m, device)
+    in_chain = (shapes.char == c) & np.isin(shapes.body, chain)
     keep = np.flatnonzero(in_chain[pairs.a] != in_chain[pairs.b])
+    motion = motions[c]
+    ch = motion.character
     t, k = motion.frames, angles.size
     if keep.size == 0:
         return np.zeros((t, k))
@@ -47,19 +53,22 @@ def swung_depths(motion: CharacterMotion, root: int, chain: list[int], axis_w: n
     parent_w = quat.normalize(rot[:, ch.parents[root]])
     root_w = quat.normalize(rot[:, root])
     out = np.zeros((t, k))
-    chunk = max(1, 100_000 // k)  # frames per launch: keeps the batch near 1.5 M body poses
+    chunk = max(1, 100_000 // (k * len(motions)))  # frames per launch: keeps the batch near 1.5 M body poses
     for s in range(0, t, chunk):
         e = min(s + chunk, t)
         n = (e - s) * k
         swing = quat.from_rotvec(axis_w[s:e, None, :] * angles[None, :, None])  # [n_t, K, 4]
         local = quat.mul(quat.conj(parent_w[s:e, None]), quat.mul(swing, root_w[s:e, None]))
-        joint = np.repeat(motion.joint_rot_b[s:e], k, axis=0)
-        joint[:, root] = local.reshape(n, 4)
-        batch = CharacterMotion(motion.name, np.repeat(motion.root_pos_w[s:e], k, 0),
-                                np.repeat(motion.root_rot_w[s:e], k, 0), joint, ch)
-        pos_w, rot_w = body_transforms_wp(batch, device)
-        dev = sim_shapes.DeviceShapes(shapes, [ch.body_count], n, device)
-        seg0, seg1 = sim_shapes.shape_segments(dev, pos_w.flatten(), rot_w.flatten(), n, device)
+        batch = []
+        for i, m in enumerate(motions):  # each frame's poses once per angle, only character c's chain swung
+            joint = np.repeat(m.joint_rot_b[s:e], k, axis=0)
+            if i == c:
+                joint[:, root] = local.reshape(n, 4)
+            batch.append(CharacterMotion(m.name, np.repeat(m.root_pos_w[s:e], k, 0),
+                                         np.repeat(m.root_rot_w[s:e], k, 0), joint, m.character))
+        pos_w, rot_w = device_poses(Clip(1.0, batch), device)
+        dev = sim_shapes.DeviceShapes(shapes, [m.character.body_count for m in motions], n, device)
+        seg0, seg1 = sim_shapes.shape_segments(dev, pos_w, rot_w, n, device)
         depth = wp.zeros((n, keep.size), dtype=float, device=device)
         wp.launch(pen_k.pair_depths, dim=(n, keep.size), inputs=[seg0, seg1, dev.radius, pa, pb],
                   outputs=[depth], device=device)

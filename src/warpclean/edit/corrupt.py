@@ -137,7 +137,8 @@ def _arm_penetration(motion: CharacterMotion, fps: float, cfg: CorruptConfig, de
         axis = np.cross(hand_p - shoulder, closest - shoulder)
         norm = np.linalg.norm(axis, axis=-1, keepdims=True)
         axis = np.where(norm > 1e-9, axis / np.maximum(norm, 1e-12), 0.0)
-        need = first_reach(swung_depths(motion, ua, chain, axis, angles, device), angles, cfg.arm_penetration_m)
+        need = first_reach(swung_depths([motion], 0, ua, chain, axis, angles, device), angles,
+                           cfg.arm_penetration_m)
         near = np.nan_to_num(need, nan=np.inf) <= cfg.arm_max_adduction_rad
         if not near.any():
             record["arms"][side] = {"frames": [], "max_swing_rad": 0.0}

@@ -4,7 +4,7 @@ training.
 A video capture often puts a forearm or a hand through the torso or a thigh: the depth ambiguity of one camera
 turns the shoulder a few degrees too far. The paper's relaxation (kappa * rho_t) lets the simulated character leave
 such a pose, and the collisions push the arm out as far as the surface, but the reference it tracks still has the
-arm inside, so the pose played back is the capture's error pressed against the body. This pass moves the reference
+arm inside (its own torso, or another character's), so the pose played back is the capture's error pressed against the body. This pass moves the reference
 instead: the arm turned at its root joint (the shoulder) by about the smallest rotation that takes its capsules out
 of the rest of the body (down to `clearance_m`), the elbow and wrist keeping the capture's angles.
 
@@ -39,8 +39,9 @@ DIRECTIONS /= np.linalg.norm(DIRECTIONS, axis=1, keepdims=True)
 class DepenetrateCfg:
     clearance_m: float = 0.0
     """Depth an arm is taken out to (0: touching the body, as the simulation's collisions leave it), m."""
-    max_turn_rad: float = 1.2
-    """Largest turn searched; a frame no turn up to this clears gets the turn that leaves it shallowest."""
+    max_turn_rad: float = 0.8
+    """Largest turn searched, rad. A frame no turn up to this clears keeps its arm as captured: such an arm is
+    caught where two bodies overlap (two characters' torsos), which a turn of the arm does not part."""
     angle_steps: int = 41
     """Angles searched from 0 to max_turn_rad (the clearing angle is interpolated between them)."""
     switch_cost: float = 1.0
@@ -71,12 +72,12 @@ def arm_roots(ch: Character) -> list[int]:
 
 def clearing_turns(depth: np.ndarray, angles: np.ndarray, clearance_m: float) -> tuple[np.ndarray, np.ndarray]:
     """From depths [T, D, K] of each axis and angle: per frame and axis the smallest angle whose depth is at most
-    the clearance [T, D] (where none is: the angle of the shallowest depth) and whether it clears [T, D]."""
+    the clearance [T, D] (where none is: 0, the arm left as it is) and whether it clears [T, D]."""
     t, d, k = depth.shape
     flat = depth.reshape(t * d, k)
     turn = first_reach(-flat, angles, -clearance_m)
     clears = np.isfinite(turn)
-    turn = np.where(clears, turn, angles[np.argmin(flat, axis=1)])
+    turn = np.where(clears, turn, 0.0)
     return turn.reshape(t, d), clears.reshape(t, d)
 
 
@@ -100,14 +101,15 @@ def choose_axes(turn: np.ndarray, clears: np.ndarray, directions: np.ndarray, sw
     return path
 
 
-def _clearing_turn(m: CharacterMotion, root: int, chain: list[int], need: np.ndarray, cfg: DepenetrateCfg
-                   ) -> np.ndarray:
-    """Per frame the turn (rotation vector [T, 3] in the parent body's frame) that clears the arm, zero where
-    `need` is False."""
+def _clearing_turn(motions: list[CharacterMotion], c: int, root: int, chain: list[int], need: np.ndarray,
+                   cfg: DepenetrateCfg) -> np.ndarray:
+    """Per frame the turn (rotation vector [T, 3] in the parent body's frame) that clears character c's arm, zero
+    where `need` is False."""
+    m = motions[c]
     ch = m.character
     angles = np.linspace(0.0, cfg.max_turn_rad, cfg.angle_steps)
     parent_w = quat.normalize(body_transforms(m, cfg.device)[1][:, ch.parents[root]])
-    depth = np.stack([swung_depths(m, root, chain, quat.rotate(parent_w, np.broadcast_to(a, (m.frames, 3))),
+    depth = np.stack([swung_depths(motions, c, root, chain, quat.rotate(parent_w, np.broadcast_to(a, (m.frames, 3))),
                                    angles, cfg.device) for a in DIRECTIONS], axis=1)  # [T, D, K]
     turn, clears = clearing_turns(depth, angles, cfg.clearance_m)
     turn[~need] = 0.0
@@ -116,13 +118,14 @@ def _clearing_turn(m: CharacterMotion, root: int, chain: list[int], need: np.nda
     return DIRECTIONS[path] * turn[np.arange(m.frames), path][:, None]
 
 
-def _depenetrate_arm(m: CharacterMotion, root: int, fps: float, cfg: DepenetrateCfg) -> dict:
+def _depenetrate_arm(motions: list[CharacterMotion], c: int, root: int, fps: float, cfg: DepenetrateCfg) -> dict:
+    m = motions[c]
     ch = m.character
     chain = subtree(ch, root)
     zero = np.zeros((m.frames, 3))
 
     def depths():
-        return swung_depths(m, root, chain, zero, np.zeros(1), cfg.device)[:, 0]
+        return swung_depths(motions, c, root, chain, zero, np.zeros(1), cfg.device)[:, 0]
 
     before = now = depths()
     total = np.zeros((m.frames, 3))
@@ -132,7 +135,7 @@ def _depenetrate_arm(m: CharacterMotion, root: int, fps: float, cfg: Depenetrate
             break
         # the turn low-passed over time: a frame-wise search follows every wobble of the depth (and steps between
         # its axes) into the arm; what the low-pass shaves off a peak the next pass takes out
-        turn = _clearing_turn(m, root, chain, need, cfg)
+        turn = _clearing_turn(motions, c, root, chain, need, cfg)
         if cfg.smooth_s > 0:
             turn = lowpass_frames(turn, fps, cfg.smooth_s)
         m.joint_rot_b[:, root] = quat.normalize(quat.mul(quat.from_rotvec(turn), m.joint_rot_b[:, root]))
@@ -145,12 +148,14 @@ def _depenetrate_arm(m: CharacterMotion, root: int, fps: float, cfg: Depenetrate
 
 
 def depenetrate_arms(clip: Clip, cfg: DepenetrateCfg = DepenetrateCfg()) -> tuple[Clip, dict]:
-    """A copy of `clip` with every character's arms turned out of its body at their root joints; and per character
-    and arm the frames turned, the largest turn (rad) and the arm's deepest penetration before and after (m)."""
+    """A copy of `clip` with every character's arms turned at their root joints out of its own body and the other
+    characters'; and per character and arm the frames turned, the largest turn (rad) and the arm's deepest
+    penetration before and after (m)."""
     out = clip.copy()
     record = {"characters": []}
-    for m in out.characters:
-        arms = {m.character.body_names[root]: _depenetrate_arm(m, root, float(clip.fps), cfg) for root in arm_roots(m.character)}
+    for c, m in enumerate(out.characters):  # each against the others as the earlier ones left them
+        arms = {m.character.body_names[root]: _depenetrate_arm(out.characters, c, root, float(clip.fps), cfg)
+                for root in arm_roots(m.character)}
         m.joint_rot_b[:] = quat.continuous(m.joint_rot_b)
         record["characters"].append({"name": m.name, "arms": arms})
     return out, record
