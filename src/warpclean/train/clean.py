@@ -201,18 +201,6 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
         from ..edit.smoothing import smooth_clip
 
         target = smooth_clip(target, cfg.smooth_reference_s)
-    depenetration = None
-    if cfg.depenetrate_arms:  # after the low-pass, which would shave the turn's peaks back into the body
-        from ..edit.depenetrate import DepenetrateCfg, depenetrate_arms
-
-        target, depenetration = depenetrate_arms(target, DepenetrateCfg(device=wp_device))
-        if not quiet:
-            def deepest(c, k):
-                return max((a["depth_max_m"][k] for a in c["arms"].values()), default=0.0) * 100
-
-            moved = ", ".join(f"{c['name']} {deepest(c, 'before'):.1f} -> {deepest(c, 'after'):.1f} cm"
-                              for c in depenetration["characters"])
-            eprint(f"reference: the arms turned out of the body (deepest arm penetration {moved})")
     stance_hold = None
     if cfg.hold_stance_feet:
         from ..edit.stance_hold import hold_stance_feet
@@ -225,6 +213,19 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     separation = None
     if cfg.separation.enabled and len(clip.characters) > 1:
         target, separation = separated_reference_clip(target, cfg.separation, wp_device, quiet)
+    depenetration = None
+    if cfg.depenetrate_arms:  # after the low-pass, which would shave the turn's peaks back into the body,
+        # and the characters' separation, which may leave an arm nothing to turn out of
+        from ..edit.depenetrate import DepenetrateCfg, depenetrate_arms
+
+        target, depenetration = depenetrate_arms(target, DepenetrateCfg(device=wp_device))
+        if not quiet:
+            def deepest(c, k):
+                return max((a["depth_max_m"][k] for a in c["arms"].values()), default=0.0) * 100
+
+            moved = ", ".join(f"{c['name']} {deepest(c, 'before'):.1f} -> {deepest(c, 'after'):.1f} cm"
+                              for c in depenetration["characters"])
+            eprint(f"reference: the arms turned out of the body (deepest arm penetration {moved})")
     save_run_reference(target if observed_clip is None else observed_clip, run_dir)
     reference = reference_for(target, cfg.env, wp_device, overrides, analysis=before if target is clip else None)
     if not quiet:
