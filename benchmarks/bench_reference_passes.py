@@ -94,8 +94,8 @@ def markdown(rows: list[dict], widths: list[float]) -> str:
         cells = [f"{e['jitter_x_clean_input']:.2f}x / {e['jitter_x_clean_clean']:.2f}x, {e['mpjpe_rr_cm_input']:.1f}"
                  f" / {e['mpjpe_rr_cm_clean']:.1f}" for e in (r["smoothing"][k] for k in keys)]
         lines.append(f"| {r['run']} | " + " | ".join(cells) + " |")
-    lines += ["", "Arm depenetration, after the 0.1-s low-pass (as clean() runs them): root-relative MPJPE to the clean "
-              "clip, cm, input / low-passed / low-passed and turned (turned alone); the clean clip turned; "
+    lines += ["", "Arm depenetration, after the 0.1-s low-pass (as clean() runs them): root-relative MPJPE to the "
+              "clean clip, cm, input / low-passed / low-passed and turned (turned alone); the clean clip turned; "
               "self-penetration max, cm, input / low-passed and turned; jitter over the clean clip's, low-passed / "
               "low-passed and turned:", "",
               "| run | MPJPE rr cm | clean clip moved cm | self-pen cm | jitter x clean |", "|---|---|---|---|---|"]

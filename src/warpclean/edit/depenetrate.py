@@ -4,16 +4,19 @@ training.
 A video capture often puts a forearm or a hand through the torso or a thigh: the depth ambiguity of one camera
 turns the shoulder a few degrees too far. The paper's relaxation (kappa * rho_t) lets the simulated character leave
 such a pose, and the collisions push the arm out as far as the surface, but the reference it tracks still has the
-arm inside (its own torso, or another character's), so the pose played back is the capture's error pressed against the body. This pass moves the reference
-instead: the arm turned at its root joint (the shoulder) by about the smallest rotation that takes its capsules out
-of the rest of the body (down to `clearance_m`), the elbow and wrist keeping the capture's angles.
+arm inside (its own torso, or another character's), so the pose played back is the capture's error pressed against
+the body. This pass moves the reference instead: the arm turned at its root joint (the shoulder) by about the
+smallest rotation that takes its capsules out of the rest of the body (to `target_depth_m`), the elbow and wrist
+keeping the capture's angles.
 
 The search: turns about `DIRECTIONS` (axes fixed in the parent body, the torso) at every angle up to
 `max_turn_rad`, each pose's depth by the analysis' pairs and kernel (`arm_sweep.swung_depths`); per frame and axis
 the smallest angle that clears. The axis is then chosen over the whole clip at once (a shortest path, Viterbi): the
 smallest turn each frame plus `switch_cost` per radian the turn jumps between frames, so the correction does not
-flip between two near-equal axes from frame to frame. Where the capture has no penetration nothing moves, and the
-turn grows from zero as a penetration does, so the pass adds no pop.
+flip between two near-equal axes from frame to frame. The turn found is low-passed over time (a frame-wise search
+follows every wobble of the depth into the arm) and the search runs again on what the low-pass left in, up to
+`passes` times. Where the capture has no penetration nothing moves, and the turn grows from zero as a penetration
+does, so the pass adds no pop.
 """
 
 from __future__ import annotations
@@ -37,8 +40,9 @@ DIRECTIONS /= np.linalg.norm(DIRECTIONS, axis=1, keepdims=True)
 
 @dataclass(frozen=True)
 class DepenetrateCfg:
-    clearance_m: float = 0.0
-    """Depth an arm is taken out to (0: touching the body, as the simulation's collisions leave it), m."""
+    target_depth_m: float = 0.0
+    """Depth an arm is taken out to (0: touching the body, as the simulation's collisions leave it; negative: a gap
+    that wide), m."""
     max_turn_rad: float = 0.8
     """Largest turn searched, rad. A frame no turn up to this clears keeps its arm as captured: such an arm is
     caught where two bodies overlap (two characters' torsos), which a turn of the arm does not part."""
@@ -51,7 +55,7 @@ class DepenetrateCfg:
     passes: int = 6
     """Search-and-low-pass passes at most; each takes out what the low-pass left of the last one's penetration."""
     tolerance_m: float = 1e-4
-    """Depth above the clearance still left as it is, m."""
+    """Depth above the target still left as it is, m."""
     device: str | None = None
     """Warp device of the forward kinematics and the depth kernel (None: Warp's default)."""
 
@@ -70,12 +74,12 @@ def arm_roots(ch: Character) -> list[int]:
     return roots
 
 
-def clearing_turns(depth: np.ndarray, angles: np.ndarray, clearance_m: float) -> tuple[np.ndarray, np.ndarray]:
+def clearing_turns(depth: np.ndarray, angles: np.ndarray, target_depth_m: float) -> tuple[np.ndarray, np.ndarray]:
     """From depths [T, D, K] of each axis and angle: per frame and axis the smallest angle whose depth is at most
-    the clearance [T, D] (where none is: 0, the arm left as it is) and whether it clears [T, D]."""
+    target_depth_m [T, D] (where none is: 0, the arm left as it is) and whether it clears [T, D]."""
     t, d, k = depth.shape
     flat = depth.reshape(t * d, k)
-    turn = first_reach(-flat, angles, -clearance_m)
+    turn = first_reach(-flat, angles, -target_depth_m)
     clears = np.isfinite(turn)
     turn = np.where(clears, turn, 0.0)
     return turn.reshape(t, d), clears.reshape(t, d)
@@ -111,7 +115,7 @@ def _clearing_turn(motions: list[CharacterMotion], c: int, root: int, chain: lis
     parent_w = quat.normalize(body_transforms(m, cfg.device)[1][:, ch.parents[root]])
     depth = np.stack([swung_depths(motions, c, root, chain, quat.rotate(parent_w, np.broadcast_to(a, (m.frames, 3))),
                                    angles, cfg.device) for a in DIRECTIONS], axis=1)  # [T, D, K]
-    turn, clears = clearing_turns(depth, angles, cfg.clearance_m)
+    turn, clears = clearing_turns(depth, angles, cfg.target_depth_m)
     turn[~need] = 0.0
     clears[~need] = True
     path = choose_axes(turn, clears, DIRECTIONS, cfg.switch_cost)
@@ -130,11 +134,10 @@ def _depenetrate_arm(motions: list[CharacterMotion], c: int, root: int, fps: flo
     before = now = depths()
     total = np.zeros((m.frames, 3))
     for _ in range(cfg.passes):
-        need = now > cfg.clearance_m + cfg.tolerance_m
+        need = now > cfg.target_depth_m + cfg.tolerance_m
         if not need.any():
             break
-        # the turn low-passed over time: a frame-wise search follows every wobble of the depth (and steps between
-        # its axes) into the arm; what the low-pass shaves off a peak the next pass takes out
+        # what the low-pass shaves off a peak the next pass takes out
         turn = _clearing_turn(motions, c, root, chain, need, cfg)
         if cfg.smooth_s > 0:
             turn = lowpass_frames(turn, fps, cfg.smooth_s)
