@@ -7,7 +7,7 @@ from warpclean import quat
 from warpclean.analysis.artifacts import analyze
 from warpclean.analysis.pops import pop_deviation, pop_half_window, pop_threshold, repair_pops, runs_of
 from warpclean.demos.step_reach import DemoConfig, make_demo_clip
-from warpclean.train.clean import repaired_reference_clip
+from warpclean.train.reference_passes import repaired_reference_clip
 
 
 def brute_force_deviation(pos: np.ndarray, h: int) -> np.ndarray:

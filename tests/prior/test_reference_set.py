@@ -77,3 +77,26 @@ def test_a_set_refuses_what_a_prior_cannot_track():
         concatenate_references([build_reference(demo, cfg.sim.control_hz, "cpu"), two], ["a", "duo"], REACH)
     with pytest.raises(ValueError, match="at least one"):
         concatenate_references([], [], REACH)
+
+
+def test_the_prior_s_references_go_through_the_per_clip_job_s_passes():
+    """prior.train.set_reference: each clip through `train.reference_passes` as `clean()` takes it, so a prior
+    learns on the references a per-clip job with the same config tracks."""
+    from warpclean.analysis.artifacts import analyze
+    from warpclean.edit.corrupt import CorruptConfig, corrupt_clip
+    from warpclean.env.reference import reference_for
+    from warpclean.prior.train import set_reference
+    from warpclean.train.config import CleanConfig
+    from warpclean.train.reference_passes import reference_clip
+
+    demo = make_demo_clip()
+    jittery = corrupt_clip(demo, CorruptConfig(jitter_rad=0.02, device="cpu"))
+    cfg = CleanConfig(device="cpu", smooth_reference_s=0.1, depenetrate_arms=True)
+    ref, segments = set_reference([jittery], cfg, "cpu")
+    target, records = reference_clip(jittery, analyze(jittery, "cpu"), cfg, "cpu")
+    assert records["depenetration"] is not None and target is not jittery
+    own = reference_for(target, cfg.env, "cpu")
+    n = min(segments[0]["last"] + 1, own.frames)  # the prior's reference runs on into a tail of its own
+    np.testing.assert_allclose(ref.q.numpy()[:n], own.q.numpy()[:n], atol=1e-6)
+    plain = reference_for(jittery, cfg.env, "cpu")
+    assert np.abs(ref.q.numpy()[:n] - plain.q.numpy()[:n]).max() > 1e-3  # the passes did change it

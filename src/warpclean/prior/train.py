@@ -32,14 +32,21 @@ def reach_frames(cfg: CleanConfig) -> int:
 
 def set_reference(clips: list[Clip], cfg: CleanConfig, device: str):
     """(the clips' references laid end to end, per clip its segment) with a tail past each clip's end long enough
-    for the future frames an episode reads there."""
+    for the future frames an episode reads there. Each clip goes through the reference passes `cfg` turns on, as
+    the per-clip job's does (`train.reference_passes`)."""
+    from ..analysis.artifacts import analyze
     from ..env.reference import reference_for
+    from ..train.reference_passes import reference_clip
     from .reference_set import concatenate_references
 
     env_cfg = copy.deepcopy(cfg.env)
     reach = reach_frames(cfg)
     env_cfg.termination.tail_s = max(env_cfg.termination.tail_s, (reach + 1) / env_cfg.sim.control_hz)
-    refs = [reference_for(c, env_cfg, device) for c in clips]
+    refs = []
+    for c in clips:
+        before = analyze(c, device=device)
+        target, _ = reference_clip(c, before, cfg, device)
+        refs.append(reference_for(target, env_cfg, device, analysis=before if target is c else None))
     return concatenate_references(refs, [c.name for c in clips], reach)
 
 

@@ -19,6 +19,7 @@ from ..atomic import write_text_atomic
 from ..clip import Clip
 from ..errors import InputError
 from .config import CleanConfig, check_values, config_to_dict, warp_device
+from .reference_passes import reference_clip
 from ..console import eprint
 from ..kernel_cache import first_run_notice, preload_kernels
 from .rollout import first_lost_frame, refined_clip_from_rollout, rollout, save_rollout
@@ -52,36 +53,6 @@ def check_trainable(clip: Clip) -> None:
     if clip.duration < MIN_SECONDS:
         raise InputError(clip.source, f"clip is {clip.duration:.2f} s long; at least {MIN_SECONDS:g} s is needed "
                                       "to train on")
-
-
-def repaired_reference_clip(clip: Clip, report, quiet: bool) -> Clip:
-    """`clip` with its pops (`report.pop_flags()`) bridged (`analysis.pops.repair_pops`), saying which frames."""
-    flags = report.pop_flags()
-    if not flags.any():
-        return clip
-    from ..analysis.pops import frames_text, repair_pops
-
-    if not quiet:
-        for c, name in enumerate(report.characters):
-            frames = np.flatnonzero(flags[:, c])
-            if frames.size:
-                eprint(f"reference: {name}'s {frames.size} popping frames ({frames_text(frames)}) bridged from "
-                       "their neighbours (capture glitches)")
-    return repair_pops(clip, flags)
-
-
-def separated_reference_clip(clip: Clip, cfg, device, quiet: bool) -> tuple[Clip, dict]:
-    """`clip` with its characters moved apart where they overlap (`warpclean.edit.separate`), saying how far."""
-    from ..edit.separate import separate_characters
-
-    out, report = separate_characters(clip, cfg, device)
-    summary = report.to_json()
-    if not quiet:
-        moved = ", ".join(f"{m.name} up to {d * 100:.1f} cm" for m, d in zip(clip.characters, summary["offset_max_m"]))
-        eprint(f"reference: characters moved apart sideways on {summary['frames_moved_1cm']} frames ({moved}): "
-               f"inter-character depth {summary['inter_depth_before_max_m'] * 100:.1f} -> "
-               f"{summary['inter_depth_after_max_m'] * 100:.1f} cm")
-    return out, summary
 
 
 def clip_signature(clip: Clip) -> dict:
@@ -188,44 +159,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
     t0 = time.monotonic()
     before = analyze(clip, device=wp_device)
     analyze_s = time.monotonic() - t0
-    target = repaired_reference_clip(clip, before, quiet) if cfg.repair_pops else clip
-    aligned = None
-    if cfg.align_ground:  # heights from the input's analysis: the pops' repair and the smoothing hardly move them
-        from ..edit.ground_align import align_ground
-
-        target, aligned = align_ground(target, before.lowest_point_m)
-        if not quiet:
-            moved = ", ".join(f"{m.name} {d * 100:+.1f} cm" for m, d in zip(clip.characters, aligned["offset_mean_m"]))
-            eprint(f"reference: the ground level taken out of the root height (mean {moved})")
-    if cfg.smooth_reference_s > 0:  # before the stance hold, which then reads feet without the jitter
-        from ..edit.smoothing import smooth_clip
-
-        target = smooth_clip(target, cfg.smooth_reference_s)
-    stance_hold = None
-    if cfg.hold_stance_feet:
-        from ..edit.stance_hold import hold_stance_feet
-
-        target, stance_hold = hold_stance_feet(target)
-        if not quiet:
-            moved = ", ".join(f"{m.name} {d * 100:.0f} cm"
-                              for m, d in zip(clip.characters, stance_hold["offset_max_m"]))
-            eprint(f"reference: the root's drift against the planted feet taken out (at most {moved})")
-    separation = None
-    if cfg.separation.enabled and len(clip.characters) > 1:
-        target, separation = separated_reference_clip(target, cfg.separation, wp_device, quiet)
-    depenetration = None
-    if cfg.depenetrate_arms:  # after the low-pass, which would shave the turn's peaks back into the body,
-        # and the characters' separation, which may leave an arm nothing to turn out of
-        from ..edit.depenetrate import DepenetrateCfg, depenetrate_arms
-
-        target, depenetration = depenetrate_arms(target, DepenetrateCfg(device=wp_device))
-        if not quiet:
-            def deepest(c, k):
-                return max((a["depth_max_m"][k] for a in c["arms"].values()), default=0.0) * 100
-
-            moved = ", ".join(f"{c['name']} {deepest(c, 'before'):.1f} -> {deepest(c, 'after'):.1f} cm"
-                              for c in depenetration["characters"])
-            eprint(f"reference: the arms turned out of the body (deepest arm penetration {moved})")
+    target, passes = reference_clip(clip, before, cfg, wp_device, quiet)
     save_run_reference(target if observed_clip is None else observed_clip, run_dir)
     reference = reference_for(target, cfg.env, wp_device, overrides, analysis=before if target is clip else None)
     if not quiet:
@@ -308,9 +242,7 @@ def clean(clip: Clip, config: CleanConfig | None = None, run_dir: str | Path = "
                "evaluations": progress.get("evaluations", []),
                "max_relaxed_error_m": float(np.max(roll["max_relaxed_d"])), "preview": preview,
                "before": before.to_json()["summary"], "after": after.to_json()["summary"],
-               "props_vs_input": props, "separation": separation, "stance_hold": stance_hold,
-               "depenetration": depenetration,
-               "ground_align": aligned,
+               "props_vs_input": props, **passes,
                "key_correction": corrections,
                "config": config_to_dict(cfg)}
     write_text_atomic(run_dir / "result.json", json.dumps(summary, indent=1))
