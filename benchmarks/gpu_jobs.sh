@@ -54,6 +54,9 @@
 #       rows accumulate in /tmp/suite while the machine stays warm; SEED=N before it: training seed N (its own table).
 #       Set WARPCLEAN_COMMIT to the code commit
 #       (`git log -1 --format=%h -- src kernels assets scripts pyproject.toml`): the machine's copy has no git
+#   bash benchmarks/gpu_jobs.sh plan BUDGET_S MODE:RUN[:CONFIG] ...   suite runs in turn, each only if it can end
+#       within BUDGET_S s of the call's start, then pack (e.g. plan 560 screen:jump_all:passes_depenetrate
+#       full:walk_all:passes_depenetrate)
 #   bash benchmarks/gpu_jobs.sh resume NAME TOTAL_MINUTES    continue /tmp/runs/NAME to a new total budget
 #   bash benchmarks/gpu_jobs.sh reclean NAME MAX_MINUTES     bench_reclean.py warm vs scratch on /tmp/runs/NAME
 #   bash benchmarks/gpu_jobs.sh batch CLIPS MINUTES GPUS_PER_CLIP   bench_batch.py on the one GPU (needs Ray:
@@ -297,6 +300,22 @@ print(f'$1: imports {time.monotonic() - t:.2f} s')" | tee -a "$OUT/pyc.txt"; }
         "$OUT/suite/$(basename "$r")${conf:+_$conf}${SEED:+_seed$SEED}_refined.usda" || true
     done
     tr '\r' '\n' < "$OUT/suite_$mode.log" | grep -v overflow | tail -8 || true
+    ;;
+  plan)  # plan BUDGET_S ITEM [ITEM...]: suite runs in turn, ITEM = MODE:RUN[:CONFIG], each only if it can end within
+          # BUDGET_S s of this call's start (a screen run about 190 s, a full one 350 s, plus 200 s of kernel compile
+          # on a machine whose cache is still empty); what does not fit is left for the next call; then pack
+    budget=$2; shift 2
+    for item in "$@"; do
+      IFS=: read -r mode run conf <<< "$item"
+      need=$([ "$mode" = full ] && echo 350 || echo 190)
+      [ -n "$(ls -A "$WARP_CACHE_PATH" 2>/dev/null)" ] || need=$((need + 200))
+      if [ $((SECONDS + need)) -gt "$budget" ]; then echo "plan: $item left for the next call ($SECONDS s in)"; continue; fi
+      # each child is given the call's own $OUT again (this shell's OUT is /tmp/gpuout by now)
+      OUT=$PACK_TO timeout $((budget - SECONDS)) bash "$0" suite "$mode" "$run" "$conf" > /dev/null || true
+      echo "plan: $item done at $SECONDS s"
+      grep "^| $run " "$OUT/suite/suite_${mode}${conf:+_ppo_$conf}.md" 2>/dev/null || true
+    done
+    OUT=$PACK_TO bash "$0" pack
     ;;
   resume)
     name=$2; total=$3
