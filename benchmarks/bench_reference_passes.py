@@ -12,6 +12,10 @@ Arm depenetration (`warpclean.edit.depenetrate`, `CleanConfig.depenetrate_arms`)
 clean() runs it: root-relative MPJPE to the clean clip of the input and the depenetrated input (each also low-passed
 first), how far it moves the clean clip itself, the arms' self-penetration before and after, and the jitter it adds.
 
+Foot lock (`warpclean.edit.foot_lock`, `CleanConfig.lock_feet`), after the low-pass and the stance hold as clean()
+runs them: skate on the clean clip's stances before and after it, how far it moves the pose (root-relative MPJPE to
+the clean clip) and the clean clip itself, and its jitter.
+
 Training figures with either pass come from bench_suite.py --config benchmarks/configs/ppo_stance_hold.toml /
 ppo_smooth_reference.toml.
 
@@ -38,6 +42,7 @@ def one_run(run, widths: list[float]) -> dict:
     from warpclean.analysis.artifacts import analyze
     from warpclean.analysis.mpjpe import clip_mpjpe
     from warpclean.edit.depenetrate import depenetrate_arms
+    from warpclean.edit.foot_lock import lock_feet
     from warpclean.edit.smoothing import smooth_clip
     from warpclean.edit.stance_hold import hold_stance_feet
 
@@ -73,6 +78,16 @@ def one_run(run, widths: list[float]) -> dict:
                          **{f"turned_{k}": c for k, c in turned.items()}}.items()},
         "self_penetration_max_cm": {k: round(r.self_penetration_max_m * 100, 2) for k, r in reports.items()},
         "jitter_x_clean": {k: round(r.jitter_m_s2 / jitter_clean, 3) for k, r in reports.items()}}
+    passed = hold_stance_feet(smoothed)[0]
+    locked = {"passed": passed, "locked": lock_feet(passed)[0], "locked_clean": lock_feet(clean)[0]}
+    stances = clean_report.foot_skate_frames
+    row["foot_lock"] = {
+        "skate_on_clean_stances_m_s": {"clean": round(bs.skate_on(clean_report, stances) or 0.0, 4),
+                                       **{k: round(bs.skate_on(analyze(c, "cpu"), stances) or 0.0, 4)
+                                          for k, c in locked.items()}},
+        "mpjpe_rr_cm": {k: round(clip_mpjpe(c, clean, "cpu")["root_relative_m"] * 100, 2) for k, c in locked.items()},
+        "jitter_x_clean": {k: round(analyze(c, "cpu").summary.jitter_m_s2 / jitter_clean, 3)
+                           for k, c in locked.items() if k != "locked_clean"}}
     return row
 
 
@@ -105,6 +120,15 @@ def markdown(rows: list[dict], widths: list[float]) -> str:
                      f" ({m['turned_input']:.2f}) | {m['turned_clean']:.2f} | {pen['input']:.2f} / "
                      f"{pen['turned_smoothed_input']:.2f} | {jit['smoothed_input']:.2f} / "
                      f"{jit['turned_smoothed_input']:.2f} |")
+    lines += ["", "Foot lock, after the low-pass and the stance hold (as clean() runs them): skate on the clean clip's "
+              "stances, m/s, clean / passed / passed and locked / the clean clip locked; root-relative MPJPE to the "
+              "clean clip, cm, passed / locked / the clean clip locked; jitter over the clean clip's, passed / "
+              "locked:", "", "| run | skate on clean stances m/s | MPJPE rr cm | jitter x clean |", "|---|---|---|---|"]
+    for r in rows:
+        k, m, j = (r["foot_lock"][x] for x in ("skate_on_clean_stances_m_s", "mpjpe_rr_cm", "jitter_x_clean"))
+        lines.append(f"| {r['run']} | {k['clean']:.3f} / {k['passed']:.3f} / {k['locked']:.3f} / "
+                     f"{k['locked_clean']:.3f} | {m['passed']:.2f} / {m['locked']:.2f} / {m['locked_clean']:.2f} | "
+                     f"{j['passed']:.2f} / {j['locked']:.2f} |")
     return "\n".join(lines) + "\n"
 
 

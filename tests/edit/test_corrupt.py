@@ -13,7 +13,8 @@ from conftest import DEEPMIMIC, skip_without_shared
 from warpclean import quat
 from warpclean.analysis.artifacts import analyze
 from warpclean.analysis.mpjpe import clip_mpjpe, mpjpe, per_body_error, per_body_mpjpe, per_character_mpjpe
-from warpclean.edit.corrupt import CorruptConfig, corrupt_clip, gaussian_lowpass, leg_ik
+from warpclean.edit.corrupt import CorruptConfig, corrupt_clip, gaussian_lowpass
+from warpclean.edit.leg_ik import leg_ik
 from warpclean.demos.step_reach import DemoConfig, make_demo_clip
 from warpclean.kinematics import body_transforms
 

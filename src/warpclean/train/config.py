@@ -106,6 +106,11 @@ class CleanConfig:
     before training, so the character walks the captured steps instead of shuffling after a drifting root. Off by
     default and not the paper's (`benchmarks/configs/ppo_stance_hold.toml`); the before table still measures the
     input."""
+    lock_feet: bool = False
+    """Hold each planted foot's contact point still in the reference (`warpclean.edit.foot_lock`, two-bone leg IK),
+    after the stance hold has taken out the drift all planted feet share: a reference foot that wanders within its
+    stance makes the simulated one lift and shuffle. Off by default and not the paper's
+    (`benchmarks/configs/ppo_passes_lock.toml`); the before table still measures the input."""
     separation: SeparationCfg = field(default_factory=SeparationCfg)
     """With several characters: move them apart sideways before training where the capture put them through each
     other (`warpclean.edit.separate`; off by default)."""

@@ -1,7 +1,8 @@
 """The passes a cleanup runs on its reference before training, in their order: the capture's pops bridged, then,
 each where `CleanConfig` turns it on, the ground level taken out of the root, the low-pass over time, the stance
-hold, the characters moved apart, the arms turned out of the bodies. `clean()` and the tracking prior's training
-both take their references from here, so a prior learns on references made as the per-clip job makes them.
+hold, the foot lock, the characters moved apart, the arms turned out of the bodies. `clean()` and the tracking
+prior's training both take their references from here, so a prior learns on references made as the per-clip job
+makes them.
 
 The before table of a cleanup still measures the input as it was; each pass's record goes into result.json.
 """
@@ -47,10 +48,11 @@ def separated_reference_clip(clip: Clip, cfg, device, quiet: bool) -> tuple[Clip
 
 def reference_clip(clip: Clip, before, cfg: CleanConfig, device, quiet: bool = True) -> tuple[Clip, dict]:
     """The clip a cleanup of `clip` tracks, from `clip` and its analysis `before`, and what each pass did
-    ({"ground_align", "stance_hold", "separation", "depenetration"}: None where a pass is off). Returns `clip`
-    itself where no pass changes it."""
+    ({"ground_align", "stance_hold", "foot_lock", "separation", "depenetration"}: None where a pass is off).
+    Returns `clip` itself where no pass changes it."""
     target = repaired_reference_clip(clip, before, quiet) if cfg.repair_pops else clip
-    records = {"ground_align": None, "stance_hold": None, "separation": None, "depenetration": None}
+    records = {"ground_align": None, "stance_hold": None, "foot_lock": None, "separation": None,
+               "depenetration": None}
     if cfg.align_ground:  # heights from the input's analysis: the pops' repair and the smoothing hardly move them
         from ..edit.ground_align import align_ground
 
@@ -71,6 +73,16 @@ def reference_clip(clip: Clip, before, cfg: CleanConfig, device, quiet: bool = T
             moved = ", ".join(f"{m.name} {d * 100:.0f} cm"
                               for m, d in zip(clip.characters, records["stance_hold"]["offset_max_m"]))
             eprint(f"reference: the root's drift against the planted feet taken out (at most {moved})")
+    if cfg.lock_feet:  # after the stance hold: what is left of a planted foot's slip is its own
+        from ..edit.foot_lock import lock_feet
+
+        target, records["foot_lock"] = lock_feet(target)
+        if not quiet:
+            def largest(c):
+                return max((f["max_offset_m"] for f in c["feet"].values()), default=0.0) * 100
+
+            moved = ", ".join(f"{c['name']} {largest(c):.1f} cm" for c in records["foot_lock"]["characters"])
+            eprint(f"reference: the planted feet held still (offsets at most {moved})")
     if cfg.separation.enabled and len(clip.characters) > 1:
         target, records["separation"] = separated_reference_clip(target, cfg.separation, device, quiet)
     if cfg.depenetrate_arms:  # after the low-pass, which would shave the turn's peaks back into the body,
