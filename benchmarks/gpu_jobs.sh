@@ -42,8 +42,8 @@
 #                         from frame 0), POSK: --position-k (the re-clean's k_pos), SEED: --seed, ASTD: --action-std (every joint's action std
 #                         at the warm start), OBSK: 1 for --observe-keys (a warm start observes the keys), e.g. reclean:walk10:warm:::0.6,
 #                         reclean:demo_first:warm::::s5, reclean:walk10:warm::::s10:refined, reclean:demo_first:warm::::s5::0
-#   bash benchmarks/gpu_jobs.sh prior MINUTES   `warpclean prior` on the carried DeepMimic and CMU clips to a total of
-#       MINUTES training minutes, resumed from this machine's run or from .gpu/prior/ (what an earlier call brought
+#   bash benchmarks/gpu_jobs.sh prior MINUTES [CONFIG]   `warpclean prior` on the carried DeepMimic and CMU clips to a
+#       total of MINUTES training minutes (over benchmarks/configs/ppo_CONFIG.toml), resumed from this machine's run or from .gpu/prior/ (what an earlier call brought
 #       back: copy its prior/latest.pt and prior/progress.json there)
 #   bash benchmarks/gpu_jobs.sh priorbench RUNS [BUDGETS]   benchmarks/bench_prior.py on suite RUNS with the prior a
 #       `prior` call on this warm machine wrote (BUDGETS: training minutes, default 1,2,5)
@@ -117,9 +117,11 @@ train_clip() {  # NAME CLIP MINUTES [CONFIG [INIT_POLICY]]
 }
 
 case "$1" in
-  prior)  # prior MINUTES: train the tracking prior on the carried clips, resuming the run this machine holds or the
-          # one brought back earlier (.gpu/prior/: latest.pt and progress.json); brought back under prior/
-    minutes=$2; run=/tmp/runs/prior; mkdir -p "$OUT/prior"
+  prior)  # prior MINUTES [CONFIG]: train the tracking prior on the carried clips (over benchmarks/configs/
+          # ppo_CONFIG.toml: the per-clip job's passes and terms, which its fine-tunes must share), resuming the run
+          # this machine holds or the one brought back earlier (.gpu/prior/: latest.pt and progress.json); brought
+          # back under prior/
+    minutes=$2; conf=${3:-}; run=/tmp/runs/prior; mkdir -p "$OUT/prior"
     if [ ! -f "$run/checkpoints/latest.pt" ] && [ -f .gpu/prior/latest.pt ]; then
       mkdir -p "$run/checkpoints"; cp .gpu/prior/latest.pt "$run/checkpoints/"; cp .gpu/prior/progress.json "$run/"
     fi
@@ -130,7 +132,8 @@ case "$1" in
       case "$f" in *dance_a*|*getup_faceup*) ;; *) sources+=("$f");; esac
     done
     python -m warpclean prior "${sources[@]}" -o "$OUT/prior/prior.pt" --run-dir "$run" --max-minutes "$minutes" \
-      $resume --force --quiet > "$OUT/prior/prior.log" 2>&1 || true
+      ${conf:+--config "benchmarks/configs/ppo_$conf.toml"} $resume --force --quiet > "$OUT/prior/prior.log" 2>&1 \
+      || true
     cp "$run/checkpoints/latest.pt" "$run/progress.json" "$run/prior.json" "$OUT/prior/" 2>/dev/null || true
     tail -3 "$OUT/prior/prior.log"
     ;;
