@@ -43,8 +43,8 @@
 #                         at the warm start), OBSK: 1 for --observe-keys (a warm start observes the keys), e.g. reclean:walk10:warm:::0.6,
 #                         reclean:demo_first:warm::::s5, reclean:walk10:warm::::s10:refined, reclean:demo_first:warm::::s5::0
 #   bash benchmarks/gpu_jobs.sh prior MINUTES [CONFIG]   `warpclean prior` on the carried DeepMimic and CMU clips to a
-#       total of MINUTES training minutes (over benchmarks/configs/ppo_CONFIG.toml), resumed from this machine's run or from .gpu/prior/ (what an earlier call brought
-#       back: copy its prior/latest.pt and prior/progress.json there)
+#       total of MINUTES training minutes (over benchmarks/configs/ppo_CONFIG.toml), resumed from this machine's run
+#       or from .gpu/prior/ (what an earlier call brought back: copy its prior/latest.pt and prior/progress.json there)
 #   bash benchmarks/gpu_jobs.sh priorbench RUNS [BUDGETS]   benchmarks/bench_prior.py on suite RUNS with the prior a
 #       `prior` call on this warm machine wrote (BUDGETS: training minutes, default 1,2,5)
 #   bash benchmarks/gpu_jobs.sh coldstart   benchmarks/bench_cold_start.py on the GPU: the main job's time before its
