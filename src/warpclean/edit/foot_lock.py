@@ -33,6 +33,9 @@ class FootLockCfg:
     """The clip's ground level: this percentile of its feet's lowest points over all frames, %."""
     min_stance_s: float = 0.15
     """Shortest run of contact that is locked, s."""
+    stance_trim: float = 0.2
+    """Fraction of each stance left out at either end (the foot still landing or already leaving, within the
+    contact height but moving as it should); the offset blends in and out over those frames."""
     contact_denoise_s: float = 0.1
     """Low-pass of the feet's corners before contact and the turning corner are read, s."""
     velocity_denoise_s: float = 0.05
@@ -79,6 +82,7 @@ def lock_feet(clip: Clip, cfg: FootLockCfg = FootLockCfg()) -> tuple[Clip, dict]
             ground = float(np.percentile(np.stack([h for h, _ in read]), cfg.ground_percentile))
         for name, (height, slip) in zip(ch.foot_bodies, read):
             runs = stance_runs(height - ground, fps, cfg.contact_height_m, cfg.min_stance_s)
+            runs = [(s + k, e - k) for s, e in runs if e - s - 2 * (k := int(round(cfg.stance_trim * (e - s)))) >= 2]
             off = stance_offsets(runs, slip, fps)
             residual = leg_ik(m, ch.body_index(name), np.concatenate([off, np.zeros((m.frames, 1))], axis=1))
             in_stance = np.zeros(m.frames, bool)
