@@ -16,10 +16,15 @@ Foot lock (`warpclean.edit.foot_lock`, `CleanConfig.lock_feet`), after the low-p
 runs them: skate on the clean clip's stances before and after it, how far it moves the pose (root-relative MPJPE to
 the clean clip) and the clean clip itself, and its jitter.
 
+The reference each training config tracks (`--configs`: the defaults and benchmarks/configs/ppo_NAME.toml, made by
+`train.reference_passes` as clean() makes it): its root-relative MPJPE to the clean clip, self-penetration, skate on
+the clean clip's stances and jitter: what a policy that tracked it exactly would give.
+
 Training figures with either pass come from bench_suite.py --config benchmarks/configs/ppo_stance_hold.toml /
 ppo_smooth_reference.toml.
 
-    PYTHONPATH=src python benchmarks/bench_reference_passes.py [--runs walk_drift,...] [--widths 0.05,0.1] [--out DIR]
+    PYTHONPATH=src python benchmarks/bench_reference_passes.py [--runs walk_drift,...] [--widths 0.05,0.1]
+        [--configs reference_passes,passes_depenetrate,passes_lock] [--out DIR]
 """
 
 from __future__ import annotations
@@ -37,7 +42,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 os.environ.setdefault("WARP_CACHE_PATH", str(ROOT / ".warp_cache"))
 
 
-def one_run(run, widths: list[float]) -> dict:
+def one_run(run, widths: list[float], configs: dict) -> dict:
     import bench_suite as bs
     from warpclean.analysis.artifacts import analyze
     from warpclean.analysis.mpjpe import clip_mpjpe
@@ -45,6 +50,7 @@ def one_run(run, widths: list[float]) -> dict:
     from warpclean.edit.foot_lock import lock_feet
     from warpclean.edit.smoothing import smooth_clip
     from warpclean.edit.stance_hold import hold_stance_feet
+    from warpclean.train.reference_passes import reference_clip
 
     clean, given = bs.suite_input(run)
     clean_report = analyze(clean, "cpu")
@@ -88,6 +94,14 @@ def one_run(run, widths: list[float]) -> dict:
         "mpjpe_rr_cm": {k: round(clip_mpjpe(c, clean, "cpu")["root_relative_m"] * 100, 2) for k, c in locked.items()},
         "jitter_x_clean": {k: round(analyze(c, "cpu").summary.jitter_m_s2 / jitter_clean, 3)
                            for k, c in locked.items() if k != "locked_clean"}}
+    row["configs"] = {}
+    for name, cfg in configs.items():
+        target, _ = reference_clip(given, analyze(given, "cpu"), cfg, "cpu")
+        r = analyze(target, "cpu")
+        row["configs"][name] = {"mpjpe_rr_cm": round(clip_mpjpe(target, clean, "cpu")["root_relative_m"] * 100, 2),
+                                "self_penetration_max_cm": round(r.summary.self_penetration_max_m * 100, 2),
+                                "skate_on_clean_stances_m_s": round(bs.skate_on(r, stances) or 0.0, 4),
+                                "jitter_x_clean": round(r.summary.jitter_m_s2 / jitter_clean, 3)}
     return row
 
 
@@ -129,6 +143,14 @@ def markdown(rows: list[dict], widths: list[float]) -> str:
         lines.append(f"| {r['run']} | {k['clean']:.3f} / {k['passed']:.3f} / {k['locked']:.3f} / "
                      f"{k['locked_clean']:.3f} | {m['passed']:.2f} / {m['locked']:.2f} / {m['locked_clean']:.2f} | "
                      f"{j['passed']:.2f} / {j['locked']:.2f} |")
+    names = list(rows[0]["configs"]) if rows else []
+    lines += ["", "The reference each config trains on: root-relative MPJPE to the clean clip cm / self-penetration "
+              "cm / skate on the clean clip's stances m/s / jitter over the clean clip's:", "",
+              "| run | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for r in rows:
+        cells = [f"{c['mpjpe_rr_cm']:.2f} / {c['self_penetration_max_cm']:.2f} / {c['skate_on_clean_stances_m_s']:.3f}"
+                 f" / {c['jitter_x_clean']:.2f}" for c in (r["configs"][n] for n in names)]
+        lines.append(f"| {r['run']} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -137,15 +159,22 @@ def main(argv=None) -> int:
 
     import bench_suite as bs
     from warpclean.atomic import write_text_atomic
+    from warpclean.train.config import CleanConfig, load_config
 
     wp.config.log_level = wp.LOG_WARNING
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--runs", help="comma-separated suite runs (default: all)")
     p.add_argument("--widths", default="0.05,0.1", help="low-pass widths to try, FWHM in s (default 0.05,0.1)")
     p.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "suite")
+    p.add_argument("--configs", default="reference_passes,passes_depenetrate,passes_lock",
+                   help="training configs (benchmarks/configs/ppo_NAME.toml) whose references to measure beside the "
+                        "defaults' (default reference_passes,passes_depenetrate,passes_lock)")
     args = p.parse_args(argv)
     widths = [float(w) for w in args.widths.split(",") if w.strip()]
-    rows = [one_run(r, widths) for r in bs.suite_runs("full", args.runs)]
+    configs = {"defaults": CleanConfig(device="cpu")}
+    for name in (n.strip() for n in args.configs.split(",") if n.strip()):
+        configs[name] = load_config(ROOT / "benchmarks" / "configs" / f"ppo_{name}.toml", CleanConfig(device="cpu"))
+    rows = [one_run(r, widths, configs) for r in bs.suite_runs("full", args.runs)]
     args.out.mkdir(parents=True, exist_ok=True)
     meta = {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "commit": bs.code_commit(),
             "command": " ".join(["bench_reference_passes.py"] + (argv if argv is not None else sys.argv[1:]))}
