@@ -35,8 +35,6 @@ def swung_depths(motions: list[CharacterMotion], c: int, root: int, chain: list[
     """Depth [T, K] (m) of character c's chain against the rest of its body and every other character's, the chain
     swung by each angle about axis_w [T, 3] (world, unit or zero) at its root joint, the other characters as they
     are; the analysis' pairs (self and between characters) and kernels."""
-    from ..analysis.artifacts import device_poses
-
     chars = [(m.name, m.character) for m in motions]
     shapes = sim_shapes.build_shape_table(chars)
     pairs = sim_shapes.build_pairs(chars, art.AnalysisConfig().rest_overlap_m, device)
@@ -66,7 +64,7 @@ def swung_depths(motions: list[CharacterMotion], c: int, root: int, chain: list[
                 joint[:, root] = local.reshape(n, 4)
             batch.append(CharacterMotion(m.name, np.repeat(m.root_pos_w[s:e], k, 0),
                                          np.repeat(m.root_rot_w[s:e], k, 0), joint, m.character))
-        pos_w, rot_w = device_poses(Clip(1.0, batch), device)
+        pos_w, rot_w = art.device_poses(Clip(1.0, batch), device)
         dev = sim_shapes.DeviceShapes(shapes, [m.character.body_count for m in motions], n, device)
         seg0, seg1 = sim_shapes.shape_segments(dev, pos_w, rot_w, n, device)
         depth = wp.zeros((n, keep.size), dtype=float, device=device)

@@ -142,7 +142,7 @@ def _depenetrate_arm(motions: list[CharacterMotion], c: int, root: int, fps: flo
         if cfg.smooth_s > 0:
             turn = lowpass_frames(turn, fps, cfg.smooth_s)
         m.joint_rot_b[:, root] = quat.normalize(quat.mul(quat.from_rotvec(turn), m.joint_rot_b[:, root]))
-        total += turn
+        total += turn  # rotation vectors summed: the record's largest turn is approximate
         now = depths()
     size = np.linalg.norm(total, axis=-1)
     return {"frames_turned": int((size > 1e-6).sum()), "max_turn_rad": round(float(size.max()), 5),
