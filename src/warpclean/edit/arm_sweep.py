@@ -76,17 +76,10 @@ def swung_depths(motions: list[CharacterMotion], c: int, root: int, chain: list[
 
 def first_reach(depth: np.ndarray, angles: np.ndarray, target: float) -> np.ndarray:
     """Per frame the smallest swing (rad) whose depth reaches target, linearly interpolated; NaN if none does."""
-    t = depth.shape[0]
-    out = np.full(t, np.nan)
     reached = depth >= target
-    for i in range(t):
-        hits = np.flatnonzero(reached[i])
-        if not hits.size:
-            continue
-        j = int(hits[0])
-        if j == 0:
-            out[i] = 0.0
-            continue
-        d0, d1 = depth[i, j - 1], depth[i, j]
-        out[i] = angles[j - 1] + (target - d0) / max(d1 - d0, 1e-12) * (angles[j] - angles[j - 1])
-    return out
+    rows = np.arange(depth.shape[0])
+    j = np.argmax(reached, axis=1)  # the first angle that reaches it
+    i = np.maximum(j - 1, 0)
+    d0, d1 = depth[rows, i], depth[rows, j]
+    between = angles[i] + (target - d0) / np.maximum(d1 - d0, 1e-12) * (angles[j] - angles[i])
+    return np.where(reached.any(axis=1), np.where(j == 0, 0.0, between), np.nan)

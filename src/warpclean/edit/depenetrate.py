@@ -112,12 +112,15 @@ def _clearing_turn(motions: list[CharacterMotion], c: int, root: int, chain: lis
     m = motions[c]
     ch = m.character
     angles = np.linspace(0.0, cfg.max_turn_rad, cfg.angle_steps)
-    parent_w = quat.normalize(body_transforms(m, cfg.device)[1][:, ch.parents[root]])
-    depth = np.stack([swung_depths(motions, c, root, chain, quat.rotate(parent_w, np.broadcast_to(a, (m.frames, 3))),
-                                   angles, cfg.device) for a in DIRECTIONS], axis=1)  # [T, D, K]
-    turn, clears = clearing_turns(depth, angles, cfg.target_depth_m)
-    turn[~need] = 0.0
-    clears[~need] = True
+    idx = np.flatnonzero(need)  # the search only where the arm is in (a later pass: a few frames)
+    some = [CharacterMotion(o.name, o.root_pos_w[idx], o.root_rot_w[idx], o.joint_rot_b[idx], o.character)
+            for o in motions]
+    parent_w = quat.normalize(body_transforms(some[c], cfg.device)[1][:, ch.parents[root]])
+    depth = np.stack([swung_depths(some, c, root, chain, quat.rotate(parent_w, np.broadcast_to(a, (idx.size, 3))),
+                                   angles, cfg.device) for a in DIRECTIONS], axis=1)  # [T', D, K]
+    turn = np.zeros((m.frames, len(DIRECTIONS)))
+    clears = np.ones((m.frames, len(DIRECTIONS)), bool)
+    turn[idx], clears[idx] = clearing_turns(depth, angles, cfg.target_depth_m)
     path = choose_axes(turn, clears, DIRECTIONS, cfg.switch_cost)
     return DIRECTIONS[path] * turn[np.arange(m.frames), path][:, None]
 
