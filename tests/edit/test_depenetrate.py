@@ -120,3 +120,25 @@ def test_a_hand_pushed_into_another_character_is_turned_out_of_it():
     moved = np.flatnonzero(np.any(np.abs(np.abs(np.sum(a.joint_rot_b * b.joint_rot_b, -1)) - 1) > 1e-9, axis=0))
     assert set(moved) <= set(arm_roots(a.character)) and moved.size
     np.testing.assert_array_equal(out.characters[0].root_pos_w, a.root_pos_w)  # the walkers' paths as they were
+
+
+def test_first_reach_against_a_loop_over_frames():
+    from warpclean.edit.arm_sweep import first_reach
+
+    def by_frame(depth, angles, target):
+        out = np.full(depth.shape[0], np.nan)
+        for i, row in enumerate(depth):
+            hits = np.flatnonzero(row >= target)
+            if hits.size:
+                j = int(hits[0])
+                out[i] = 0.0 if j == 0 else angles[j - 1] + (target - row[j - 1]) / (row[j] - row[j - 1]) * (
+                    angles[j] - angles[j - 1])
+        return out
+
+    rng = np.random.default_rng(5)
+    angles = np.linspace(0.0, 1.2, 41)
+    depth = np.cumsum(rng.normal(0.0, 0.01, (400, 41)), axis=1)
+    got, want = first_reach(depth, angles, 0.02), by_frame(depth, angles, 0.02)
+    np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
+    np.testing.assert_allclose(got[~np.isnan(got)], want[~np.isnan(want)], rtol=0, atol=1e-12)
+    assert np.isnan(got).any() and (got == 0.0).any() and ((got > 0) & (got < 1.2)).any()  # all three cases
