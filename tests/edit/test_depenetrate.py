@@ -142,3 +142,10 @@ def test_first_reach_against_a_loop_over_frames():
     np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
     np.testing.assert_allclose(got[~np.isnan(got)], want[~np.isnan(want)], rtol=0, atol=1e-12)
     assert np.isnan(got).any() and (got == 0.0).any() and ((got > 0) & (got < 1.2)).any()  # all three cases
+
+
+def test_the_progress_bar_counts_every_arm_s_passes(demo, capsys):
+    bad = corrupt_clip(demo, CorruptConfig(arm_penetration_m=0.05, device="cpu"))
+    depenetrate_arms(bad, progress=True)
+    lines = [ln for ln in capsys.readouterr().err.replace("\r", "\n").splitlines() if "ETA" in ln]
+    assert lines and "it 12/12" in lines[-1] and "100.0%" in lines[-1]  # 2 arms x 6 passes, however many ran

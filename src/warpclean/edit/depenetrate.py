@@ -22,6 +22,7 @@ does, so the pass adds no pop.
 from __future__ import annotations
 
 import itertools
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -125,7 +126,8 @@ def _clearing_turn(motions: list[CharacterMotion], c: int, root: int, chain: lis
     return DIRECTIONS[path] * turn[np.arange(m.frames), path][:, None]
 
 
-def _depenetrate_arm(motions: list[CharacterMotion], c: int, root: int, fps: float, cfg: DepenetrateCfg) -> dict:
+def _depenetrate_arm(motions: list[CharacterMotion], c: int, root: int, fps: float, cfg: DepenetrateCfg,
+                     step_done=lambda: None) -> dict:
     m = motions[c]
     ch = m.character
     chain = subtree(ch, root)
@@ -147,21 +149,43 @@ def _depenetrate_arm(motions: list[CharacterMotion], c: int, root: int, fps: flo
         m.joint_rot_b[:, root] = quat.normalize(quat.mul(quat.from_rotvec(turn), m.joint_rot_b[:, root]))
         total += turn  # rotation vectors summed: the record's largest turn is approximate
         now = depths()
+        step_done()
     size = np.linalg.norm(total, axis=-1)
     return {"frames_turned": int((size > 1e-6).sum()), "max_turn_rad": round(float(size.max()), 5),
             "depth_max_m": {"before": round(float(before.max(initial=0.0)), 5),
                             "after": round(float(now.max(initial=0.0)), 5)}}
 
 
-def depenetrate_arms(clip: Clip, cfg: DepenetrateCfg = DepenetrateCfg()) -> tuple[Clip, dict]:
+def depenetrate_arms(clip: Clip, cfg: DepenetrateCfg = DepenetrateCfg(), progress: bool = False
+                     ) -> tuple[Clip, dict]:
     """A copy of `clip` with every character's arms turned at their root joints out of its own body and the other
     characters'; and per character and arm the frames turned, the largest turn (rad) and the arm's deepest
-    penetration before and after (m)."""
+    penetration before and after (m). progress: a bar with ETA on stderr (about 15 s a minute of capture on a
+    2-core CPU), over each arm's passes."""
+    from ..train.progress import ProgressBar
+
     out = clip.copy()
+    arms_of = [arm_roots(m.character) for m in out.characters]
+    steps = cfg.passes * sum(len(a) for a in arms_of)
+    bar = ProgressBar(steps, None, enabled=progress)
+    t0 = time.monotonic()
+    done = 0
+
+    def step_done():
+        nonlocal done
+        done += 1
+        bar.update(done, time.monotonic() - t0)
+
     record = {"characters": []}
-    for c, m in enumerate(out.characters):  # each against the others as the earlier ones left them
-        arms = {m.character.body_names[root]: _depenetrate_arm(out.characters, c, root, float(clip.fps), cfg)
-                for root in arm_roots(m.character)}
+    for c, (m, roots) in enumerate(zip(out.characters, arms_of)):  # each against the others as left by the earlier
+        arms = {}
+        for root in roots:
+            first = done
+            arms[m.character.body_names[root]] = _depenetrate_arm(out.characters, c, root, float(clip.fps), cfg,
+                                                                  step_done)
+            done = first + cfg.passes  # an arm cleared in fewer passes: the rest of its share is done
+            bar.update(done, time.monotonic() - t0)
         m.joint_rot_b[:] = quat.continuous(m.joint_rot_b)
         record["characters"].append({"name": m.name, "arms": arms})
+    bar.close()
     return out, record

@@ -89,7 +89,8 @@ def reference_clip(clip: Clip, before, cfg: CleanConfig, device, quiet: bool = T
         # and the characters' separation, which may leave an arm nothing to turn out of
         from ..edit.depenetrate import DepenetrateCfg, depenetrate_arms
 
-        target, records["depenetration"] = depenetrate_arms(target, DepenetrateCfg(device=device))
+        target, records["depenetration"] = depenetrate_arms(target, DepenetrateCfg(device=device),
+                                                             progress=not quiet)
         if not quiet:
             def deepest(c, k):
                 return max((a["depth_max_m"][k] for a in c["arms"].values()), default=0.0) * 100
