@@ -12,34 +12,25 @@ as they are; where the leg cannot reach, the IK stops at its full length and say
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .. import quat
 from ..clip import Clip
-from ..curves import lowpass_frames, smoothstep
+from ..curves import smoothstep
 from .leg_ik import leg_ik
-from .stance_hold import contact_velocity, foot_corners
+from .stance_hold import StanceHoldCfg, contact_readings
 
 
 @dataclass(frozen=True)
 class FootLockCfg:
-    """How stances are found (the stance hold's reading of contact, `StanceHoldCfg`)."""
-
-    contact_height_m: float = 0.025
-    """A foot is planted while its lowest corner is this close to the clip's ground level, m."""
-    ground_percentile: float = 5.0
-    """The clip's ground level: this percentile of its feet's lowest points over all frames, %."""
-    min_stance_s: float = 0.15
-    """Shortest run of contact that is locked, s."""
+    contact: StanceHoldCfg = field(default_factory=StanceHoldCfg)
+    """How stances are found: the stance hold's reading of contact (its contact height, ground level, shortest
+    stance and the low-passes on the feet)."""
     stance_trim: float = 0.2
     """Fraction of each stance left out at either end (the foot still landing or already leaving, within the
     contact height but moving as it should); the offset blends in and out over those frames."""
-    contact_denoise_s: float = 0.1
-    """Low-pass of the feet's corners before contact and the turning corner are read, s."""
-    velocity_denoise_s: float = 0.05
-    """...and of the corners the contact point's slip is taken from, s."""
 
 
 def stance_offsets(runs: list[tuple[int, int]], slip_velocity: np.ndarray, fps: float) -> np.ndarray:
@@ -74,14 +65,12 @@ def lock_feet(clip: Clip, cfg: FootLockCfg = FootLockCfg()) -> tuple[Clip, dict]
     record = {"characters": []}
     for m in out.characters:
         ch = m.character
-        corners = foot_corners(m)
-        read = [contact_velocity(lowpass_frames(c, fps, cfg.contact_denoise_s), fps,
-                                 measured=lowpass_frames(c, fps, cfg.velocity_denoise_s)) for c in corners]
+        read = contact_readings(m, fps, cfg.contact)
         feet = {}
         if read:
-            ground = float(np.percentile(np.stack([h for h, _ in read]), cfg.ground_percentile))
+            ground = float(np.percentile(np.stack([h for h, _ in read]), cfg.contact.ground_percentile))
         for name, (height, slip) in zip(ch.foot_bodies, read):
-            runs = stance_runs(height - ground, fps, cfg.contact_height_m, cfg.min_stance_s)
+            runs = stance_runs(height - ground, fps, cfg.contact.contact_height_m, cfg.contact.min_stance_s)
             runs = [(s + k, e - k) for s, e in runs if e - s - 2 * (k := int(round(cfg.stance_trim * (e - s)))) >= 2]
             off = stance_offsets(runs, slip, fps)
             residual = leg_ik(m, ch.body_index(name), np.concatenate([off, np.zeros((m.frames, 1))], axis=1))

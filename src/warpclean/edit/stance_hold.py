@@ -120,17 +120,23 @@ def drift_offsets(clip: Clip, cfg: StanceHoldCfg = StanceHoldCfg()) -> list[np.n
     return [None if d is None else d[1] for d in _drifts(clip, cfg)]
 
 
+def contact_readings(motion: CharacterMotion, fps: float, cfg: StanceHoldCfg = StanceHoldCfg()
+                     ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per foot body (in `foot_bodies` order) its lowest corner's height [T] and its contact velocity [T, 2]
+    (`contact_velocity`): contact and the turning corner read on the low-passed feet, that corner's velocity on feet
+    low-passed less."""
+    return [contact_velocity(lowpass_frames(c, fps, cfg.contact_denoise_s), fps,
+                             measured=lowpass_frames(c, fps, cfg.velocity_denoise_s)) for c in foot_corners(motion)]
+
+
 def _drifts(clip: Clip, cfg: StanceHoldCfg) -> list[tuple[np.ndarray, np.ndarray] | None]:
     """Per character (drift velocity [T, 2], its offset [T, 2]), or None where no foot is ever planted."""
     fps = float(clip.fps)
     out = []
     for m in clip.characters:
-        corners = foot_corners(m)
-        # contact and the turning corner read on the low-passed feet, that corner's velocity on feet low-passed less
-        hv = [contact_velocity(lowpass_frames(c, fps, cfg.contact_denoise_s), fps,
-                               measured=lowpass_frames(c, fps, cfg.velocity_denoise_s)) for c in corners]
-        drift = None if not corners else drift_velocity(np.stack([h for h, _ in hv], axis=1),
-                                                       np.stack([v for _, v in hv], axis=1), fps, cfg)
+        hv = contact_readings(m, fps, cfg)
+        drift = None if not hv else drift_velocity(np.stack([h for h, _ in hv], axis=1),
+                                                  np.stack([v for _, v in hv], axis=1), fps, cfg)
         if drift is None:
             out.append(None)
             continue
