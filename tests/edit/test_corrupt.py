@@ -15,7 +15,7 @@ from warpclean.analysis.artifacts import analyze
 from warpclean.analysis.mpjpe import clip_mpjpe, mpjpe, per_body_error, per_body_mpjpe, per_character_mpjpe
 from warpclean.edit.corrupt import CorruptConfig, corrupt_clip, gaussian_lowpass
 from warpclean.edit.leg_ik import leg_ik
-from warpclean.demos.step_reach import DemoConfig, make_demo_clip
+from warpclean.demos.step_reach import CleanDemoConfig, make_demo_clip
 from warpclean.kinematics import body_transforms
 
 WALK = DEEPMIMIC / "humanoid3d_walk.txt"
@@ -23,7 +23,7 @@ WALK = DEEPMIMIC / "humanoid3d_walk.txt"
 
 @pytest.fixture(scope="module")
 def demo():
-    return make_demo_clip(DemoConfig(float_height=0.0, slide_distance=0.0, arm_into_chest=False))
+    return make_demo_clip(CleanDemoConfig())
 
 
 @pytest.fixture(scope="module")

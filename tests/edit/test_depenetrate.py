@@ -10,14 +10,14 @@ import pytest
 from conftest import tiny_config
 from warpclean.analysis.artifacts import analyze
 from warpclean.analysis.mpjpe import per_body_mpjpe
-from warpclean.demos.step_reach import DemoConfig, make_demo_clip
+from warpclean.demos.step_reach import CleanDemoConfig, make_demo_clip
 from warpclean.edit.corrupt import CorruptConfig, corrupt_clip
 from warpclean.edit.depenetrate import DIRECTIONS, arm_roots, choose_axes, clearing_turns, depenetrate_arms
 
 
 @pytest.fixture(scope="module")
 def demo():
-    return make_demo_clip(DemoConfig(float_height=0.0, slide_distance=0.0, arm_into_chest=False))
+    return make_demo_clip(CleanDemoConfig())
 
 
 def test_the_clearing_turn_is_interpolated_where_the_depth_crosses_the_clearance():

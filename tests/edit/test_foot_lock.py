@@ -6,7 +6,7 @@ import pytest
 
 from conftest import tiny_config
 from warpclean.analysis.artifacts import analyze
-from warpclean.demos.step_reach import DemoConfig, make_demo_clip
+from warpclean.demos.step_reach import CleanDemoConfig, make_demo_clip
 from warpclean.edit.corrupt import CorruptConfig, corrupt_clip
 from warpclean.edit.foot_lock import lock_feet, stance_offsets
 
@@ -30,7 +30,7 @@ def test_a_stance_s_slip_is_taken_back_about_its_middle_and_blended_across_the_s
 
 @pytest.fixture(scope="module")
 def demo():
-    return make_demo_clip(DemoConfig(float_height=0.0, slide_distance=0.0, arm_into_chest=False))
+    return make_demo_clip(CleanDemoConfig())
 
 
 def test_feet_set_skating_are_held_still_again(demo):

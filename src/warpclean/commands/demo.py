@@ -22,7 +22,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from ..atomic import check_output_path
-    from ..demos.step_reach import DemoConfig, make_demo_clip
+    from ..demos.step_reach import CleanDemoConfig, DemoConfig, make_demo_clip
     from ..io.usd_clip import save_clip
 
     check_output_path(args.output, args.force)
@@ -44,10 +44,7 @@ def run(args) -> int:
         print(f"wrote {args.output}: {len(clip.characters)} characters, {clip.frames} frames at {clip.fps:g} fps "
               f"({clip.duration:.1f} s), inter-penetration on purpose: {arts}")
         return 0
-    cfg = DemoConfig(fps=args.fps)
-    if args.clean:
-        cfg = DemoConfig(fps=args.fps, float_height=0.0, slide_distance=0.0, arm_into_chest=False)
-    clip = make_demo_clip(cfg)
+    clip = make_demo_clip((CleanDemoConfig if args.clean else DemoConfig)(fps=args.fps))
     save_clip(clip, args.output, force=args.force)
     print(f"wrote {args.output}: {clip.frames} frames at {clip.fps:g} fps ({clip.duration:.1f} s), "
           f"artifacts: {', '.join(k for k, v in clip.meta['artifacts'].items() if v.get('frames'))}")

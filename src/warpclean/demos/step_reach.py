@@ -39,6 +39,16 @@ class DemoConfig:
     """Drive the reaching hand into the chest (False keeps it in front of the chest)."""
 
 
+@dataclass
+class CleanDemoConfig(DemoConfig):
+    """The same step and reach without the artifacts: no float, no slide, the hand in front of the chest (the demo
+    as keyframed, what a cleanup of the demo is measured against)."""
+
+    float_height: float = 0.0
+    slide_distance: float = 0.0
+    arm_into_chest: bool = False
+
+
 def keyed(t: np.ndarray, keys: list[tuple[float, np.ndarray]]) -> np.ndarray:
     """Piecewise smoothstep interpolation of vector keys [(time, value)], held before the first and after the last."""
     times = np.array([k[0] for k in keys])
