@@ -82,12 +82,21 @@ def stance_runs(lowest_z: np.ndarray, fps: float, height_m: float, min_s: float)
     return [(int(s), int(e)) for s, e in zip(edges[::2], edges[1::2]) if e - s >= min_frames]
 
 
+def inner_runs(runs: list[tuple[int, int]], trim: float) -> list[tuple[int, int]]:
+    """Each run [start, end) with `trim` of its length left out at either end; runs that leave nothing are dropped."""
+    out = []
+    for s, e in runs:
+        k = int(round(trim * (e - s)))
+        if e - k > s + k:
+            out.append((s + k, e - k))
+    return out
+
+
 def inner_frames(runs: list[tuple[int, int]], frames: int, trim: float) -> np.ndarray:
     """Mask [T] of each run's inner frames, `trim` of its length left out at either end."""
     mask = np.zeros(frames, bool)
-    for s, e in runs:
-        k = int(round(trim * (e - s)))
-        mask[s + k:e - k] = True
+    for s, e in inner_runs(runs, trim):
+        mask[s:e] = True
     return mask
 
 

@@ -58,7 +58,7 @@ def lock_feet(clip: Clip, cfg: FootLockCfg = FootLockCfg()) -> tuple[Clip, dict]
     """A copy of `clip` with every planted foot's contact point held still (see the module), and per character and
     foot the stances locked, the largest offset (m), the contact point's mean slip speed over the stances before
     (m/s) and the largest IK residual (m)."""
-    from ..analysis.artifacts import stance_runs
+    from ..analysis.artifacts import inner_frames, inner_runs, stance_runs
 
     out = clip.copy()
     fps = float(clip.fps)
@@ -71,12 +71,10 @@ def lock_feet(clip: Clip, cfg: FootLockCfg = FootLockCfg()) -> tuple[Clip, dict]
             ground = float(np.percentile(np.stack([h for h, _ in read]), cfg.contact.ground_percentile))
         for name, (height, slip) in zip(ch.foot_bodies, read):
             runs = stance_runs(height - ground, fps, cfg.contact.contact_height_m, cfg.contact.min_stance_s)
-            runs = [(s + k, e - k) for s, e in runs if e - s - 2 * (k := int(round(cfg.stance_trim * (e - s)))) >= 2]
+            runs = [(s, e) for s, e in inner_runs(runs, cfg.stance_trim) if e - s >= 2]  # a slip needs two frames
             off = stance_offsets(runs, slip, fps)
             residual = leg_ik(m, ch.body_index(name), np.concatenate([off, np.zeros((m.frames, 1))], axis=1))
-            in_stance = np.zeros(m.frames, bool)
-            for s, e in runs:
-                in_stance[s:e] = True
+            in_stance = inner_frames(runs, m.frames, 0.0)
             feet[name] = {"stances": len(runs), "max_offset_m": round(float(np.linalg.norm(off, axis=1).max()), 5),
                           "slip_m_s": round(float(np.linalg.norm(slip[in_stance], axis=1).mean())
                                             if in_stance.any() else 0.0, 5),
