@@ -9,6 +9,8 @@ angle).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import warp as wp
 
@@ -30,23 +32,45 @@ def subtree(ch: Character, root: int) -> list[int]:
     return out
 
 
-def swung_depths(motions: list[CharacterMotion], c: int, root: int, chain: list[int], axis_w: np.ndarray,
-                 angles: np.ndarray, device) -> np.ndarray:
-    """Depth [T, K] (m) of character c's chain against the rest of its body and every other character's, the chain
-    swung by each angle about axis_w [T, 3] (world, unit or zero) at its root joint, the other characters as they
-    are; the analysis' pairs (self and between characters) and kernels."""
+@dataclass
+class ChainPairs:
+    """The pairs one character's chain (a body and everything below it) is tested in: each of its shapes against
+    every shape of the rest of the clip's characters, as the analysis pairs them (self and between characters).
+    They depend on the characters alone, so a search over many poses builds them once."""
+
+    c: int  # the character
+    root: int  # the chain's root body, whose joint swings it
+    shapes: sim_shapes.ShapeTable
+    a: wp.array  # [P] int32 shape indices of the pairs
+    b: wp.array
+
+    @property
+    def count(self) -> int:
+        return self.a.shape[0]
+
+
+def chain_pairs(motions: list[CharacterMotion], c: int, root: int, device) -> ChainPairs:
+    """The pairs character c's chain below `root` is tested in against the clip's other shapes."""
     chars = [(m.name, m.character) for m in motions]
     shapes = sim_shapes.build_shape_table(chars)
     pairs = sim_shapes.build_pairs(chars, art.AnalysisConfig().rest_overlap_m, device)
-    in_chain = (shapes.char == c) & np.isin(shapes.body, chain)
+    in_chain = (shapes.char == c) & np.isin(shapes.body, subtree(motions[c].character, root))
     keep = np.flatnonzero(in_chain[pairs.a] != in_chain[pairs.b])
+    return ChainPairs(c, root, shapes, wp.array(pairs.a[keep], dtype=wp.int32, device=device),
+                      wp.array(pairs.b[keep], dtype=wp.int32, device=device))
+
+
+def swung_depths(motions: list[CharacterMotion], pairs: ChainPairs, axis_w: np.ndarray, angles: np.ndarray,
+                 device) -> np.ndarray:
+    """Depth [T, K] (m) of the chain of `pairs` against the rest of its body and every other character's, the chain
+    swung by each angle about axis_w [T, 3] (world, unit or zero) at its root joint, the other characters as they
+    are; the analysis' kernel."""
+    c, root, shapes = pairs.c, pairs.root, pairs.shapes
     motion = motions[c]
     ch = motion.character
     t, k = motion.frames, angles.size
-    if keep.size == 0:
+    if pairs.count == 0:
         return np.zeros((t, k))
-    pa = wp.array(pairs.a[keep], dtype=wp.int32, device=device)
-    pb = wp.array(pairs.b[keep], dtype=wp.int32, device=device)
     _, rot = body_transforms(motion, device)
     parent_w = quat.normalize(rot[:, ch.parents[root]])
     root_w = quat.normalize(rot[:, root])
@@ -67,8 +91,8 @@ def swung_depths(motions: list[CharacterMotion], c: int, root: int, chain: list[
         pos_w, rot_w = art.device_poses(Clip(1.0, batch), device)
         dev = sim_shapes.DeviceShapes(shapes, [m.character.body_count for m in motions], n, device)
         seg0, seg1 = sim_shapes.shape_segments(dev, pos_w, rot_w, n, device)
-        depth = wp.zeros((n, keep.size), dtype=float, device=device)
-        wp.launch(pen_k.pair_depths, dim=(n, keep.size), inputs=[seg0, seg1, dev.radius, pa, pb],
+        depth = wp.zeros((n, pairs.count), dtype=float, device=device)
+        wp.launch(pen_k.pair_depths, dim=(n, pairs.count), inputs=[seg0, seg1, dev.radius, pairs.a, pairs.b],
                   outputs=[depth], device=device)
         out[s:e] = depth.numpy().max(axis=1).reshape(e - s, k)
     return out

@@ -48,7 +48,7 @@ from ..clip import CharacterMotion, Clip
 from ..curves import fwhm_sigma_frames, gaussian_lowpass, smoothstep
 from ..errors import InputError
 from ..kinematics import body_transforms
-from .arm_sweep import first_reach, subtree, swung_depths
+from .arm_sweep import chain_pairs, first_reach, swung_depths
 from .leg_ik import leg_ik
 
 ORDER = ("arm_penetration", "slide", "root_drift", "smooth_root", "float", "sink", "jitter", "pops")
@@ -127,7 +127,6 @@ def _arm_penetration(motion: CharacterMotion, fps: float, cfg: CorruptConfig, de
     for hand in ch.hand_bodies:
         side = hand.split("_")[0]
         ua = ch.body_index(f"{side}_upper_arm")
-        chain = subtree(ch, ua)
         pos, _ = body_transforms(motion, device)
         # swing axis: the arm (shoulder -> hand) turns towards the closest point of the spine (pelvis -> head)
         shoulder, hand_p = pos[:, ua], pos[:, ch.body_index(hand)]
@@ -138,8 +137,8 @@ def _arm_penetration(motion: CharacterMotion, fps: float, cfg: CorruptConfig, de
         axis = np.cross(hand_p - shoulder, closest - shoulder)
         norm = np.linalg.norm(axis, axis=-1, keepdims=True)
         axis = np.where(norm > 1e-9, axis / np.maximum(norm, 1e-12), 0.0)
-        need = first_reach(swung_depths([motion], 0, ua, chain, axis, angles, device), angles,
-                           cfg.arm_penetration_m)
+        need = first_reach(swung_depths([motion], chain_pairs([motion], 0, ua, device), axis, angles, device),
+                           angles, cfg.arm_penetration_m)
         near = np.nan_to_num(need, nan=np.inf) <= cfg.arm_max_adduction_rad
         if not near.any():
             record["arms"][side] = {"frames": [], "max_swing_rad": 0.0}

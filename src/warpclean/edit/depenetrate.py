@@ -32,7 +32,7 @@ from ..character import Character
 from ..clip import CharacterMotion, Clip
 from ..curves import lowpass_frames
 from ..kinematics import body_transforms
-from .arm_sweep import first_reach, subtree, swung_depths
+from .arm_sweep import ChainPairs, chain_pairs, first_reach, swung_depths
 
 # turn axes in the parent body's frame: the 26 directions of a cube's faces, edges and corners
 DIRECTIONS = np.array([d for d in itertools.product((-1.0, 0.0, 1.0), repeat=3) if any(d)])
@@ -106,10 +106,11 @@ def choose_axes(turn: np.ndarray, clears: np.ndarray, directions: np.ndarray, sw
     return path
 
 
-def _clearing_turn(motions: list[CharacterMotion], c: int, root: int, chain: list[int], need: np.ndarray,
-                   cfg: DepenetrateCfg) -> np.ndarray:
-    """Per frame the turn (rotation vector [T, 3] in the parent body's frame) that clears character c's arm, zero
+def _clearing_turn(motions: list[CharacterMotion], pairs: ChainPairs, need: np.ndarray, cfg: DepenetrateCfg
+                   ) -> np.ndarray:
+    """Per frame the turn (rotation vector [T, 3] in the parent body's frame) that clears the arm of `pairs`, zero
     where `need` is False."""
+    c, root = pairs.c, pairs.root
     m = motions[c]
     ch = m.character
     angles = np.linspace(0.0, cfg.max_turn_rad, cfg.angle_steps)
@@ -117,8 +118,8 @@ def _clearing_turn(motions: list[CharacterMotion], c: int, root: int, chain: lis
     some = [CharacterMotion(o.name, o.root_pos_w[idx], o.root_rot_w[idx], o.joint_rot_b[idx], o.character)
             for o in motions]
     parent_w = quat.normalize(body_transforms(some[c], cfg.device)[1][:, ch.parents[root]])
-    depth = np.stack([swung_depths(some, c, root, chain, quat.rotate(parent_w, np.broadcast_to(a, (idx.size, 3))),
-                                   angles, cfg.device) for a in DIRECTIONS], axis=1)  # [T', D, K]
+    depth = np.stack([swung_depths(some, pairs, quat.rotate(parent_w, np.broadcast_to(a, (idx.size, 3))), angles,
+                                   cfg.device) for a in DIRECTIONS], axis=1)  # [T', D, K]
     turn = np.zeros((m.frames, len(DIRECTIONS)))
     clears = np.ones((m.frames, len(DIRECTIONS)), bool)
     turn[idx], clears[idx] = clearing_turns(depth, angles, cfg.target_depth_m)
@@ -129,12 +130,11 @@ def _clearing_turn(motions: list[CharacterMotion], c: int, root: int, chain: lis
 def _depenetrate_arm(motions: list[CharacterMotion], c: int, root: int, fps: float, cfg: DepenetrateCfg,
                      step_done=lambda: None) -> dict:
     m = motions[c]
-    ch = m.character
-    chain = subtree(ch, root)
+    pairs = chain_pairs(motions, c, root, cfg.device)  # the characters' shapes do not change: built once
     zero = np.zeros((m.frames, 3))
 
     def depths():
-        return swung_depths(motions, c, root, chain, zero, np.zeros(1), cfg.device)[:, 0]
+        return swung_depths(motions, pairs, zero, np.zeros(1), cfg.device)[:, 0]
 
     before = now = depths()
     total = np.zeros((m.frames, 3))
@@ -143,7 +143,7 @@ def _depenetrate_arm(motions: list[CharacterMotion], c: int, root: int, fps: flo
         if not need.any():
             break
         # what the low-pass shaves off a peak the next pass takes out
-        turn = _clearing_turn(motions, c, root, chain, need, cfg)
+        turn = _clearing_turn(motions, pairs, need, cfg)
         if cfg.smooth_s > 0:
             turn = lowpass_frames(turn, fps, cfg.smooth_s)
         m.joint_rot_b[:, root] = quat.normalize(quat.mul(quat.from_rotvec(turn), m.joint_rot_b[:, root]))
