@@ -53,7 +53,18 @@ def one_run(run, widths: list[float], configs: dict) -> dict:
     from warpclean.train.reference_passes import reference_clip
 
     clean, given = bs.suite_input(run)
-    clean_report = analyze(clean, "cpu")
+    reports = {}  # id(clip) -> (clip, its analysis): every clip here is analysed once
+
+    def report(c):
+        if id(c) not in reports:
+            reports[id(c)] = (c, analyze(c, "cpu"))
+        return reports[id(c)][1]
+
+    def rr_cm(c) -> float:
+        return round(clip_mpjpe(c, clean, "cpu")["root_relative_m"] * 100, 2)
+
+    clean_report = report(clean)
+    stances = clean_report.foot_skate_frames
     held, summary = hold_stance_feet(given)
     held_clean, summary_clean = hold_stance_feet(clean)
     clips = {"clean": clean, "input": given, "held_input": held, "held_clean": held_clean}
@@ -61,44 +72,41 @@ def one_run(run, widths: list[float], configs: dict) -> dict:
            "stance_hold": {
                "global_mpjpe_cm": {k: round(clip_mpjpe(c, clean, "cpu")["global_m"] * 100, 2)
                                    for k, c in clips.items() if k != "clean"},
-               "skate_on_clean_stances_m_s": {k: round(bs.skate_on(analyze(c, "cpu"), clean_report.foot_skate_frames)
-                                                       or 0.0, 4) for k, c in clips.items()},
+               "skate_on_clean_stances_m_s": {k: round(bs.skate_on(report(c), stances) or 0.0, 4)
+                                              for k, c in clips.items()},
                "offset_max_m": {"input": summary["offset_max_m"][0], "clean": summary_clean["offset_max_m"][0]}},
            "smoothing": {}}
     jitter_clean = clean_report.summary.jitter_m_s2
+    smoothed = {}  # (which, width) -> the low-passed clip
     for w in [0.0] + widths:
         entry = {}
         for name, c in (("input", given), ("clean", clean)):
-            s = smooth_clip(c, w)
-            entry[f"jitter_x_clean_{name}"] = round(analyze(s, "cpu").summary.jitter_m_s2 / jitter_clean, 3)
-            entry[f"mpjpe_rr_cm_{name}"] = round(clip_mpjpe(s, clean, "cpu")["root_relative_m"] * 100, 2)
+            s = smoothed[name, w] = smooth_clip(c, w)
+            entry[f"jitter_x_clean_{name}"] = round(report(s).summary.jitter_m_s2 / jitter_clean, 3)
+            entry[f"mpjpe_rr_cm_{name}"] = rr_cm(s)
         row["smoothing"][f"{w:g}"] = entry
-    smoothed = smooth_clip(given, 0.1)
-    turned = {"input": depenetrate_arms(given)[0], "smoothed_input": depenetrate_arms(smoothed)[0],
-              "clean": depenetrate_arms(clean)[0]}
-    reports = {k: analyze(c, "cpu").summary for k, c in
-               {"input": given, "smoothed_input": smoothed, **{f"turned_{k}": c for k, c in turned.items()}}.items()}
+    low = smoothed.get(("input", 0.1)) or smooth_clip(given, 0.1)  # the width clean() is configured with
+    turned = {"input": given, "smoothed_input": low, "turned_input": depenetrate_arms(given)[0],
+              "turned_smoothed_input": depenetrate_arms(low)[0], "turned_clean": depenetrate_arms(clean)[0]}
     row["depenetration"] = {
-        "mpjpe_rr_cm": {k: round(clip_mpjpe(c, clean, "cpu")["root_relative_m"] * 100, 2) for k, c in
-                        {"input": given, "smoothed_input": smoothed,
-                         **{f"turned_{k}": c for k, c in turned.items()}}.items()},
-        "self_penetration_max_cm": {k: round(r.self_penetration_max_m * 100, 2) for k, r in reports.items()},
-        "jitter_x_clean": {k: round(r.jitter_m_s2 / jitter_clean, 3) for k, r in reports.items()}}
-    passed = hold_stance_feet(smoothed)[0]
+        "mpjpe_rr_cm": {k: rr_cm(c) for k, c in turned.items()},
+        "self_penetration_max_cm": {k: round(report(c).summary.self_penetration_max_m * 100, 2)
+                                    for k, c in turned.items()},
+        "jitter_x_clean": {k: round(report(c).summary.jitter_m_s2 / jitter_clean, 3) for k, c in turned.items()}}
+    passed = hold_stance_feet(low)[0]
     locked = {"passed": passed, "locked": lock_feet(passed)[0], "locked_clean": lock_feet(clean)[0]}
-    stances = clean_report.foot_skate_frames
     row["foot_lock"] = {
         "skate_on_clean_stances_m_s": {"clean": round(bs.skate_on(clean_report, stances) or 0.0, 4),
-                                       **{k: round(bs.skate_on(analyze(c, "cpu"), stances) or 0.0, 4)
+                                       **{k: round(bs.skate_on(report(c), stances) or 0.0, 4)
                                           for k, c in locked.items()}},
-        "mpjpe_rr_cm": {k: round(clip_mpjpe(c, clean, "cpu")["root_relative_m"] * 100, 2) for k, c in locked.items()},
-        "jitter_x_clean": {k: round(analyze(c, "cpu").summary.jitter_m_s2 / jitter_clean, 3)
+        "mpjpe_rr_cm": {k: rr_cm(c) for k, c in locked.items()},
+        "jitter_x_clean": {k: round(report(c).summary.jitter_m_s2 / jitter_clean, 3)
                            for k, c in locked.items() if k != "locked_clean"}}
     row["configs"] = {}
     for name, cfg in configs.items():
-        target, _ = reference_clip(given, analyze(given, "cpu"), cfg, "cpu")
-        r = analyze(target, "cpu")
-        row["configs"][name] = {"mpjpe_rr_cm": round(clip_mpjpe(target, clean, "cpu")["root_relative_m"] * 100, 2),
+        target, _ = reference_clip(given, report(given), cfg, "cpu")
+        r = report(target)
+        row["configs"][name] = {"mpjpe_rr_cm": rr_cm(target),
                                 "self_penetration_max_cm": round(r.summary.self_penetration_max_m * 100, 2),
                                 "skate_on_clean_stances_m_s": round(bs.skate_on(r, stances) or 0.0, 4),
                                 "jitter_x_clean": round(r.summary.jitter_m_s2 / jitter_clean, 3)}
